@@ -1,0 +1,27 @@
+"""Helpers shared by every command module: JSON output and error exits."""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any, NoReturn
+
+import click
+
+
+def emit_json(obj: Any) -> None:
+    """Print one JSON document on stdout (for --json)."""
+    click.echo(json.dumps(obj, indent=2, sort_keys=False, default=_default))
+
+
+def _default(o: Any) -> Any:
+    # numpy scalars/arrays and Paths appear in results; make them plain JSON.
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    return str(o)
+
+
+def fail(message: str, code: int = 1) -> NoReturn:
+    """Print a clear error on stderr and exit non-zero."""
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)

@@ -1,0 +1,191 @@
+"""The plant file: stations, dock lanes, AGVs, limits. Loaded into plain dataclasses.
+
+Units inside: mm, mm/s, radians, seconds (the file uses degrees for headings).
+The dock lane geometry here is the one the simulator, router and executor all use:
+`docked_pose` is where the AGV centre is when its bumper touches the end stop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from .. import REPO_ROOT
+
+DEFAULT_PLANT = REPO_ROOT / "examples" / "plants" / "default.yaml"
+CREATE_RADIUS_MM = 165.0
+
+
+class PlantError(ValueError):
+    """A plant file is invalid; the message names the file, line and column."""
+
+
+@dataclass(frozen=True)
+class Pose:
+    x: float  # mm
+    y: float  # mm
+    theta: float  # rad, CCW from +x
+
+    def offset(self, forward: float, left: float = 0.0) -> "Pose":
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose(self.x + forward * c - left * s, self.y + forward * s + left * c, self.theta)
+
+
+@dataclass(frozen=True)
+class Station:
+    name: str
+    type: str  # storage | mixing | filling | charging
+    approach: Pose
+    lane_mm: float
+    tape_offset_mm: float
+    tape_width_mm: float
+    colours: tuple[str, ...] = ()
+    capacity: int = 0
+    times: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def docked_pose(self) -> Pose:
+        return self.approach.offset(self.lane_mm)
+
+    @property
+    def end_stop(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The end-stop face as a segment across the lane, where the bumper touches."""
+        face = self.approach.offset(self.lane_mm + CREATE_RADIUS_MM)
+        a, b = face.offset(0, -200), face.offset(0, 200)
+        return (a.x, a.y), (b.x, b.y)
+
+    def tape_lines(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """Centre lines of the two tapes, from 100 mm before the approach pose to the end stop."""
+        lines = []
+        for side in (+1, -1):
+            a = self.approach.offset(-100, side * self.tape_offset_mm)
+            b = self.approach.offset(self.lane_mm + CREATE_RADIUS_MM, side * self.tape_offset_mm)
+            lines.append(((a.x, a.y), (b.x, b.y)))
+        return lines
+
+
+@dataclass(frozen=True)
+class AgvSpec:
+    name: str
+    robot_id: int
+    model: str  # create1 | create2
+    uri: str
+    start: Pose
+    start_docked: str | None = None
+    spare: bool = False
+
+
+@dataclass(frozen=True)
+class Limits:
+    speed_mm_s: float = 200.0
+    accel_mm_s2: float = 200.0
+    turn_rate_rad_s: float = math.radians(90)
+    footprint_mm: float = 330.0
+    safety_margin_mm: float = 130.0
+
+
+@dataclass
+class Plant:
+    name: str
+    floor: tuple[float, float, float, float]  # x_min, x_max, y_min, y_max
+    limits: Limits
+    stations: dict[str, Station]
+    agvs: list[AgvSpec]
+    hardening_s: float = 60.0
+    battery_capacity_mah: float = 3500.0
+    exchange_below_pct: float = 30.0
+    obstacles: list[tuple[float, float, float, float]] = field(default_factory=list)
+    camera: str = "sim"
+    stations_driver: object = "sim"
+    travel_times: dict | None = None
+    source: Path | None = None
+
+    def of_type(self, kind: str) -> list[Station]:
+        return [s for s in self.stations.values() if s.type == kind]
+
+    def agv(self, name: str) -> AgvSpec:
+        for a in self.agvs:
+            if a.name == name:
+                return a
+        raise KeyError(f"no AGV named {name!r} in plant {self.name!r}")
+
+    def start_pose(self, agv: AgvSpec) -> Pose:
+        return self.stations[agv.start_docked].docked_pose if agv.start_docked else agv.start
+
+    @property
+    def is_simulated(self) -> bool:
+        return all(a.uri.startswith("sim://") for a in self.agvs)
+
+
+def _pose(v) -> Pose:
+    x, y, deg = (float(t) for t in v)
+    return Pose(x, y, math.radians(deg))
+
+
+def load_plant(path: str | Path | None = None) -> Plant:
+    """Load and validate a plant file (default: examples/plants/default.yaml)."""
+    p = Path(path) if path else DEFAULT_PLANT
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise PlantError(f"{p}: cannot read plant file: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise PlantError(f"{p}: not valid YAML: {exc}") from None
+    return plant_from_dict(doc, source=p)
+
+
+def plant_from_dict(doc: dict, source: Path | None = None) -> Plant:
+    lane = doc.get("lane_defaults", {})
+    stations = {}
+    for s in doc["stations"]:
+        stations[s["name"]] = Station(
+            name=s["name"],
+            type=s["type"],
+            approach=_pose(s["approach"]),
+            lane_mm=float(s.get("lane_mm", lane.get("lane_mm", 450))),
+            tape_offset_mm=float(s.get("tape_offset_mm", lane.get("tape_offset_mm", 160))),
+            tape_width_mm=float(s.get("tape_width_mm", lane.get("tape_width_mm", 19))),
+            colours=tuple(s.get("colours", ())),
+            capacity=int(s.get("capacity", 0)),
+            times={k: float(v) for k, v in (s.get("times") or {}).items()},
+        )
+    agvs = [
+        AgvSpec(
+            name=a["name"],
+            robot_id=int(a["robot_id"]),
+            model=a.get("model", "create1"),
+            uri=a.get("uri", f"sim://{a['name']}"),
+            start=_pose(a.get("start", [0, 0, 0])),
+            start_docked=a.get("start_docked"),
+            spare=bool(a.get("spare", False)),
+        )
+        for a in doc["agvs"]
+    ]
+    lim = doc.get("limits", {})
+    limits = Limits(
+        speed_mm_s=float(lim.get("speed_mm_s", 200)),
+        accel_mm_s2=float(lim.get("accel_mm_s2", 200)),
+        turn_rate_rad_s=math.radians(float(lim.get("turn_rate_deg_s", 90))),
+        footprint_mm=float(lim.get("footprint_mm", 330)),
+        safety_margin_mm=float(lim.get("safety_margin_mm", 130)),
+    )
+    f = doc["floor"]
+    bat = doc.get("battery", {})
+    return Plant(
+        name=doc.get("name", "plant"),
+        floor=(float(f["x_min"]), float(f["x_max"]), float(f["y_min"]), float(f["y_max"])),
+        limits=limits,
+        stations=stations,
+        agvs=agvs,
+        hardening_s=float(doc.get("hardening_s", 60)),
+        battery_capacity_mah=float(bat.get("capacity_mah", 3500)),
+        exchange_below_pct=float(bat.get("exchange_below_pct", 30)),
+        obstacles=[(o["x_min"], o["x_max"], o["y_min"], o["y_max"]) for o in doc.get("obstacles") or []],
+        camera=doc.get("camera", "sim"),
+        stations_driver=doc.get("stations_driver", "sim"),
+        travel_times=doc.get("travel_times"),
+        source=source,
+    )
