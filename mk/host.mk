@@ -1,7 +1,9 @@
-# Host package: pytest suites in tests/host and tests/e2e.
-.PHONY: test-host test-e2e
+# Host package: pytest suites in tests/host (one folder per stage) and tests/e2e.
+.PHONY: test-host
+
+PYTEST := $(PY) -m pytest -c $(ROOT)/host/pyproject.toml --rootdir=$(ROOT)
 
 test: test-host
 
 test-host: venv sil
-	cd $(ROOT) && $(PY) -m pytest -q tests/host
+	$(PYTEST) -q tests/host
