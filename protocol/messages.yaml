@@ -7,7 +7,10 @@
 # Rules for changing this file:
 #  * A minor version bump may only APPEND fields at the end of a payload or add messages,
 #    params, events and error codes. Old receivers ignore trailing bytes; new receivers
-#    read missing trailing fields as zero.
+#    read missing trailing fields as zero. An appended field carries `since: "1.N"` (the
+#    minor version that added it): fields without `since` are the message's base layout
+#    and a shorter payload is a length error; `since` fields are optional and read as
+#    zero (strings empty) when the payload ends before them.
 #  * Anything else (reordering, removing, changing a type) is a major version bump.
 #  * HELLO and INFO are frozen: their first fields never change, so that a peer with a
 #    different major version can still be told what it is talking to.
@@ -26,6 +29,7 @@ protocol:
   crc: {name: CRC-16/CCITT-FALSE, poly: 0x1021, init: 0xFFFF, byte_order: little, covers: header+payload}
   max_payload: 96             # bytes; longer payloads are rejected before anything else
   max_frame: 101              # header 3 + payload 96 + crc 2 (decoded, before COBS)
+  # On the wire at most max_frame + 1 COBS bytes + the 0x00 delimiter = 103 bytes.
 
 types:
   u8:  {size: 1, signed: false}

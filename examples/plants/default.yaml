@@ -49,10 +49,13 @@ stations:
 # Hardening happens off-station, in storage, after the vessel is put back.
 hardening_s: 60
 
+# `park` (optional, planning): where an AGV waits between layers; default its start pose.
+# The start poses sit in front of storage, where every layer begins, so idle AGVs park
+# out of the traffic between the stations instead.
 agvs:
-  - {name: agv1, robot_id: 1, model: create1, uri: "sim://agv1", start: [-200, -500, 0]}
-  - {name: agv2, robot_id: 2, model: create1, uri: "sim://agv2", start: [-200, 0, 0]}
-  - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0]}
+  - {name: agv1, robot_id: 1, model: create1, uri: "sim://agv1", start: [-200, -500, 0], park: [-1150, -700, 90]}
+  - {name: agv2, robot_id: 2, model: create1, uri: "sim://agv2", start: [-200, 0, 0], park: [-1150, 700, -90]}
+  - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0], park: [1150, -1450, 90]}
   - {name: agv4, robot_id: 4, model: create1, uri: "sim://agv4", start_docked: charger1, spare: true}
 
 battery: {capacity_mah: 3500, exchange_below_pct: 30}

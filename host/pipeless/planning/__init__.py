@@ -1,1 +1,89 @@
+"""Planning: recipes and plants in, a schedule and collision-free timed routes out.
 
+Public API (all units mm, mm/s, rad, s; plant frame as in plant.py)
+------------------------------------------------------------------
+    load_plant(path) -> Plant                 plant.py (validated: PlantError lists every
+                                              mistake as "file:line:col: what was expected")
+    load_recipe(path, plant=None) -> Recipe   recipe.py (RecipeError, same format; with a
+                                              plant the colours are checked against it)
+    schedule(recipe, plant, time_limit_s=10, agvs=None) -> Schedule       schedule.py
+    route(schedule, plant) -> Routes                                      route.py
+    make_plan(recipe, plant, time_limit_s=10, agvs=None) -> Plan          plan.py
+    Plan.to_json() -> str / Plan.from_json(text) -> Plan
+    check(routes, plant) -> CheckResult       check.py (independent of the router's code)
+
+`agvs` is None (every non-spare AGV of the plant), an int n (the first n AGVs of the plant
+file, spares included once the others are used up) or a list of AGV names.
+
+Data model
+----------
+Recipe(name, pieces: [Piece(name, layers: [Layer(colours: {colour: ml})])])
+
+Schedule
+    tasks: [Task(id, piece, layer, kind, station, agv, start, end, detail)]
+        kind ∈ pickup | fill | mix | store | harden | exchange | travel
+        A station task (pickup/fill/mix/store/exchange) spans the whole time the AGV holds
+        the station: from its arrival at Station.approach, through the firmware docking
+        (approach → docked pose, Station.lane_mm), the operation, until the firmware
+        undocking has brought it back to the approach pose.  detail has dock_s, op_s,
+        undock_s (0 when the AGV stays docked for its next task) and for fills the ml.
+        `travel` tasks go from one station's approach pose (or the AGV's start pose) to the
+        next station's approach pose; `harden` occupies no station and no AGV (agv=None).
+    makespan, lower_bound, gap (fraction), proven_optimal, status, solve_s,
+    agvs (names used), battery (per AGV: [(t, pct)] estimate), warnings.
+
+Routes   (route.py; what `pipeless run` executes)
+    agvs: {name: AgvRoute(name, legs: [Leg])}
+    Leg(index, kind, task, station, waypoints, deps)
+        kind ∈ move | dock | undock.  A `move` starts at a station's undock-end pose (the
+        approach pose) or at the AGV's start pose, and ends at a station's approach pose
+        with the lane heading, entering the lane straight.  `dock`/`undock` legs are run by
+        the firmware (approach ↔ docked pose); they are listed with their planned timing so
+        the whole timeline of an AGV is explicit, and so that dependencies may name them.
+        Between two legs the AGV stands still (at a station: the operation).
+        waypoints: [[x, y, heading, t, v, w], ...] sampled every Routes.dt seconds on one
+        global time grid: pose, planned time, forward speed (mm/s, negative = reversing),
+        turn rate (rad/s).  Consecutive equal poses are a planned wait.
+        deps: [Dependency(waypoint=j, agv=b, leg=m, reached=k)]: this AGV must not leave its
+        waypoint j (j = 0: must not start the leg) until AGV b has reached waypoint k of its
+        leg m.  Following these instead of the clock keeps every pair of footprints at
+        least footprint + safety margin apart under any delay (this is an action dependency
+        graph; `check` verifies that it is acyclic and delay-robust).
+    dt, separation_mm, router_ms (total and per group), groups (each: the legs that move
+    at overlapping times, with the time it took to route them).
+
+Plan(recipe_name, plant_name, schedule, routes) with to_json()/from_json().
+CheckResult(ok, min_separation_mm, violations: [str], acyclic, robust_trials, ...)
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+
+# Lazy re-exports: importing pipeless.planning.plant (used by the simulator and vision)
+# must not pull in OR-Tools or matplotlib.
+_EXPORTS = {
+    "load_plant": "plant",
+    "Plant": "plant",
+    "PlantError": "plant",
+    "load_recipe": "recipe",
+    "Recipe": "recipe",
+    "RecipeError": "recipe",
+    "schedule": "schedule",
+    "Schedule": "schedule",
+    "Task": "schedule",
+    "route": "route",
+    "Routes": "route",
+    "make_plan": "plan",
+    "Plan": "plan",
+    "check": "check",
+    "CheckResult": "check",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

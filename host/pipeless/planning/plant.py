@@ -76,6 +76,8 @@ class AgvSpec:
     start: Pose
     start_docked: str | None = None
     spare: bool = False
+    battery_pct: float = 100.0  # charge at the start of a plan (planning estimate)
+    park: Pose | None = None  # where the AGV waits between layers (default: its start)
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,11 @@ class Plant:
     stations_driver: object = "sim"
     travel_times: dict | None = None
     source: Path | None = None
+    # Planning parameters (file section `planning:`): travel_slack, travel_extra_s,
+    # dock_speed_mm_s, dock_s, exchange_s, grid_mm. See planning/travel.py for defaults.
+    planning: dict = field(default_factory=dict)
+    battery_moving_ma: float = 1500.0
+    battery_idle_ma: float = 400.0
 
     def of_type(self, kind: str) -> list[Station]:
         return [s for s in self.stations.values() if s.type == kind]
@@ -126,14 +133,26 @@ def _pose(v) -> Pose:
 
 
 def load_plant(path: str | Path | None = None) -> Plant:
-    """Load and validate a plant file (default: examples/plants/default.yaml)."""
+    """Load and validate a plant file (default: examples/plants/default.yaml).
+
+    Raises PlantError listing every mistake as "file:line:col: what was expected"."""
+    from .plant_check import validate_plant_doc
+    from .yamlcheck import Problems, YamlSyntaxError, parse_yaml
+
     p = Path(path) if path else DEFAULT_PLANT
     try:
-        doc = yaml.safe_load(p.read_text())
+        doc, locs, dups = parse_yaml(p)
     except OSError as exc:
         raise PlantError(f"{p}: cannot read plant file: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise PlantError(f"{p}: not valid YAML: {exc}") from None
+    except YamlSyntaxError as exc:
+        raise PlantError(str(exc)) from None
+    pr = Problems(str(p), locs)
+    pr.items.extend(dups)
+    validate_plant_doc(doc, pr)
+    if pr:
+        err = PlantError(pr.text())
+        err.errors = pr.messages()
+        raise err
     return plant_from_dict(doc, source=p)
 
 
@@ -161,6 +180,8 @@ def plant_from_dict(doc: dict, source: Path | None = None) -> Plant:
             start=_pose(a.get("start", [0, 0, 0])),
             start_docked=a.get("start_docked"),
             spare=bool(a.get("spare", False)),
+            battery_pct=float(a.get("battery_pct", 100)),
+            park=_pose(a["park"]) if a.get("park") is not None else None,
         )
         for a in doc["agvs"]
     ]
@@ -188,4 +209,7 @@ def plant_from_dict(doc: dict, source: Path | None = None) -> Plant:
         stations_driver=doc.get("stations_driver", "sim"),
         travel_times=doc.get("travel_times"),
         source=source,
+        planning=dict(doc.get("planning") or {}),
+        battery_moving_ma=float(bat.get("moving_ma", 1500)),
+        battery_idle_ma=float(bat.get("idle_ma", 400)),
     )

@@ -1,0 +1,158 @@
+/*
+ * pl_core — the AGV firmware: host protocol handling, OI polling, odometry, closed-loop
+ * moves and turns, docking, battery, watchdog. The same code runs on the ATmega2560
+ * (firmware/arduino) and in the simulator (firmware/sil).
+ *
+ * Rules: C99, no heap, no Arduino headers, all state in one pl_core passed explicitly,
+ * time passed in as now_ms (milliseconds, wrapping uint32). Input: bytes from the radio
+ * and from the OI, fed one at a time. Output: two byte rings (radio, OI) that the board
+ * glue drains into its UARTs.
+ *
+ * Usage (board glue or simulator):
+ *     pl_core_init(&core, &cfg, now);
+ *     loop:  for each byte b from the radio UART: pl_core_radio_rx(&core, b, now);
+ *            for each byte b from the OI UART:    pl_core_oi_rx(&core, b, now);
+ *            pl_core_step(&core, now);            // at least every millisecond
+ *            drain pl_core_radio_tx_pop / pl_core_oi_tx_pop into the UARTs
+ *
+ * What it sends to the host: INFO (answer to HELLO and to frames of another major),
+ * ACK/NACK for every command, PARAM, TELEMETRY after every full sensor poll (default
+ * every 200 ms), EVENT for every completion and every stop the firmware makes.
+ */
+#ifndef PL_CORE_H
+#define PL_CORE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "pl_dock.h"
+#include "pl_frame.h"
+#include "pl_motion.h"
+#include "pl_odom.h"
+#include "pl_oi.h"
+#include "protocol_gen.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PL_FW_MAJOR 1
+#define PL_FW_MINOR 0
+#define PL_FW_PATCH 0
+
+#define PL_CORE_RADIO_TX_CAP 320u /* ~6 telemetry frames */
+#define PL_CORE_OI_TX_CAP 64u
+#define PL_CORE_DEDUP 4u          /* recent executed commands remembered for retries */
+
+/* Fast odometry poll period during MOVE/TURN/UNDOCK on Create 2 (encoder counts lose
+ * nothing however often they are read). The OI refreshes every 15 ms. */
+#define PL_CORE_MOVE_POLL_MS 20u
+/* Quiet line time required after a bad reply before the next query (flush / resync). */
+#define PL_CORE_FLUSH_QUIET_MS 20u
+/* Consecutive bad replies after which the OI counts as failed. */
+#define PL_CORE_OI_FAIL_COUNT 5u
+
+typedef struct {
+    uint8_t robot_id;    /* reported in INFO */
+    uint8_t oi_model;    /* PL_OI_MODEL_CREATE1 / PL_OI_MODEL_CREATE2 */
+    uint8_t reset_cause; /* detail of the BOOT event (MCUSR on the AVR) */
+} pl_core_config;
+
+typedef struct {
+    uint16_t head, tail; /* head = next write, tail = next read */
+    uint16_t cap;
+    uint16_t dropped;    /* bytes refused because the ring was full */
+} pl_ring_idx;
+
+typedef struct pl_core {
+    /* configuration */
+    uint8_t robot_id, oi_model;
+    int32_t params[PL_PARAM_COUNT + 1]; /* by param id; [0] unused */
+
+    uint32_t now_ms;
+    uint8_t state;       /* PL_FW_STATE_* */
+
+    /* host link */
+    pl_rx rx;
+    pl_frame frame;
+    uint8_t tx_seq;
+    uint16_t bad_frames;
+    uint32_t last_host_ms;
+    uint8_t dedup_seq[PL_CORE_DEDUP], dedup_id[PL_CORE_DEDUP];
+    uint8_t dedup_n, dedup_next;
+    uint8_t motion_seq;  /* seq of the command the current motion state belongs to */
+
+    /* output rings */
+    pl_ring_idx radio_idx, oi_idx;
+    uint8_t radio_buf[PL_CORE_RADIO_TX_CAP];
+    uint8_t oi_buf[PL_CORE_OI_TX_CAP];
+
+    /* OI */
+    pl_oi_parser parser;
+    pl_oi_sensors sens;
+    uint8_t query_kind;     /* what the outstanding query is (core-internal) */
+    uint16_t oi_errors;
+    uint8_t oi_consecutive_errors;
+    bool oi_ready;          /* a full poll succeeded since the last failure */
+    bool oi_fault_reported;
+    bool have_sensors;
+    uint8_t init_step;      /* OI start sequence progress */
+    uint32_t init_ms;
+    uint32_t next_full_ms, next_fast_ms;
+    uint32_t reply_timeout_ms;
+    bool want_full_mode;    /* docking runs in Full mode, everything else in Safe */
+    uint32_t mode_sent_ms;
+    uint8_t reported_mode;  /* last OI mode seen, for MODE_CHANGE */
+
+    /* wheels as commanded to the Create (what the robot runs at now) */
+    int16_t cmd_left, cmd_right;
+    int16_t want_left, want_right; /* desired, sent when the rate limit allows */
+    uint32_t last_drive_ms;
+    uint32_t model_ms;
+    /* Commanded-motion model since the last odometry query (Create 1 window fusion). */
+    float model_d_mm, model_a_deg;
+    float q_model_d_mm, q_model_a_deg; /* the interval of the outstanding query */
+
+    /* odometry and motion */
+    pl_odom odom;
+    pl_motion motion;
+    uint8_t motion_done_event;  /* event code sent when the motion ends */
+
+    /* docking */
+    pl_dock_track dock;
+    uint32_t dock_start_ms, dock_timeout_ms;
+    float dock_start_mm;
+    uint16_t dock_speed, dock_max_mm;
+    uint32_t dock_accel_start_ms;
+
+    /* battery */
+    bool battery_low_armed;
+
+    /* counters for tests and telemetry */
+    uint16_t events_sent;
+} pl_core;
+
+void pl_core_init(pl_core *c, const pl_core_config *cfg, uint32_t now_ms);
+void pl_core_radio_rx(pl_core *c, uint8_t byte, uint32_t now_ms);
+void pl_core_oi_rx(pl_core *c, uint8_t byte, uint32_t now_ms);
+/* Run timers, polls, motion; call at least once per millisecond. */
+void pl_core_step(pl_core *c, uint32_t now_ms);
+
+/* Drain output: next byte (0..255) or -1 when empty. */
+int pl_core_radio_tx_pop(pl_core *c);
+int pl_core_oi_tx_pop(pl_core *c);
+/* Bulk drain; returns the count copied. */
+size_t pl_core_radio_tx(pl_core *c, uint8_t *buf, size_t cap);
+size_t pl_core_oi_tx(pl_core *c, uint8_t *buf, size_t cap);
+
+/* Introspection (tests, simulator diagnostics). */
+uint8_t pl_core_state(const pl_core *c);
+int32_t pl_core_param(const pl_core *c, uint8_t id);
+/* Set a parameter as SET_PARAM would; returns 0 or a PL_ERROR_* code. */
+uint8_t pl_core_set_param(pl_core *c, uint8_t id, int32_t value);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,104 @@
+/*
+ * pl_odom — odometry on the robot: turns OI readings into distance/heading deltas,
+ * accumulates them without ever losing a delta, and integrates the pose along arcs.
+ *
+ * Create 1 (packets 19/20): the robot returns distance (mm) and angle (deg) since the last
+ * read, truncated to integers, and forgets the fraction. The true delta therefore lies in
+ * a one-unit window next to the reading ([d, d+1) for d > 0, (d-1, d] for d < 0, (-1, 1)
+ * for 0). The firmware knows what it commanded, so it predicts the delta from the
+ * commanded wheel speeds and time, and uses that prediction clamped into the window:
+ * the reading bounds the error to under one unit per read, the model recovers the
+ * fraction the robot threw away. The raw integer sums are kept too (exact, 32 bit).
+ *
+ * Create 2 (packets 43/44): cumulative 16-bit encoder counts per wheel, wrapping in both
+ * directions (the robot counts down while it is commanded backwards). Deltas are the
+ * 16-bit modular difference; totals are 32-bit. 0.4446 mm per count.
+ *
+ * C99, no heap. Units: mm, rad.
+ */
+#ifndef PL_ODOM_H
+#define PL_ODOM_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PL_ODOM_CREATE1 1u
+#define PL_ODOM_CREATE2 2u
+
+/* Create 2: mm = counts * pi * 72 / 508.8 */
+#define PL_ODOM_MM_PER_COUNT 0.44456729f
+#define PL_ODOM_CREATE2_WHEELBASE_MM 235.0f
+/* Largest plausible encoder delta per read: 500 mm/s for 2 s is 2250 counts. */
+#define PL_ODOM_MAX_COUNT_DELTA 4000
+
+/* An unbounded accumulator: exact integer part + fraction in [0, 1). */
+typedef struct {
+    int32_t whole;
+    float frac;
+} pl_accum;
+
+void pl_accum_add(pl_accum *a, float delta);
+float pl_accum_value(const pl_accum *a); /* for telemetry; loses precision past 2^24 */
+int32_t pl_accum_round(const pl_accum *a);
+
+typedef struct {
+    uint8_t model;        /* PL_ODOM_CREATE1 / CREATE2 */
+    float wheelbase_mm;   /* used for heading from wheel distances and the Create 1 model */
+
+    /* Create 1: exact sums of what the robot reported. */
+    int32_t raw_distance_mm;
+    int32_t raw_angle_deg;
+    /* Create 2: 32-bit count totals and the last raw readings. */
+    int32_t enc_left_total, enc_right_total;
+    uint16_t enc_left_last, enc_right_last;
+    bool enc_valid;
+
+    /* Best estimate, both models: accumulated distance (mm) and heading change (rad). */
+    pl_accum distance_mm;
+    pl_accum angle_mrad;
+
+    /* Pose integrated along arcs, plant frame, heading wrapped to [-pi, pi). */
+    float x_mm, y_mm, heading_rad;
+
+    /* Last update's deltas. */
+    float last_d_mm, last_a_rad;
+} pl_odom;
+
+void pl_odom_init(pl_odom *o, uint8_t model, float wheelbase_mm);
+void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad);
+
+/* The window rule for one truncated reading r and a model prediction m (same unit). */
+float pl_odom_fuse_truncated(int16_t reading, float model);
+
+/* Create 1 reading (packets 19, 20) with the model prediction of the same interval
+ * (mm along the centre, degrees CCW), from the commanded wheel speeds.
+ * Updates totals and pose; returns nothing to reject (any int16 is possible). */
+void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
+                            float model_distance_mm, float model_angle_deg);
+
+/* Credit a modelled delta when a Create 1 reply was lost after the robot had already
+ * cleared its counters (garbage reply): better than losing the interval. */
+void pl_odom_credit(pl_odom *o, float d_mm, float a_rad);
+
+/* Create 2 reading (packets 43, 44). The first reading only sets the reference.
+ * Returns false (nothing changed) if a delta is implausibly large. */
+bool pl_odom_update_create2(pl_odom *o, uint16_t enc_left, uint16_t enc_right);
+/* Forget the encoder reference (after an OI restart the counts may jump). */
+void pl_odom_reset_reference(pl_odom *o);
+
+/* Signed 16-bit modular difference new - old: correct across the wrap both ways. */
+int16_t pl_odom_count_delta(uint16_t new_count, uint16_t old_count);
+
+/* Advance the pose by a distance along the centre and a heading change (exact arc). */
+void pl_odom_integrate(pl_odom *o, float d_mm, float dth_rad);
+
+float pl_wrap_pi(float a);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

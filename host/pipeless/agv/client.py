@@ -1,0 +1,559 @@
+"""The AGV client: handshake, telemetry, commands with ACK/NACK and retries, keep-alives.
+
+Step-driven (ARCHITECTURE rule 4): `client.step(now)` reads the transport, handles what
+arrived, resends what timed out and sends keep-alives. Nothing here sleeps or threads; the
+caller's loop (pipeless.session) calls step() every few milliseconds, on simulated or wall
+time alike.
+
+Exactly-once commands. The firmware re-ACKs, without re-executing, a command whose
+(seq, msg_id) equals the LAST command it executed. The client therefore
+  * resends a command with its SAME seq until it is answered (bounded, then a clear failure),
+  * keeps one command in flight at a time, and sends nothing else while it waits, so the
+    "last executed" the firmware remembers is always the one being retried. Its resends are
+    the keep-alive meanwhile (every `keepalive_moving` s while the robot moves),
+  * sends `sync_pings` PINGs (distinct seqs) right after the handshake. The firmware
+    remembers its last PL_CORE_DEDUP (4) executed (seq, msg_id); at most 4 of our PINGs can
+    hit old PING entries, so 8 put at least 4 fresh entries in and push every entry of an
+    earlier host session out: none of its seqs can make a new command look like a retry.
+Motions (MOVE, TURN, DOCK, UNDOCK) end with an EVENT carrying their seq. Should that EVENT
+be lost, telemetry that shows the robot no longer in the motion's state for `event_grace`
+seconds ends the command instead (marked `inferred`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict, deque
+from dataclasses import dataclass
+from typing import Any
+
+from ..link.base import LinkError, Transport
+from ..protocol import (MESSAGE_IDS, PARAMS, PROTOCOL_VERSION, Message, ProtocolError,
+                        StreamDecoder, VersionMismatch, encode_frame, enum_name)
+from .command import ACKED, DONE, FAILED, MOTION_END, NACKED, QUEUED, SENT, Command
+from .errors import AgvError, CommandError, HandshakeError, VersionError
+from .stats import LinkStats
+from .telemetry import Telemetry
+
+NEW, HANDSHAKE, SYNCING, READY, DEAD = "new", "handshake", "syncing", "ready", "dead"
+
+
+@dataclass(frozen=True)
+class Event:
+    """An EVENT from the AGV (motion ends, bumps, battery low, watchdog stop, boot...)."""
+
+    name: str
+    code: int
+    ref_seq: int
+    detail: int
+    received_at: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"event": self.name, "code": self.code, "ref_seq": self.ref_seq,
+                "detail": self.detail, "received_at": self.received_at}
+
+
+class AgvClient:
+    """Protocol client of one AGV over any Transport. See the module doc for the rules."""
+
+    def __init__(self, transport: Transport, name: str | None = None, *,
+                 handshake_timeout: float = 3.0, hello_interval: float = 0.25,
+                 initial_ack_timeout: float = 0.25, min_ack_timeout: float = 0.12,
+                 max_ack_timeout: float = 0.4, command_timeout: float = 4.0,
+                 max_attempts: int = 25, keepalive_moving: float = 0.12,
+                 keepalive_idle: float = 0.5, event_grace: float = 0.8,
+                 link_timeout: float = 2.0, sync_pings: int = 8, host_version: tuple[int, int] = PROTOCOL_VERSION
+                 ) -> None:
+        self.transport = transport
+        self.uri: str = getattr(transport, "uri", "?")
+        self.name = name or self.uri
+        self.handshake_timeout = handshake_timeout
+        self.hello_interval = hello_interval
+        self.initial_ack_timeout = initial_ack_timeout
+        self.min_ack_timeout = min_ack_timeout
+        self.max_ack_timeout = max_ack_timeout
+        self.command_timeout = command_timeout
+        self.max_attempts = max_attempts
+        self.keepalive_moving = keepalive_moving
+        self.keepalive_idle = keepalive_idle
+        self.event_grace = event_grace
+        self.link_timeout = link_timeout
+        self.host_version = host_version
+        self.sync_pings = sync_pings
+
+        self.state = NEW
+        self.error: AgvError | LinkError | None = None
+        self.info: dict[str, Any] | None = None
+        self.peer_version: tuple[int, int] | None = None
+        self.telemetry: Telemetry | None = None
+        self.events: deque[Event] = deque(maxlen=1000)
+        self.logs: deque[tuple[float, int, str]] = deque(maxlen=200)
+        self.params: dict[str, int] = {}
+        self.warnings: list[str] = []
+        self.stats = LinkStats()
+        self.now = 0.0
+
+        self._decoder = StreamDecoder()
+        self._seq = 0
+        self._queue: deque[Command] = deque()
+        self._inflight: Command | None = None
+        self._active: list[Command] = []        # acked motions waiting for their end
+        self._awaiting_param: list[Command] = []  # acked GET_PARAMs waiting for PARAM
+        self._sync: list[Command] = []             # the PINGs that flush the dedup memory
+        self._pings: OrderedDict[int, float] = OrderedDict()  # keep-alive seq -> sent at
+        self._driving = False
+        self._last_tx = -math.inf
+        self._last_rx: float | None = None
+        self._hello_started = 0.0
+        self._hello_last = -math.inf
+        self._hellos = 0
+        self._srtt: float | None = None
+        self._rttvar = 0.0
+
+    # ------------------------------------------------------------------ status
+    @property
+    def connected(self) -> bool:
+        """Handshake done (INFO received, versions compatible, first PING answered)."""
+        return self.state == READY
+
+    @property
+    def dead(self) -> bool:
+        return self.state == DEAD
+
+    @property
+    def link_up(self) -> bool:
+        """A valid frame arrived within `link_timeout` seconds."""
+        return self._last_rx is not None and self.now - self._last_rx <= self.link_timeout
+
+    @property
+    def ack_timeout(self) -> float:
+        """Current ACK timeout: smoothed RTT + 4 deviations, clamped (RFC 6298 style)."""
+        if self._srtt is None:
+            return self.initial_ack_timeout
+        return min(self.max_ack_timeout,
+                   max(self.min_ack_timeout, self._srtt + 4 * self._rttvar))
+
+    @property
+    def busy(self) -> bool:
+        """Commands are queued, in flight or running."""
+        return bool(self._queue or self._inflight or self._active or self._awaiting_param)
+
+    @property
+    def motion_active(self) -> bool:
+        t = self.telemetry
+        return bool(self._active) or self._driving or (t is not None and t.moving)
+
+    def check(self) -> None:
+        """Raise the error that killed this client, if any."""
+        if self.error is not None:
+            raise self.error
+
+    def pop_events(self) -> list[Event]:
+        out = list(self.events)
+        self.events.clear()
+        return out
+
+    # ---------------------------------------------------------------- commands
+    def drive(self, left_mm_s: float, right_mm_s: float) -> Command:
+        """Open-loop wheel speeds (mm/s). Keep-alives hold it; STOP or the watchdog ends it."""
+        cmd = self._command("DRIVE", left_mm_s=round(left_mm_s), right_mm_s=round(right_mm_s))
+        return cmd
+
+    def stop(self) -> Command:
+        """Stop any motion at once (and clear FAULT). Jumps ahead of queued commands."""
+        return self._command("STOP", _urgent=True)
+
+    def move(self, distance_mm: float, speed_mm_s: float = 100, accel_mm_s2: float = 0) -> Command:
+        """Closed-loop straight move on the robot's odometry; negative = backwards."""
+        return self._command("MOVE", distance_mm=round(distance_mm),
+                             speed_mm_s=round(abs(speed_mm_s)), accel_mm_s2=round(accel_mm_s2))
+
+    def turn(self, angle_rad: float, speed_mm_s: float = 100, accel_mm_s2: float = 0) -> Command:
+        """Closed-loop turn in place; positive = counter-clockwise (radians)."""
+        return self._command("TURN", angle_mrad=round(angle_rad * 1000),
+                             speed_mm_s=round(abs(speed_mm_s)), accel_mm_s2=round(accel_mm_s2))
+
+    def dock(self, speed_mm_s: float = 0, max_distance_mm: float = 0,
+             timeout_s: float = 0) -> Command:
+        """Line-following dock from the approach pose (0 = the firmware's parameter)."""
+        return self._command("DOCK", speed_mm_s=round(speed_mm_s),
+                             max_distance_mm=round(max_distance_mm),
+                             timeout_ms=round(timeout_s * 1000))
+
+    def undock(self, distance_mm: float = 0, speed_mm_s: float = 0) -> Command:
+        return self._command("UNDOCK", distance_mm=round(distance_mm), speed_mm_s=round(speed_mm_s))
+
+    def set_param(self, name: str, value: int) -> Command:
+        spec = _param_spec(name)
+        if not spec.min <= int(value) <= spec.max:
+            raise ValueError(f"parameter {spec.name} = {value} is outside {spec.min}..{spec.max}")
+        return self._command("SET_PARAM", param=spec.param_id, value=int(value))
+
+    def get_param(self, name: str) -> Command:
+        return self._command("GET_PARAM", param=_param_spec(name).param_id)
+
+    def set_pose(self, x_mm: float, y_mm: float, heading_rad: float) -> Command:
+        wrapped = (heading_rad + math.pi) % (2 * math.pi) - math.pi
+        return self._command("SET_POSE", x_mm=round(x_mm), y_mm=round(y_mm),
+                             heading_mrad=round(wrapped * 1000))
+
+    def _command(self, name: str, _urgent: bool = False, **fields: Any) -> Command:
+        if self.state == DEAD:
+            raise CommandError(f"{name} to {self.uri}: link is down: {self.error}")
+        try:
+            encode_frame(name, 0, **fields)   # validates ranges now, with a clear message
+        except ProtocolError as exc:
+            raise ValueError(f"{name} to {self.uri}: {exc}") from None
+        cmd = Command(name, fields, msg_id=MESSAGE_IDS[name], created_at=self.now, uri=self.uri)
+        if name == "DRIVE":
+            self._driving = bool(fields["left_mm_s"] or fields["right_mm_s"])
+        elif name == "STOP":
+            self._driving = False
+        if _urgent:
+            self._queue.appendleft(cmd)
+        else:
+            self._queue.append(cmd)
+        return cmd
+
+    # -------------------------------------------------------------------- step
+    def step(self, now: float) -> None:
+        """Do everything due at host time `now`. Never raises for link trouble: a fatal
+        problem (version mismatch, handshake timeout, port gone) sets `error` and `dead`."""
+        self.now = now
+        if self.stats.started_at is None:
+            self.stats.started_at = now
+        if self.state == DEAD:
+            return
+        try:
+            data = self.transport.read()
+            if data:
+                self.stats.bytes_in += len(data)
+                for item in self._decoder.feed(data):
+                    if isinstance(item, Message):
+                        self._on_message(item)
+                    else:
+                        self._on_decode_error(item)
+                    if self.state == DEAD:
+                        return
+            if self.state == NEW:
+                self.state = HANDSHAKE
+                self._hello_started = now
+            if self.state == HANDSHAKE:
+                self._service_handshake(now)
+            if self.state in (SYNCING, READY):
+                self._service_inflight(now)
+                self._service_waiting(now)
+                self._send_next(now)
+                self._keepalive(now)
+        except LinkError as exc:
+            self._die(exc)
+
+    def close(self) -> None:
+        try:
+            self.transport.close()
+        except LinkError:
+            pass
+        if self.state != DEAD:
+            self.state = DEAD
+
+    # --------------------------------------------------------------- internals
+    def _next_seq(self) -> int:
+        self._seq = self._seq % 255 + 1   # 1..255: ref_seq 0 means "no command"
+        return self._seq
+
+    def _send(self, name: str, seq: int, **fields: Any) -> None:
+        frame = encode_frame(name, seq, **fields)
+        self.transport.write(frame)
+        self.stats.frames_out += 1
+        self.stats.bytes_out += len(frame)
+        self._last_tx = self.now
+
+    def _die(self, exc: AgvError | LinkError) -> None:
+        self.error = exc
+        self.state = DEAD
+        for cmd in [self._inflight, *self._queue, *self._active, *self._awaiting_param]:
+            if cmd is not None and not cmd.finished:
+                self._finish(cmd, FAILED, error=f"link failed: {exc}")
+        self._inflight = None
+        self._queue.clear()
+        self._active.clear()
+        self._awaiting_param.clear()
+
+    def _finish(self, cmd: Command, status: str, **attrs: Any) -> None:
+        cmd.status = status
+        cmd.finished_at = self.now
+        for k, v in attrs.items():
+            setattr(cmd, k, v)
+        if status == FAILED:
+            self.stats.failures += 1
+
+    def _update_rtt(self, rtt: float) -> None:
+        self.stats.add_rtt(rtt)
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt, rtt / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt
+
+    # handshake ---------------------------------------------------------------
+    def _service_handshake(self, now: float) -> None:
+        if now - self._hello_started >= self.handshake_timeout:
+            self._die(self._handshake_failure())
+            return
+        if now - self._hello_last >= self.hello_interval:
+            self._send("HELLO", self._next_seq(), host_major=self.host_version[0],
+                       host_minor=self.host_version[1])
+            self._hello_last = now
+            self._hellos += 1
+
+    def _handshake_failure(self) -> AgvError:
+        if self.peer_version is not None:
+            return self._version_error(self.peer_version)
+        s = self.stats
+        if s.bytes_in == 0:
+            why = ("nothing at all came back: check that the robot is powered, the cable or "
+                   "radio, and the port")
+        elif s.frames_in == 0:
+            why = (f"{s.bytes_in} bytes came back but no valid frame "
+                   f"({s.crc_errors} CRC, {s.decode_errors} other errors): wrong baud rate, "
+                   f"or not pipeless firmware on the other end?")
+        else:
+            why = f"{s.frames_in} frames came back but no INFO"
+        foreign = getattr(self.transport, "dropped_datagrams", 0)
+        if foreign:
+            why += (f"; {foreign} datagrams from other addresses were dropped (last from "
+                    f"{getattr(self.transport, 'last_foreign_source', '?')}): is the robot's "
+                    f"address in the URI right?")
+        return HandshakeError(f"{self.uri}: no answer to HELLO within "
+                              f"{self.handshake_timeout:g} s ({self._hellos} sent); {why}")
+
+    def _version_error(self, peer: tuple[int, int]) -> VersionError:
+        host = self.host_version
+        return VersionError(
+            f"{self.uri}: protocol version mismatch: the AGV firmware speaks {peer[0]}.{peer[1]}, "
+            f"this host speaks {host[0]}.{host[1]}. Reflash the robot with this checkout's "
+            f"firmware: `make flash PORT={_flash_port(self.uri)}` (or use a pipeless host of "
+            f"protocol {peer[0]}.x).", peer=peer, host=host)
+
+    def _on_info(self, fields: dict[str, Any], version: tuple[int, int]) -> None:
+        peer = (fields.get("proto_major", version[0]), fields.get("proto_minor", version[1]))
+        self.peer_version = peer
+        if self.state != HANDSHAKE:
+            self.info = dict(fields)   # a late duplicate INFO: just refresh
+            return
+        if peer[0] != self.host_version[0]:
+            self._die(self._version_error(peer))
+            return
+        if peer[1] != self.host_version[1]:
+            self.warnings.append(
+                f"{self.uri}: firmware protocol {peer[0]}.{peer[1]}, host {self.host_version[0]}."
+                f"{self.host_version[1]}: compatible; fields new to one side read as zero")
+        self.info = dict(fields)
+        # Flush the firmware's memory of an earlier session's seqs (see the module doc).
+        self.state = SYNCING
+        self._sync = [Command("PING", {}, msg_id=MESSAGE_IDS["PING"], created_at=self.now,
+                              uri=self.uri) for _ in range(max(1, self.sync_pings))]
+        self._queue.extendleft(reversed(self._sync))
+
+    def _check_synced(self) -> None:
+        if self.state == SYNCING and all(c.finished for c in self._sync):
+            self.state = READY
+            self._sync = []
+
+    # receive -----------------------------------------------------------------
+    def _on_decode_error(self, err: ProtocolError) -> None:
+        if isinstance(err, VersionMismatch):
+            self.stats.version_errors += 1
+            self.peer_version = (err.peer_major, err.peer_minor)
+            if err.info is not None and self.state == HANDSHAKE:
+                self._on_info(err.info, self.peer_version)
+        elif err.code == "crc":
+            self.stats.crc_errors += 1
+        else:
+            self.stats.decode_errors += 1
+
+    def _on_message(self, msg: Message) -> None:
+        self.stats.frames_in += 1
+        self._last_rx = self.now
+        f = msg.fields
+        name = msg.name
+        if name == "TELEMETRY":
+            self._on_telemetry(msg)
+        elif name in ("ACK", "NACK"):
+            self._on_ack(f["ack_seq"], f["ack_id"], None if name == "ACK" else f["error"])
+        elif name == "EVENT":
+            self._on_event(f["code"], f["ref_seq"], f["detail"])
+        elif name == "PARAM":
+            self._on_param(f["param"], f["value"])
+        elif name == "INFO":
+            self._on_info(f, msg.version)
+        elif name == "LOG":
+            self.logs.append((self.now, f.get("level", 0), f.get("text", "")))
+
+    def _on_telemetry(self, msg: Message) -> None:
+        self.stats.telemetry += 1
+        state = enum_name("fw_state", msg.fields.get("fw_state", 0), "?")
+        self.telemetry = Telemetry(dict(msg.fields), self.now, msg.seq, state)
+        for cmd in list(self._active):
+            running_state = MOTION_END[cmd.name][1]
+            if state == running_state:
+                cmd._idle_since = None
+            elif cmd._idle_since is None:
+                cmd._idle_since = self.now
+
+    def _on_ack(self, seq: int, msg_id: int, error: int | None) -> None:
+        cmd = self._inflight
+        if cmd is not None and cmd.seq == seq and cmd.msg_id == msg_id:
+            self._inflight = None
+            if cmd.attempts == 1:
+                cmd.rtt = self.now - cmd.first_sent_at
+                self._update_rtt(cmd.rtt)
+            if error is not None:
+                self.stats.nacks += 1
+                self._finish(cmd, NACKED, error=enum_name("error", error, f"error {error}"))
+                self._check_synced()
+                return
+            cmd.acked_at = self.now
+            if cmd.status == DONE:       # its motion EVENT overtook the lost ACK
+                return
+            cmd.status = ACKED
+            if cmd.is_motion:
+                self._active.append(cmd)
+            elif cmd.wants_param and cmd.value is None:
+                self._awaiting_param.append(cmd)
+            else:
+                self._finish(cmd, DONE)
+                self._check_synced()
+            return
+        if msg_id == MESSAGE_IDS["PING"] and seq in self._pings:
+            self._update_rtt(self.now - self._pings.pop(seq))
+            return
+        self.stats.late_acks += 1   # a re-ACK of a retry already answered, or given up
+
+    def _on_event(self, code: int, ref_seq: int, detail: int) -> None:
+        self.stats.events += 1
+        name = enum_name("event", code, f"EVENT_{code}")
+        self.events.append(Event(name, code, ref_seq, detail, self.now))
+        if name == "BOOT":
+            # The firmware restarted: whatever it was doing is gone.
+            for cmd in list(self._active):
+                self._active.remove(cmd)
+                self._finish(cmd, FAILED, error="the AGV rebooted during the motion")
+            return
+        if not ref_seq:
+            return
+        for cmd in [*self._active, self._inflight]:
+            if cmd is not None and cmd.is_motion and cmd.seq == ref_seq:
+                if cmd in self._active:
+                    self._active.remove(cmd)
+                # If still in flight (ACK lost) it stays in flight until the re-ACK, so
+                # nothing else is sent that could make the firmware forget this seq.
+                self._finish(cmd, DONE, event=name, detail=detail)
+                if name == "DOCK_FAILED":
+                    cmd.error = enum_name("dock_fail", detail, f"reason {detail}")
+                return
+
+    def _on_param(self, param_id: int, value: int) -> None:
+        pname = enum_name("param", param_id, f"PARAM_{param_id}")
+        self.params[pname] = value
+        for cmd in [self._inflight, *self._awaiting_param]:
+            if cmd is not None and cmd.name in ("GET_PARAM", "SET_PARAM") \
+                    and cmd.fields["param"] == param_id and cmd.value is None:
+                cmd.value = value
+                if cmd in self._awaiting_param:
+                    self._awaiting_param.remove(cmd)
+                    self._finish(cmd, DONE)
+                # in flight: finished on its ACK (or the ACK's retry)
+                return
+
+    # send / timers -------------------------------------------------------------
+    def _send_next(self, now: float) -> None:
+        if self._inflight is not None or not self._queue:
+            return
+        cmd = self._queue.popleft()
+        cmd.seq = self._next_seq()
+        cmd.status = SENT
+        cmd.first_sent_at = now
+        self._transmit(cmd, now)
+        self.stats.commands += 1
+        self._inflight = cmd
+
+    def _transmit(self, cmd: Command, now: float) -> None:
+        self._send(cmd.name, cmd.seq, **cmd.fields)
+        cmd.attempts += 1
+        cmd.last_sent_at = now
+
+    def _service_inflight(self, now: float) -> None:
+        cmd = self._inflight
+        if cmd is None:
+            return
+        since = now - cmd.last_sent_at
+        timeout = self.ack_timeout
+        # While the robot moves, the resends are also the watchdog keep-alive.
+        interval = min(timeout, self.keepalive_moving) if self.motion_active else timeout
+        if since < interval:
+            return
+        if since >= timeout:
+            self.stats.ack_timeouts += 1
+        if cmd.attempts >= self.max_attempts or now - cmd.first_sent_at >= self.command_timeout:
+            self._inflight = None
+            if cmd.status == DONE:    # its end EVENT came, only the (re-)ACK never did
+                return
+            self._finish(cmd, FAILED, error=(
+                f"no ACK after {cmd.attempts} attempts in {now - cmd.first_sent_at:.2f} s "
+                f"(link lost or robot off?)"))
+            if self.state == SYNCING:
+                self._die(HandshakeError(f"{self.uri}: answered HELLO but not the first "
+                                         f"PING: {cmd.error}"))
+            return
+        self.stats.retries += 1
+        self._transmit(cmd, now)
+
+    def _service_waiting(self, now: float) -> None:
+        for cmd in list(self._active):
+            if cmd._idle_since is not None and now - cmd._idle_since >= self.event_grace:
+                self._active.remove(cmd)
+                self.stats.events_inferred += 1
+                t = self.telemetry
+                ok_state = {"DOCK": "DOCKED"}.get(cmd.name, "IDLE")
+                if t is not None and t.state == ok_state:
+                    self._finish(cmd, DONE, inferred=True)
+                else:
+                    self._finish(cmd, DONE, inferred=True,
+                                 event=f"ENDED_IN_{t.state if t else 'UNKNOWN'}")
+        for cmd in list(self._awaiting_param):
+            if now - cmd.acked_at >= 3 * self.ack_timeout:
+                # The PARAM answer was lost; asking again is harmless (a read), but needs a
+                # new seq, or the firmware would only re-ACK.
+                self._awaiting_param.remove(cmd)
+                cmd.status = QUEUED
+                self._queue.appendleft(cmd)
+        stale = [s for s, t in self._pings.items() if now - t > 2.0]
+        for s in stale:
+            del self._pings[s]
+            self.stats.ping_timeouts += 1
+
+    def _keepalive(self, now: float) -> None:
+        if self._inflight is not None or self._queue:
+            return
+        period = self.keepalive_moving if self.motion_active else self.keepalive_idle
+        if now - self._last_tx >= period:
+            seq = self._next_seq()
+            self._send("PING", seq)
+            self._pings[seq] = now
+            while len(self._pings) > 64:
+                self._pings.popitem(last=False)
+                self.stats.ping_timeouts += 1
+
+
+def _param_spec(name: str):
+    key = str(name).strip().upper()
+    if key not in PARAMS:
+        raise ValueError(f"unknown parameter {name!r}; known: {', '.join(sorted(PARAMS))}")
+    return PARAMS[key]
+
+
+def _flash_port(uri: str) -> str:
+    if uri.startswith("serial://") and "://" not in uri[len("serial://"):]:
+        return uri[len("serial://"):].split("?", 1)[0]
+    return "/dev/ttyACM0"

@@ -1,0 +1,311 @@
+"""`pipeless agv …`: talk to one AGV, real or simulated, by transport URI.
+
+Exit codes: 0 ok · 2 bad input · 3 link error (port, socket, URI) · 4 protocol version
+mismatch · 5 no handshake · 6 command refused, failed or timed out.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, Callable
+
+import click
+
+from ..agv import AgvClient, Telemetry, ops
+from ..agv.errors import CommandError, HandshakeError, VersionError
+from ..link import LinkError
+from .common import emit_json, fail
+
+
+def _agv_command(json_flag: bool = True):
+    """Shared arguments/options of every `agv` subcommand, and error → exit-code mapping."""
+    def wrap(fn: Callable) -> Callable:
+        @click.argument("uri")
+        @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil",
+                      show_default=True, help="sim:// only: the portable core (sil) or the "
+                      "real AVR image under simavr (avr).")
+        @click.option("--seed", type=int, default=0, show_default=True,
+                      help="sim:// only: random seed of the simulated plant.")
+        @click.option("--plant", type=click.Path(dir_okay=False), default=None,
+                      help="sim:// only: plant file (default examples/plants/default.yaml).")
+        @functools.wraps(fn)
+        def inner(uri: str, firmware: str, seed: int, plant: str | None, **kw: Any) -> None:
+            sim = {"firmware": firmware, "seed": seed, "plant": plant}
+            try:
+                fn(uri, sim, **kw)
+            except VersionError as exc:
+                fail(str(exc), 4)
+            except HandshakeError as exc:
+                fail(str(exc), 5)
+            except LinkError as exc:
+                fail(str(exc), 3)
+            except CommandError as exc:
+                fail(str(exc), 6)
+            except (ValueError, KeyError) as exc:
+                fail(str(exc).strip("'\""), 2)
+            except Exception as exc:  # noqa: BLE001 — a clear line, never a traceback
+                from ..session import SessionTimeout
+                from ..planning.plant import PlantError
+                if isinstance(exc, SessionTimeout):
+                    fail(f"{uri}: {exc}", 6)
+                if isinstance(exc, PlantError):
+                    fail(str(exc), 2)
+                raise
+        if json_flag:
+            inner = click.option("--json", "as_json", is_flag=True,
+                                 help="Print the result as JSON.")(inner)
+        return inner
+    return wrap
+
+
+@click.group()
+def agv() -> None:
+    """Talk to one AGV by URI (the same commands on sim://agv1 and on a serial port).
+
+    \b
+    URIs:  sim://agv1                         an AGV of the simulated default plant
+           serial:///dev/ttyUSB0?baud=57600   the robot's radio/USB serial port
+           serial://socket://HOST:PORT        a TCP serial bridge (rfc2217:// too)
+           udp://192.168.1.101:3202           an XBee Wi-Fi module
+    """
+
+
+def _print_result(title: str, r: dict[str, Any]) -> None:
+    status = "ok" if r.get("ok", True) else r.get("status", "failed")
+    line = f"{title}: {status}"
+    if r.get("event"):
+        line += f", {r['event']}"
+        if r.get("detail") is not None:
+            line += f" (detail {r['detail']})"
+    if r.get("inferred"):
+        line += " [end event lost; taken from telemetry]"
+    if r.get("duration_s") is not None:
+        line += f" in {r['duration_s']:.2f} s"
+    click.echo(line)
+    odo = r.get("odometry")
+    if odo:
+        click.echo(f"  robot odometry: {odo['distance_mm']} mm, {odo['angle_deg']}°, "
+                   f"state {odo['state']}")
+    _print_link(r)
+
+
+def _print_link(r: dict[str, Any]) -> None:
+    rtt = r.get("rtt_ms") or {}
+    st = r.get("stats") or {}
+    if rtt.get("samples"):
+        click.echo(f"  link: RTT {rtt['min']}/{rtt['mean']:.1f}/{rtt['max']} ms min/mean/max, "
+                   f"{st.get('frames_out')} frames out, {st.get('frames_in')} in, "
+                   f"{st.get('retries')} retries, {st.get('crc_errors')} CRC errors")
+
+
+@agv.command("info")
+@_agv_command()
+def info_cmd(uri: str, sim: dict, as_json: bool) -> None:
+    """Handshake and show firmware, protocol, robot id, model, battery and link RTT."""
+    r = ops.agv_info(uri, **sim)
+    if as_json:
+        emit_json(r)
+        return
+    click.echo(f"{r['name']}: pipeless firmware {r['firmware']}, protocol {r['protocol']} "
+               f"(host {r['host_protocol']})")
+    click.echo(f"  robot id {r['robot_id']}, {r['oi_model']}, capabilities: "
+               f"{', '.join(r['capabilities']) or 'none'}")
+    t = r.get("telemetry")
+    if t:
+        soc = "?" if t["soc_pct"] is None else f"{t['soc_pct']:.0f} %"
+        click.echo(f"  state {t['fw_state_name']}, OI mode {t['oi_mode']}, battery "
+                   f"{t['battery_mv'] / 1000:.2f} V {soc}, pose ({t['x_mm']}, {t['y_mm']}) mm "
+                   f"{t['heading_deg']}°")
+    for w in r["warnings"]:
+        click.echo(f"  warning: {w}")
+    _print_link(r)
+
+
+@agv.command("move")
+@_agv_command()
+@click.option("--distance", type=float, required=True, help="mm; negative = backwards.")
+@click.option("--speed", type=click.FloatRange(1, 500), default=100, show_default=True,
+              help="mm/s")
+@click.option("--accel", type=click.FloatRange(0, 2000), default=0, show_default=True,
+              help="mm/s²; 0 = the firmware's ACCEL_MM_S2.")
+def move_cmd(uri: str, sim: dict, as_json: bool, distance: float, speed: float,
+             accel: float) -> None:
+    """Closed-loop straight move on the robot's own odometry (waits for MOVE_DONE)."""
+    r = ops.agv_move(uri, distance, speed, accel, **sim)
+    emit_json(r) if as_json else _print_result(f"move {distance:g} mm at {speed:g} mm/s", r)
+
+
+@agv.command("turn")
+@_agv_command()
+@click.option("--angle", type=float, required=True, help="degrees, counter-clockwise positive.")
+@click.option("--speed", type=click.FloatRange(1, 500), default=100, show_default=True,
+              help="wheel speed, mm/s")
+@click.option("--accel", type=click.FloatRange(0, 2000), default=0, show_default=True,
+              help="mm/s²; 0 = the firmware's ACCEL_MM_S2.")
+def turn_cmd(uri: str, sim: dict, as_json: bool, angle: float, speed: float,
+             accel: float) -> None:
+    """Closed-loop turn in place (waits for TURN_DONE)."""
+    r = ops.agv_turn(uri, angle, speed, accel, **sim)
+    if as_json:
+        emit_json(r)
+        return
+    if r.get("event") == "TURN_DONE" and r.get("detail") is not None:
+        r = dict(r, detail=f"{math.degrees(r['detail'] / 1000):.1f}°")
+    _print_result(f"turn {angle:g}° at {speed:g} mm/s", r)
+
+
+@agv.command("drive")
+@_agv_command()
+@click.option("--left", type=click.FloatRange(-500, 500), required=True, help="mm/s")
+@click.option("--right", type=click.FloatRange(-500, 500), required=True, help="mm/s")
+@click.option("--for", "duration", type=click.FloatRange(0.01, 600), default=1.0,
+              show_default=True, help="seconds to drive before STOP.")
+def drive_cmd(uri: str, sim: dict, as_json: bool, left: float, right: float,
+              duration: float) -> None:
+    """Open-loop wheel speeds for --for seconds, then STOP."""
+    r = ops.agv_drive(uri, left, right, duration, **sim)
+    if as_json:
+        emit_json(r)
+        return
+    click.echo(f"drove left {left:g} / right {right:g} mm/s for {duration:g} s, stopped")
+    if r.get("odometry"):
+        o = r["odometry"]
+        click.echo(f"  robot odometry: {o['distance_mm']} mm, {o['angle_deg']}°, state {o['state']}")
+    _print_link(r)
+
+
+@agv.command("dock")
+@_agv_command()
+@click.option("--speed", type=click.FloatRange(0, 300), default=0, show_default=True,
+              help="mm/s; 0 = the firmware's DOCK_SPEED_MM_S.")
+def dock_cmd(uri: str, sim: dict, as_json: bool, speed: float) -> None:
+    """Line-following dock from a station's approach pose (waits for DOCKED)."""
+    r = ops.agv_dock(uri, speed, **sim)
+    emit_json(r) if as_json else _print_result("dock", r)
+
+
+@agv.command("undock")
+@_agv_command()
+@click.option("--distance", type=click.FloatRange(0, 2000), default=0, show_default=True,
+              help="mm to reverse; 0 = the firmware's UNDOCK_MM.")
+def undock_cmd(uri: str, sim: dict, as_json: bool, distance: float) -> None:
+    """Reverse out of a dock (waits for UNDOCKED)."""
+    r = ops.agv_undock(uri, distance, **sim)
+    emit_json(r) if as_json else _print_result("undock", r)
+
+
+@agv.command("param")
+@_agv_command()
+@click.argument("name")
+@click.argument("value", type=int, required=False)
+def param_cmd(uri: str, sim: dict, as_json: bool, name: str, value: int | None) -> None:
+    """Read firmware parameter NAME (e.g. WATCHDOG_MS), or set it to VALUE."""
+    r = ops.agv_param(uri, name, value, **sim)
+    if as_json:
+        emit_json(r)
+        return
+    was = "" if r["previous"] is None else f" (was {r['previous']})"
+    click.echo(f"{r['param']} = {r['value']}{was}  [default {r['default']}, "
+               f"range {r['min']}..{r['max']}]")
+
+
+_TELEMETRY_COLUMNS = [   # (key in Telemetry.as_dict(), heading, format)
+    ("t_ms", "t s", lambda v: f"{v / 1000:.1f}"), ("fw_state_name", "state", str),
+    ("distance_mm", "dist mm", str), ("x_mm", "x mm", str), ("y_mm", "y mm", str),
+    ("heading_deg", "hdg °", lambda v: f"{v:.1f}"), ("battery_mv", "V", lambda v: f"{v / 1000:.2f}"),
+    ("current_ma", "mA", str), ("soc_pct", "SoC %", lambda v: f"{v:.0f}"),
+    ("bumps_drops", "bump", lambda v: f"{v:#04x}"), ("cliffs", "cliff L/FL/FR/R", str),
+    ("oi_mode", "OI", str),
+]
+
+
+def _telemetry_row(d: dict) -> list[str]:
+    d = dict(d, cliffs="/".join(str(d[k]) for k in ("cliff_left", "cliff_front_left",
+                                                     "cliff_front_right", "cliff_right")))
+    return ["" if d.get(k) is None else fmt(d[k]) for k, _, fmt in _TELEMETRY_COLUMNS]
+
+
+@agv.command("telemetry")
+@_agv_command()
+@click.option("--count", type=click.IntRange(0), default=10, show_default=True,
+              help="frames to show; 0 = until Ctrl-C.")
+def telemetry_cmd(uri: str, sim: dict, as_json: bool, count: int) -> None:
+    """Show the AGV's telemetry live (a table refreshed at every frame, 5 per second)."""
+    if as_json:
+        if count == 0:
+            raise ValueError("--json needs a finite --count")
+        samples: list[dict] = []
+        r = ops.stream_telemetry(uri, count, lambda t, c: samples.append(t.as_dict()),
+                                 realtime=False, **sim)
+        emit_json({"uri": uri, "telemetry": samples, "rtt_ms": r["rtt_ms"],
+                   "stats": r["stats"]})
+        return
+    from rich.console import Console
+    from rich.live import Live
+    from rich.table import Table
+
+    rows: list[dict] = []
+
+    def table() -> Table:
+        tb = Table(title=f"telemetry {uri}", show_lines=False)
+        for _, head, _ in _TELEMETRY_COLUMNS:
+            tb.add_column(head, justify="right", no_wrap=True)
+        for d in rows[-15:]:
+            tb.add_row(*_telemetry_row(d))
+        return tb
+
+    with Live(table(), console=Console(width=max(Console().width, 120)),
+              refresh_per_second=8) as live:
+        def show(t: Telemetry, c: AgvClient) -> None:
+            rows.append(t.as_dict())
+            live.update(table())
+        try:
+            r = ops.stream_telemetry(uri, count, show, realtime=True, **sim)
+        except KeyboardInterrupt:
+            return
+    click.echo()
+    _print_link(r)
+
+
+@agv.command("link")
+@click.argument("uris", nargs=-1, required=True)
+@click.option("--for", "duration", type=click.FloatRange(0.1, 3600), default=10.0,
+              show_default=True, help="seconds to run.")
+@click.option("--idle", is_flag=True, help="Do not move (default: ±200 mm moves back and forth).")
+@click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil", show_default=True,
+              help="sim:// only: firmware target.")
+@click.option("--seed", type=int, default=0, show_default=True, help="sim:// only.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+def link_cmd(uris: tuple[str, ...], duration: float, idle: bool, firmware: str, seed: int,
+             as_json: bool) -> None:
+    """Measure the radio budget: bytes/s, frames/s and RTT per AGV over --for seconds.
+
+    Several URIs run together (e.g. sim://agv1 sim://agv2 sim://agv3 sim://agv4).
+    """
+    try:
+        r = ops.link_budget(list(uris), duration, not idle, firmware=firmware, seed=seed)
+    except VersionError as exc:
+        fail(str(exc), 4)
+    except HandshakeError as exc:
+        fail(str(exc), 5)
+    except LinkError as exc:
+        fail(str(exc), 3)
+    except (CommandError, ValueError) as exc:
+        fail(str(exc), 6 if isinstance(exc, CommandError) else 2)
+    if as_json:
+        emit_json(r)
+        return
+    click.echo(f"{len(r['agvs'])} AGV(s), {r['duration_s']:.1f} s, "
+               f"{'idle' if idle else 'moving'}:")
+    for n, p in r["agvs"].items():
+        rtt = p["rtt_ms"]
+        click.echo(f"  {n}: in {p['bytes_in_per_s']} B/s ({p['frames_in_per_s']} frames/s), "
+                   f"out {p['bytes_out_per_s']} B/s ({p['frames_out_per_s']} frames/s), "
+                   f"RTT {rtt['min']}/{rtt['mean']:.1f}/{rtt['max']} ms, "
+                   f"{p['stats']['retries']} retries")
+    click.echo(f"  total {r['total_bytes_per_s']} B/s = {r['share_of_57600_baud_pct']} % of "
+               f"one 57600 baud line")
+
+
+COMMANDS = [agv]

@@ -1,0 +1,69 @@
+"""`pipeless bench firmware`: timing, stack and UART figures of the real Mega image
+running under simavr (build/libpipeless_avrsim.so) on a one-AGV simulated plant."""
+
+from __future__ import annotations
+
+import click
+
+from .bench import bench
+from .common import emit_json, fail
+
+KEYS = ("poll_ms_mean", "poll_jitter_ms", "cmd_latency_ms_p99", "loop_ms_max",
+        "stack_free_bytes", "uart_drops")
+TARGETS = {
+    "poll_ms_mean": "200 ± 1",
+    "poll_jitter_ms": "≤ 1",
+    "cmd_latency_ms_p99": "≤ 5",
+    "loop_ms_max": "",
+    "stack_free_bytes": "≥ 1024",
+    "uart_drops": "0",
+}
+
+
+@bench.command("firmware")
+@click.option("--seconds", default=20.0, show_default=True, type=click.FloatRange(1.0, 600.0),
+              help="Simulated seconds of DRIVE commands (every 100 ms) to measure over.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Simulator seed.")
+@click.option("--plant", "plant_path", default=None, type=click.Path(dir_okay=False),
+              help="Plant file (default: examples/plants/default.yaml); its first AGV is used.")
+@click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
+@click.option("--all", "show_all", is_flag=True, help="With --json: include context figures.")
+def bench_firmware_cmd(seconds: float, seed: int, plant_path: str | None, as_json: bool,
+                       show_all: bool) -> None:
+    """Emulate the flashed image (simavr, 16 MHz) and measure: OI poll period and
+    jitter (UART1 byte timestamps), latency from a host frame's last byte to the drive
+    command it causes, worst-case main-loop time, untouched stack (painted at boot),
+    and bytes lost on either UART at 57600 baud with telemetry at 5 Hz."""
+    from ..planning.plant import PlantError, load_plant
+    from ..sim import FirmwareError
+    from ..sim.avr import AvrSimError, bench_firmware
+
+    try:
+        plant = load_plant(plant_path) if plant_path else load_plant()
+    except (PlantError, OSError) as exc:
+        fail(f"plant file {plant_path}: {exc}")
+    if as_json:
+        progress = None
+        bar_ctx = None
+    else:
+        bar_ctx = click.progressbar(length=int(seconds / 0.1), label="emulating", file=None)
+        bar = bar_ctx.__enter__()
+        progress = lambda i, n: bar.update(1)  # noqa: E731
+    try:
+        result = bench_firmware(seconds=seconds, seed=seed, plant=plant, progress=progress)
+    except (AvrSimError, FirmwareError) as exc:
+        fail(str(exc))
+    finally:
+        if bar_ctx is not None:
+            bar_ctx.__exit__(None, None, None)
+    d = result.as_dict()
+    if as_json:
+        emit_json(d if show_all else {k: d[k] for k in KEYS})
+        return
+    for k in KEYS:
+        click.echo(f"{k:20s} {d[k]!s:>10}   target {TARGETS[k]}")
+    click.echo(f"(polls {d['polls']}, commands {d['commands']}, telemetry {d['telemetry_hz']} Hz, "
+               f"stack free by SP {d['stack_free_sp']} B, bad frames {d['bad_frames']}, "
+               f"OI errors {d['oi_errors']})")
+    click.echo(f"{d['sim_seconds']} simulated s in {d['wall_seconds']} s wall "
+               f"({d['wall_per_sim_second']} s per emulated second)")

@@ -1,0 +1,44 @@
+"""SE(2) helpers on plain (x, y, theta) tuples: composition, inverse, angle wrapping.
+
+Kept as tuples (not Pose) because the estimator and controllers do many of these per step.
+"""
+
+from __future__ import annotations
+
+import math
+
+Pose2 = tuple[float, float, float]
+
+
+def wrap(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def compose(a: Pose2, b: Pose2) -> Pose2:
+    """a ∘ b: pose b expressed in frame a, mapped to a's parent frame."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2]))
+
+
+def inverse(a: Pose2) -> Pose2:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], wrap(-a[2]))
+
+
+def relative(a: Pose2, b: Pose2) -> Pose2:
+    """b expressed in the frame of a (a⁻¹ ∘ b)."""
+    return compose(inverse(a), b)
+
+
+def interpolate(a: Pose2, b: Pose2, f: float) -> Pose2:
+    return (a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, wrap(a[2] + wrap(b[2] - a[2]) * f))
+
+
+def distance(a, b) -> float:
+    return math.hypot(b[0] - a[0], b[1] - a[1])
+
+
+def pose_error(actual: Pose2, target: Pose2) -> tuple[float, float]:
+    """(position error mm, absolute heading error rad)."""
+    return distance(actual, target), abs(wrap(actual[2] - target[2]))

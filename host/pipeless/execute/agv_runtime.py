@@ -1,0 +1,133 @@
+"""One physical AGV as the executor sees it: its client, pose estimate and wheel commands.
+
+Wheel commands are DRIVE frames. The AGV client keeps one command in flight at a time, so
+DRIVEs are never queued behind each other: a new one is sent only when the previous one is
+answered, and it always carries the newest wanted speeds (stale speeds are never replayed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+from ..agv import AgvClient, Command
+from ..control import EstimatorConfig, FirmwareClock, PoseEstimator, WheelLimiter
+from ..control.geometry import Pose2
+
+WHEELBASE_MM = {"create1": 258.0, "create2": 235.0}
+
+
+@dataclass
+class AgvRuntime:
+    name: str
+    robot_id: int
+    model: str
+    client: AgvClient
+    limits_speed: float = 200.0
+    limits_accel: float = 200.0
+    on_command: Callable[[str, str, dict], None] | None = None  # (agv, command, fields)
+    initial_pose: Pose2 | None = None
+
+    def __post_init__(self) -> None:
+        wb = WHEELBASE_MM.get(self.model, 258.0)
+        self.est = PoseEstimator(EstimatorConfig(wheelbase_mm=wb), initial=self.initial_pose)
+        self.limiter = WheelLimiter(wb, self.limits_speed, self.limits_accel)
+        self.fwclock = FirmwareClock()
+        self._want: tuple[int, int] = (0, 0)
+        self._sent: tuple[int, int] = (0, 0)
+        self._drive: Command | None = None
+        self._last_tel_seq: object = None
+        self.telemetry_count = 0
+        self.battery: list[tuple[float, float]] = []  # (t, percent) samples
+        self.events: list = []
+        self.dead_since: float | None = None
+        self.docked_at: str | None = None
+
+    # -- inputs ---------------------------------------------------------------------------
+    def ingest(self, now: float) -> list:
+        """Feed new telemetry to the estimator; return the AGV events that arrived."""
+        tel = self.client.telemetry
+        if tel is not None and (tel.received_at, tel.seq) != self._last_tel_seq:
+            self._last_tel_seq = (tel.received_at, tel.seq)
+            self.telemetry_count += 1
+            t_host = self.fwclock.to_host(int(tel.t_ms), tel.received_at)
+            x, y, th = tel.pose
+            self.est.on_odometry(t_host, x, y, th)
+            soc = tel.soc_pct
+            if soc is not None and (not self.battery or now - self.battery[-1][0] >= 1.0):
+                self.battery.append((now, soc))
+        evs = self.client.pop_events()
+        self.events.extend(evs)
+        if self.client.dead or not self.link_ok(now):
+            if self.dead_since is None:
+                self.dead_since = now
+        else:
+            self.dead_since = None
+        return evs
+
+    def link_ok(self, now: float) -> bool:
+        return self.client.connected and self.client.link_up
+
+    @property
+    def battery_pct(self) -> float | None:
+        tel = self.client.telemetry
+        return None if tel is None else tel.soc_pct
+
+    @property
+    def fw_state(self) -> str:
+        tel = self.client.telemetry
+        return "?" if tel is None else tel.state
+
+    def pose(self, now: float) -> Pose2 | None:
+        return self.est.pose(now)
+
+    # -- wheel commands -------------------------------------------------------------------
+    def drive(self, now: float, left: float, right: float) -> None:
+        self._want = (int(round(left)), int(round(right)))
+        self.est.on_command(now, left, right)
+        self._flush(now)
+
+    def _flush(self, now: float) -> None:
+        if self._drive is not None and not self._drive.finished:
+            return
+        if self._want == self._sent and self._drive is not None and self._drive.ok:
+            return
+        if not self.client.connected:
+            return
+        self._drive = self.client.drive(*self._want)
+        self._sent = self._want
+        if self.on_command:
+            self.on_command(self.name, "DRIVE", {"left": self._want[0], "right": self._want[1]})
+
+    def service(self, now: float) -> None:
+        """Resend the wanted speeds once the previous DRIVE is answered (called every tick)."""
+        if self._want != self._sent or (self._drive is not None and self._drive.finished
+                                         and not self._drive.ok):
+            self._flush(now)
+
+    def halt(self, now: float) -> None:
+        """Wheels to zero through the limiter's state as well (the next move starts at rest)."""
+        self.limiter.reset()
+        self.drive(now, 0, 0)
+
+    @property
+    def wheels_idle(self) -> bool:
+        return self._want == (0, 0) and self._sent == (0, 0)
+
+    def command(self, name: str, **kw) -> Command:
+        """A firmware motion or other command (DOCK, UNDOCK, STOP, SET_PARAM …), journaled."""
+        fn = getattr(self.client, name.lower())
+        cmd = fn(**kw)
+        if name in ("DOCK", "UNDOCK", "STOP", "MOVE", "TURN"):
+            self._want = self._sent = (0, 0)
+            self.limiter.reset()
+        if self.on_command:
+            self.on_command(self.name, name, dict(kw))
+        return cmd
+
+
+def ground_truth_error(truth: Pose2, target: Pose2) -> tuple[float, float]:
+    d = math.hypot(truth[0] - target[0], truth[1] - target[1])
+    h = abs((truth[2] - target[2] + math.pi) % (2 * math.pi) - math.pi)
+    return d, h

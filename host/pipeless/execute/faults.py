@@ -1,0 +1,115 @@
+"""The `--faults` option: radio-loss=0.05,latency=100ms,jitter=50ms,camera-drop=0.02,...
+
+Keys:
+  radio-loss=P        frame loss probability on every AGV link (both directions), 0..1
+  latency=D           one-way radio latency added on every link (ms or s suffix)
+  jitter=D            radio jitter (uniform ± jitter, as the radio model defines it)
+  camera-drop=P       probability that a camera frame is lost, 0..1
+  kill-link=AGV@T     the link of AGV dies at plant time T (s): the firmware watchdog must
+                      stop it and the others must wait; the run then ends, resumable
+  station-fail=DEV    the PLC device DEV (number) fails when commanded (sim stations)
+  station-stuck=DEV   the PLC device never reports completion (host timeout)
+  dock-fail=AGV@N     (sim) AGV's first N dock attempts are made to fail by nudging it off
+                      the lane; exercises the bounded dock retries
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+class FaultSpecError(ValueError):
+    pass
+
+
+@dataclass
+class FaultSpec:
+    radio_loss: float = 0.0
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+    camera_drop: float = 0.0
+    kill_link: list[tuple[str, float]] = field(default_factory=list)
+    station_faults: dict = field(default_factory=dict)
+    dock_fail: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def any(self) -> bool:
+        return bool(self.radio_loss or self.latency_s or self.jitter_s or self.camera_drop
+                    or self.kill_link or self.station_faults or self.dock_fail)
+
+    def as_dict(self) -> dict:
+        return {"radio_loss": self.radio_loss, "latency_s": self.latency_s,
+                "jitter_s": self.jitter_s, "camera_drop": self.camera_drop,
+                "kill_link": [list(k) for k in self.kill_link],
+                "station_faults": {str(k): v for k, v in self.station_faults.items()},
+                "dock_fail": dict(self.dock_fail)}
+
+
+def _duration(key: str, text: str) -> float:
+    t = text.strip().lower()
+    try:
+        if t.endswith("ms"):
+            return float(t[:-2]) / 1000.0
+        if t.endswith("s"):
+            return float(t[:-1])
+        return float(t) / 1000.0  # bare numbers are milliseconds, like the examples
+    except ValueError:
+        raise FaultSpecError(f"--faults {key}={text}: not a duration (e.g. 100ms, 0.1s)") from None
+
+
+def _prob(key: str, text: str) -> float:
+    try:
+        p = float(text)
+    except ValueError:
+        raise FaultSpecError(f"--faults {key}={text}: not a number") from None
+    if not 0.0 <= p <= 1.0:
+        raise FaultSpecError(f"--faults {key}={text}: must be between 0 and 1")
+    return p
+
+
+def _at(key: str, text: str) -> tuple[str, float]:
+    name, sep, when = text.partition("@")
+    if not sep or not name:
+        raise FaultSpecError(f"--faults {key}={text}: expected AGV@SECONDS, e.g. agv2@120")
+    try:
+        return name, float(when.rstrip("s"))
+    except ValueError:
+        raise FaultSpecError(f"--faults {key}={text}: {when!r} is not a time in seconds") from None
+
+
+def parse_faults(spec: str | None) -> FaultSpec:
+    fs = FaultSpec()
+    if not spec:
+        return fs
+    for item in spec.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise FaultSpecError(f"--faults: {item!r} is not KEY=VALUE")
+        key = key.strip().lower()
+        if key == "radio-loss":
+            fs.radio_loss = _prob(key, value)
+        elif key == "latency":
+            fs.latency_s = _duration(key, value)
+        elif key == "jitter":
+            fs.jitter_s = _duration(key, value)
+        elif key == "camera-drop":
+            fs.camera_drop = _prob(key, value)
+        elif key == "kill-link":
+            fs.kill_link.append(_at(key, value))
+        elif key in ("station-fail", "station-stuck"):
+            try:
+                dev = int(value)
+            except ValueError:
+                raise FaultSpecError(f"--faults {key}={value}: expected a PLC device number") from None
+            fs.station_faults[dev] = "fail" if key == "station-fail" else "stuck"
+        elif key == "dock-fail":
+            name, n = _at(key, value)
+            fs.dock_fail[name] = int(n)
+        else:
+            raise FaultSpecError(
+                f"--faults: unknown fault {key!r}; known: radio-loss, latency, jitter, camera-drop, "
+                f"kill-link, station-fail, station-stuck, dock-fail")
+    return fs

@@ -1,0 +1,225 @@
+"""Schema check of a plant file, run by load_plant before anything is built from it.
+
+Every mistake is collected with its file, line and column (see yamlcheck.Problems); the
+keys and their meaning are documented in examples/plants/default.yaml.
+"""
+
+from __future__ import annotations
+
+from .yamlcheck import (Problems, check_keys, is_number, need_list, need_mapping, need_number,
+                        need_text, type_name)
+
+STATION_TYPES = ("storage", "mixing", "filling", "charging")
+TOP_REQUIRED = {"floor", "stations", "agvs"}
+TOP_OPTIONAL = {"name", "limits", "lane_defaults", "hardening_s", "battery", "obstacles", "camera",
+                "stations_driver", "travel_times", "planning", "description"}
+LIMIT_KEYS = {"speed_mm_s", "accel_mm_s2", "turn_rate_deg_s", "footprint_mm", "safety_margin_mm"}
+LANE_KEYS = {"lane_mm", "tape_offset_mm", "tape_width_mm"}
+STATION_KEYS = {"name", "type", "approach", "colours", "capacity", "times"} | LANE_KEYS
+TIMES_REQUIRED = {"storage": {"pickup", "pickup_docked", "dropoff"}, "mixing": {"mix"},
+                  "filling": {"per_100ml"}, "charging": set()}
+PLANNING_KEYS = {"travel_slack", "travel_extra_s", "dock_speed_mm_s", "dock_s", "exchange_s", "clear_s", "grid_mm"}
+BATTERY_KEYS = {"capacity_mah", "exchange_below_pct", "moving_ma", "idle_ma"}
+AGV_KEYS = {"name", "robot_id", "model", "uri", "start", "start_docked", "spare", "battery_pct", "park"}
+HOME = "home"  # travel_times place meaning "an AGV's start/parking pose"
+
+
+def validate_plant_doc(doc, pr: Problems) -> None:
+    """Add every problem of a parsed plant document to `pr`."""
+    if not need_mapping(pr, doc, (), "a plant file"):
+        return
+    check_keys(pr, doc, (), TOP_REQUIRED, TOP_OPTIONAL, "the plant")
+    if "name" in doc:
+        need_text(pr, doc["name"], ("name",), "the plant name")
+    floor = _floor(pr, doc.get("floor")) if "floor" in doc else None
+    _numbers_section(pr, doc, "limits", LIMIT_KEYS, positive=True)
+    _numbers_section(pr, doc, "lane_defaults", LANE_KEYS | {"dock_speed_mm_s"}, positive=True)
+    _numbers_section(pr, doc, "planning", PLANNING_KEYS, positive=False)
+    _numbers_section(pr, doc, "battery", BATTERY_KEYS, positive=False)
+    bat = doc.get("battery")
+    if isinstance(bat, dict) and is_number(bat.get("exchange_below_pct")):
+        need_number(pr, bat["exchange_below_pct"], ("battery", "exchange_below_pct"), "battery.exchange_below_pct", 0, maximum=100)
+    if "hardening_s" in doc:
+        need_number(pr, doc["hardening_s"], ("hardening_s",), "hardening_s", minimum=0)
+    names = _stations(pr, doc.get("stations"), floor) if "stations" in doc else {}
+    _agvs(pr, doc.get("agvs"), floor, names) if "agvs" in doc else None
+    if doc.get("obstacles") is not None:
+        _obstacles(pr, doc["obstacles"])
+    if doc.get("travel_times") is not None:
+        _travel_times(pr, doc["travel_times"], names)
+
+
+def _numbers_section(pr, doc, key, allowed, positive):
+    if key not in doc:
+        return
+    sec = doc[key]
+    if not need_mapping(pr, sec, (key,), key):
+        return
+    check_keys(pr, sec, (key,), set(), allowed, key)
+    for k, v in sec.items():
+        if k in allowed:
+            need_number(pr, v, (key, k), f"{key}.{k}", minimum=0, strict=positive)
+
+
+def _floor(pr, f):
+    if not need_mapping(pr, f, ("floor",), "floor"):
+        return None
+    keys = {"x_min", "x_max", "y_min", "y_max"}
+    check_keys(pr, f, ("floor",), keys, set(), "floor")
+    if not all(k in f and need_number(pr, f[k], ("floor", k), f"floor.{k}") for k in sorted(keys)):
+        return None
+    if f["x_min"] >= f["x_max"]:
+        pr.add(("floor", "x_max"), f"floor.x_max ({f['x_max']:g}) must be greater than x_min ({f['x_min']:g})")
+        return None
+    if f["y_min"] >= f["y_max"]:
+        pr.add(("floor", "y_max"), f"floor.y_max ({f['y_max']:g}) must be greater than y_min ({f['y_min']:g})")
+        return None
+    return (f["x_min"], f["x_max"], f["y_min"], f["y_max"])
+
+
+def _pose(pr, v, path, what, floor) -> bool:
+    if not isinstance(v, list) or len(v) != 3:
+        pr.add(path, f"{what} must be [x_mm, y_mm, heading_deg], got {type_name(v)} {v!r}")
+        return False
+    if not all(need_number(pr, c, path + (i,), f"{what}[{i}]") for i, c in enumerate(v)):
+        return False
+    if floor and not (floor[0] <= v[0] <= floor[1] and floor[2] <= v[1] <= floor[3]):
+        pr.add(path, f"{what} ({v[0]:g}, {v[1]:g}) lies outside the floor x {floor[0]:g}…{floor[1]:g}, y {floor[2]:g}…{floor[3]:g}")
+        return False
+    return True
+
+
+def _stations(pr, sts, floor) -> dict[str, str]:
+    names: dict[str, str] = {}
+    if not need_list(pr, sts, ("stations",), "stations"):
+        return names
+    for i, s in enumerate(sts):
+        path = ("stations", i)
+        if not need_mapping(pr, s, path, f"station {i + 1}"):
+            continue
+        check_keys(pr, s, path, {"name", "type", "approach"}, STATION_KEYS - {"name", "type", "approach"}, f"station {i + 1}")
+        name = s.get("name")
+        if "name" in s and need_text(pr, name, path + ("name",), "a station name"):
+            if name in names:
+                pr.add(path + ("name",), f"station name {name!r} is used twice; names must be unique")
+        typ = s.get("type")
+        if "type" in s and typ not in STATION_TYPES:
+            pr.add(path + ("type",), f"station type must be one of {', '.join(STATION_TYPES)}, got {typ!r}")
+            typ = None
+        if isinstance(name, str) and typ:
+            names[name] = typ
+        if "approach" in s:
+            _pose(pr, s["approach"], path + ("approach",), f"station {name!r} approach", floor)
+        for k in sorted(LANE_KEYS):
+            if k in s:
+                need_number(pr, s[k], path + (k,), f"{k} of station {name!r}", minimum=0, strict=True)
+        if typ == "filling":
+            cols = s.get("colours")
+            if cols is None:
+                pr.add(path, f"filling station {name!r} needs 'colours' (a list of colour names)")
+            elif need_list(pr, cols, path + ("colours",), f"colours of station {name!r}"):
+                for k, c in enumerate(cols):
+                    need_text(pr, c, path + ("colours", k), "a colour")
+        elif "colours" in s:
+            pr.add(path + ("colours",), f"only filling stations have colours; {name!r} is a {typ} station", key=True)
+        if typ == "storage":
+            if "capacity" not in s:
+                pr.add(path, f"storage station {name!r} needs 'capacity' (how many vessels it holds)")
+            else:
+                need_number(pr, s["capacity"], path + ("capacity",), "storage capacity", minimum=1, integer=True)
+        times = s.get("times")
+        if typ in TIMES_REQUIRED:
+            req = TIMES_REQUIRED[typ]
+            if times is None:
+                if req:
+                    pr.add(path, f"{typ} station {name!r} needs 'times' with {', '.join(sorted(req))} (seconds)")
+            elif need_mapping(pr, times, path + ("times",), f"times of station {name!r}"):
+                for k in sorted(req - set(times)):
+                    pr.add(path + ("times",), f"times of {typ} station {name!r} are missing {k!r} (seconds)")
+                for k, v in times.items():
+                    need_number(pr, v, path + ("times", k), f"time {k!r} of station {name!r}", minimum=0)
+    for typ, lo in (("storage", 1), ("mixing", 1), ("filling", 1)):
+        n = sum(1 for t in names.values() if t == typ)
+        if n < lo:
+            pr.add(("stations",), f"the plant needs at least one {typ} station")
+        if typ in ("storage", "mixing") and n > 1:
+            pr.add(("stations",), f"the plant may have only one {typ} station, found {n}")
+    return names
+
+
+def _agvs(pr, agvs, floor, stations: dict[str, str]) -> None:
+    if not need_list(pr, agvs, ("agvs",), "agvs"):
+        return
+    names: set = set()
+    ids: set = set()
+    for i, a in enumerate(agvs):
+        path = ("agvs", i)
+        if not need_mapping(pr, a, path, f"AGV {i + 1}"):
+            continue
+        check_keys(pr, a, path, {"name", "robot_id"}, AGV_KEYS - {"name", "robot_id"}, f"AGV {i + 1}")
+        name = a.get("name")
+        if "name" in a and need_text(pr, name, path + ("name",), "an AGV name"):
+            if name in names:
+                pr.add(path + ("name",), f"AGV name {name!r} is used twice; names must be unique")
+            names.add(name)
+        if "robot_id" in a and need_number(pr, a["robot_id"], path + ("robot_id",), "robot_id", minimum=0, maximum=255, integer=True):
+            if a["robot_id"] in ids:
+                pr.add(path + ("robot_id",), f"robot_id {a['robot_id']} is used twice")
+            ids.add(a["robot_id"])
+        if "model" in a and a["model"] not in ("create1", "create2"):
+            pr.add(path + ("model",), f"model must be create1 or create2, got {a['model']!r}")
+        if "uri" in a and not (isinstance(a["uri"], str) and "://" in a["uri"]):
+            pr.add(path + ("uri",), f"uri must look like sim://NAME, serial:///dev/… or udp://HOST:PORT, got {a['uri']!r}")
+        if "start" in a and "start_docked" in a:
+            pr.add(path + ("start_docked",), "give either start or start_docked, not both", key=True)
+        if "start" in a:
+            _pose(pr, a["start"], path + ("start",), f"start of AGV {name!r}", floor)
+        elif "start_docked" in a:
+            sd = a["start_docked"]
+            if sd not in stations:
+                pr.add(path + ("start_docked",), f"start_docked names no station of this plant: {sd!r}; expected one of: {', '.join(sorted(stations))}")
+        else:
+            pr.add(path, f"AGV {name!r} needs 'start' [x, y, heading] or 'start_docked' (a station name)")
+        if "park" in a:
+            _pose(pr, a["park"], path + ("park",), f"park of AGV {name!r}", floor)
+        if "spare" in a and not isinstance(a["spare"], bool):
+            pr.add(path + ("spare",), f"spare must be true or false, got {a['spare']!r}")
+        if "battery_pct" in a:
+            need_number(pr, a["battery_pct"], path + ("battery_pct",), "battery_pct", minimum=0, maximum=100)
+
+
+def _obstacles(pr, obs) -> None:
+    if not need_list(pr, obs, ("obstacles",), "obstacles", nonempty=False):
+        return
+    keys = {"x_min", "x_max", "y_min", "y_max"}
+    for i, o in enumerate(obs):
+        path = ("obstacles", i)
+        if not need_mapping(pr, o, path, f"obstacle {i + 1}"):
+            continue
+        check_keys(pr, o, path, keys, set(), f"obstacle {i + 1}")
+        if all(k in o and need_number(pr, o[k], path + (k,), f"obstacle {i + 1} {k}") for k in sorted(keys)):
+            if o["x_min"] >= o["x_max"] or o["y_min"] >= o["y_max"]:
+                pr.add(path, f"obstacle {i + 1} must have x_min < x_max and y_min < y_max")
+
+
+def _travel_times(pr, tt, stations: dict[str, str]) -> None:
+    """travel_times: {from: {to: seconds}}; either direction may be given (symmetric)."""
+    if not need_mapping(pr, tt, ("travel_times",), "travel_times"):
+        return
+    places = set(stations) | {HOME}
+    for a, row in tt.items():
+        if a not in places:
+            pr.add(("travel_times", a), f"travel_times: unknown place {a!r}; expected a station name or {HOME!r}", key=True)
+            continue
+        if not need_mapping(pr, row, ("travel_times", a), f"travel_times.{a}"):
+            continue
+        for b, v in row.items():
+            if b not in places:
+                pr.add(("travel_times", a, b), f"travel_times.{a}: unknown place {b!r}; expected a station name or {HOME!r}", key=True)
+            else:
+                need_number(pr, v, ("travel_times", a, b), f"travel time {a} → {b}", minimum=0)
+    work = [s for s, t in stations.items() if t in ("storage", "mixing", "filling")]
+    for i, a in enumerate(work):
+        for b in work[i + 1:]:
+            if not (isinstance(tt.get(a), dict) and b in tt[a]) and not (isinstance(tt.get(b), dict) and a in tt[b]):
+                pr.add(("travel_times",), f"travel_times gives no time between {a!r} and {b!r} (either direction)")

@@ -1,0 +1,183 @@
+"""Geometric paths over the plant floor: an 8-connected grid, A*, and line-of-sight
+shortcutting.  Keeps the AGV centre off the floor edge, out of obstacles, out of every dock
+lane (a lane is entered only by the firmware, straight from its approach pose) and away
+from AGVs that stand still (parked) while the path is used.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from .plant import CREATE_RADIUS_MM, Plant, Pose
+
+PRE_APPROACH_MM = 200.0  # the last straight before an approach pose, along the lane axis
+
+
+class NoPath(RuntimeError):
+    pass
+
+
+def pre_approach(st) -> tuple[float, float]:
+    p = st.approach.offset(-PRE_APPROACH_MM)
+    return p.x, p.y
+
+
+class Roadmap:
+    def __init__(self, plant: Plant, grid_mm: float | None = None):
+        self.plant = plant
+        self.g = float(grid_mm or plant.planning.get("grid_mm", 100.0))
+        x0, x1, y0, y1 = plant.floor
+        edge = CREATE_RADIUS_MM + 15.0
+        self.xs = np.arange(x0 + edge, x1 - edge + 1e-6, self.g)
+        self.ys = np.arange(y0 + edge, y1 - edge + 1e-6, self.g)
+        self.edge = edge
+        X, Y = np.meshgrid(self.xs, self.ys, indexing="ij")
+        self.X, self.Y = X, Y
+        self.free = self._static_free(X, Y)
+        # Lane capsules: segment from just inside the approach pose to the docked pose.
+        self.lanes = []
+        for st in plant.stations.values():
+            a = st.approach.offset(CREATE_RADIUS_MM + 40.0)
+            d = st.docked_pose
+            self.lanes.append((a.x, a.y, d.x, d.y))
+
+    def _static_free(self, X, Y):
+        free = np.ones(X.shape, bool)
+        r = CREATE_RADIUS_MM + 15.0
+        for (ox0, ox1, oy0, oy1) in self.plant.obstacles:
+            free &= ~((X > ox0 - r) & (X < ox1 + r) & (Y > oy0 - r) & (Y < oy1 + r))
+        for st in self.plant.stations.values():
+            a, d = st.approach.offset(CREATE_RADIUS_MM + 40.0), st.docked_pose
+            free &= _seg_dist(X, Y, a.x, a.y, d.x, d.y) > CREATE_RADIUS_MM + 40.0
+        return free
+
+    # --- point and segment tests -----------------------------------------------------
+    def point_ok(self, x: float, y: float, blockers: list[tuple[float, float, float]]) -> bool:
+        x0, x1, y0, y1 = self.plant.floor
+        if not (x0 + CREATE_RADIUS_MM <= x <= x1 - CREATE_RADIUS_MM and y0 + CREATE_RADIUS_MM <= y <= y1 - CREATE_RADIUS_MM):
+            return False
+        r = CREATE_RADIUS_MM + 10.0
+        for (ox0, ox1, oy0, oy1) in self.plant.obstacles:
+            if ox0 - r < x < ox1 + r and oy0 - r < y < oy1 + r:
+                return False
+        for (ax, ay, dx, dy) in self.lanes:
+            if float(_seg_dist(np.array(x), np.array(y), ax, ay, dx, dy)) <= CREATE_RADIUS_MM + 20.0:
+                return False
+        for (bx, by, br) in blockers:
+            if math.hypot(x - bx, y - by) < br:
+                return False
+        return True
+
+    def segment_ok(self, p, q, blockers) -> bool:
+        n = max(2, int(math.hypot(q[0] - p[0], q[1] - p[1]) / 20.0) + 1)
+        for i in range(n + 1):
+            f = i / n
+            if not self.point_ok(p[0] + (q[0] - p[0]) * f, p[1] + (q[1] - p[1]) * f, blockers):
+                return False
+        return True
+
+    # --- search ----------------------------------------------------------------------
+    def path(self, start: tuple[float, float], goal: tuple[float, float],
+             blockers: list[tuple[float, float, float]] = ()) -> list[tuple[float, float]]:
+        """Shortest collision-free polyline start → goal (both must be free points)."""
+        blockers = list(blockers)
+        if self.segment_ok(start, goal, blockers):
+            return [start, goal]
+        free = self.free.copy()
+        for (bx, by, br) in blockers:
+            free &= np.hypot(self.X - bx, self.Y - by) >= br + 1.0
+        s_nodes = self._attach(start, free, blockers)
+        g_nodes = set(self._attach(goal, free, blockers))
+        if not s_nodes or not g_nodes:
+            raise NoPath(f"no free grid point next to {start if not s_nodes else goal}")
+        nx, ny = free.shape
+        gx, gy = goal
+        dist = {}
+        prev = {}
+        heap = []
+        for n in s_nodes:
+            d0 = math.hypot(self.xs[n[0]] - start[0], self.ys[n[1]] - start[1])
+            dist[n] = d0
+            prev[n] = None
+            heapq.heappush(heap, (d0 + math.hypot(self.xs[n[0]] - gx, self.ys[n[1]] - gy), d0, n))
+        nbrs = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+        found = None
+        while heap:
+            _, d, n = heapq.heappop(heap)
+            if d > dist.get(n, math.inf) + 1e-9:
+                continue
+            if n in g_nodes:
+                found = n
+                break
+            i, j = n
+            for di, dj in nbrs:
+                a, b = i + di, j + dj
+                if 0 <= a < nx and 0 <= b < ny and free[a, b]:
+                    nd = d + self.g * (1.4142135 if di and dj else 1.0)
+                    if nd < dist.get((a, b), math.inf):
+                        dist[(a, b)] = nd
+                        prev[(a, b)] = n
+                        h = math.hypot(self.xs[a] - gx, self.ys[b] - gy)
+                        heapq.heappush(heap, (nd + h, nd, (a, b)))
+        if found is None:
+            raise NoPath(f"no path from ({start[0]:.0f}, {start[1]:.0f}) to ({goal[0]:.0f}, {goal[1]:.0f})")
+        cells = []
+        n = found
+        while n is not None:
+            cells.append((float(self.xs[n[0]]), float(self.ys[n[1]])))
+            n = prev[n]
+        pts = [start] + cells[::-1] + [goal]
+        return self._shortcut(pts, blockers)
+
+    def _attach(self, p, free, blockers):
+        """Grid nodes near p reachable from p in a straight free line."""
+        i = int(round((p[0] - self.xs[0]) / self.g))
+        j = int(round((p[1] - self.ys[0]) / self.g))
+        out = []
+        for r in (2, 4, 7):
+            for a in range(max(0, i - r), min(len(self.xs), i + r + 1)):
+                for b in range(max(0, j - r), min(len(self.ys), j + r + 1)):
+                    if free[a, b] and self.segment_ok(p, (self.xs[a], self.ys[b]), blockers):
+                        out.append((a, b))
+            if out:
+                return out
+        return out
+
+    def _shortcut(self, pts, blockers):
+        out = [pts[0]]
+        i = 0
+        while i < len(pts) - 1:
+            j = len(pts) - 1
+            while j > i + 1 and not self.segment_ok(pts[i], pts[j], blockers):
+                j -= 1
+            out.append(pts[j])
+            i = j
+        return out
+
+
+def _seg_dist(X, Y, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    t = np.clip(((X - ax) * dx + (Y - ay) * dy) / L2, 0.0, 1.0) if L2 > 0 else 0.0
+    return np.hypot(X - (ax + t * dx), Y - (ay + t * dy))
+
+
+def park_place(plant: Plant, agv) -> str:
+    """The place an idle AGV goes to: its `park` pose, else its start (a station if it
+    starts docked, e.g. a spare at a charger)."""
+    if agv.park is None:
+        return agv.start_docked or f"start:{agv.name}"
+    return f"park:{agv.name}"
+
+
+def place_pose(plant: Plant, place: str) -> Pose:
+    """Where a transit starts/ends: a station's approach pose or an AGV's park/start pose."""
+    if place.startswith("park:"):
+        a = plant.agv(place[5:])
+        return a.park if a.park is not None else a.start
+    if place.startswith("start:"):
+        return plant.agv(place[6:]).start
+    return plant.stations[place].approach

@@ -1,0 +1,99 @@
+"""Travel and docking times for the scheduler, from the plant geometry (the router's own
+paths and ramp profiles) or from an explicit `travel_times` matrix in the plant file.
+
+A *place* is a station name (its approach pose, AGV facing into the lane), "park:AGV" (the
+AGV's park/start pose) or "start:AGV". The scheduled time of a transit (its *window*) is
+the nominal drive time × travel_slack + travel_extra_s, rounded up to the time grid, so
+the router has room to wait for other AGVs without delaying the schedule.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+from .motion import Piece, line, pieces_duration, polyline_pieces
+from .plant import Plant
+from .plant_check import HOME
+from .roadmap import Roadmap, pre_approach, place_pose
+
+DT = 0.1  # the global time grid of schedule and routes, s
+DEFAULTS = {"travel_slack": 1.3, "travel_extra_s": 3.0, "dock_speed_mm_s": 100.0,
+            "exchange_s": 30.0, "clear_s": 3.0, "grid_mm": 100.0}
+
+
+def param(plant: Plant, key: str) -> float:
+    return float(plant.planning.get(key, DEFAULTS[key]))
+
+
+def ticks(seconds: float) -> int:
+    """Seconds → whole grid steps, rounded up."""
+    return int(math.ceil(seconds / DT - 1e-9))
+
+
+def dock_s(plant: Plant, station: str) -> float:
+    """Firmware docking (approach → docked) or undocking time at a station."""
+    if "dock_s" in plant.planning:
+        return float(plant.planning["dock_s"])
+    return plant.stations[station].lane_mm / param(plant, "dock_speed_mm_s") + 0.5
+
+
+def is_station(plant: Plant, place: str) -> bool:
+    return place in plant.stations
+
+
+def transit_pieces(plant: Plant, rm: Roadmap, a: str, b: str, blockers=()) -> list[Piece]:
+    """Rest-to-rest pieces from place a to place b (turn, line, ..., straight lane entry)."""
+    lim = plant.limits
+    vmax, acc = lim.speed_mm_s, lim.accel_mm_s2
+    wmax, alpha = lim.turn_rate_rad_s, 2.0 * lim.turn_rate_rad_s
+    s = place_pose(plant, a)
+    g = place_pose(plant, b)
+    if is_station(plant, b):
+        pre = pre_approach(plant.stations[b])
+        pts = rm.path((s.x, s.y), pre, blockers)
+        pieces = polyline_pieces(pts, s.theta, g.theta, vmax, acc, wmax, alpha)
+        pieces.append(line(pre[0], pre[1], g.x, g.y, vmax, acc, heading=g.theta))
+        return pieces
+    pts = rm.path((s.x, s.y), (g.x, g.y), blockers)
+    return polyline_pieces(pts, s.theta, g.theta, vmax, acc, wmax, alpha)
+
+
+class TravelModel:
+    """Transit windows (in grid steps) between places, cached per plant."""
+
+    def __init__(self, plant: Plant):
+        self.plant = plant
+        self.rm = Roadmap(plant, param(plant, "grid_mm"))
+        self._cache: dict[tuple[str, str], float] = {}
+
+    def nominal_s(self, a: str, b: str) -> float:
+        if a == b:
+            return 0.0
+        key = (a, b)
+        if key not in self._cache:
+            tt = self.plant.travel_times
+            if tt:
+                self._cache[key] = self._matrix(tt, a, b)
+            else:
+                self._cache[key] = pieces_duration(transit_pieces(self.plant, self.rm, a, b))
+        return self._cache[key]
+
+    @staticmethod
+    def _matrix(tt: dict, a: str, b: str) -> float:
+        ka = HOME if a.startswith(("park:", "start:")) else a
+        kb = HOME if b.startswith(("park:", "start:")) else b
+        if ka == kb:
+            return 0.0
+        for x, y in ((ka, kb), (kb, ka)):
+            if isinstance(tt.get(x), dict) and y in tt[x]:
+                return float(tt[x][y])
+        return 0.0  # unspecified legs (e.g. to a charger) cost nothing in abstract instances
+
+    def window(self, a: str, b: str) -> int:
+        """Scheduled steps for the transit a → b (0 when a == b)."""
+        if a == b:
+            return 0
+        if self.plant.travel_times:
+            return ticks(self.nominal_s(a, b))
+        return ticks(self.nominal_s(a, b) * param(self.plant, "travel_slack") + param(self.plant, "travel_extra_s"))

@@ -1,0 +1,334 @@
+"""The seed's encoder experiments (§2.4 Tables 1-2, §3.6.2 Tables 3-4) in simulation.
+
+Each run is a fresh single-AGV SimPlant on an empty floor, running the real firmware,
+driven through sim.transport() with the protocol codec exactly as a host would:
+
+* host-stop (the 2015 method): DRIVE at the test speed (re-sent on every TELEMETRY as
+  the 2015 host did, which also feeds the link watchdog); on every TELEMETRY (one per 200
+  ms OI poll) compare the accumulated distance/angle with the target; STOP when reached.
+* firmware-stop: one MOVE / TURN command; the firmware stops on its own odometry and
+  reports MOVE_DONE / TURN_DONE (the host only PINGs to feed the watchdog).
+* profiles: DRIVE every 100 ms following a rectangular or a ramp (trapezoid) profile for
+  10 s, then STOP. The ramp keeps the rectangle's area: peak v_max = min(200, 1.5 v)
+  mm/s, ramp time T (v_max - v) / v_max at each end (the seed's §3.6.1 procedure with
+  the area rule made consistent), commanded in 100 ms slots at the slot-centre value.
+
+Ground truth = what the robot really travelled: the straight-line displacement of the
+simulated body (the seed used a tape measure) or its unwrapped heading change.
+The start of each run is offset by (i + 0.5) / runs of the 200 ms poll period so that
+the ten runs sample the poll phase evenly (in 2015 it was random); everything else
+random comes from the run's seed.
+
+How the simulator was fitted (Tables 1-2 only, host-stop only)
+----------------------------------------------------------------
+Overshoot in host-stop = distance covered between the poll that crosses the target
+and the wheels standing still: on average half a poll period (0.1 s) of travel, the
+Create's 15 ms sensor age, the TELEMETRY frame's serialisation and radio latency, the
+STOP frame's way back, the OI drive command, then the braking distance v^2 / (2 a_down);
+minus whatever the odometry over-reads (wheel slip). The firmware fuses the truncated
+Create 1 deltas with its commanded-motion model, so truncation no longer dominates.
+The radio was kept at physical XBee values (12 ms + 0..4 ms per frame, 57600 baud)
+and not fitted. The free parameters are the ones in CreateParams marked "fitted":
+ground_scale (rolling-radius error, all speeds), ground_scale_reverse (the seed's
+backward runs overshoot more), slip_per_mm_s (slip grows with wheel speed, flattening
+the seed's 150 -> 200 mm/s curve), accel_down_mm_s2 (braking) and wheelbase_ratio
+(the effective turning wheelbase vs the 258 mm the Create computes its angle with;
+Table 2's constant ~10 degree extra overshoot). They were set by a coarse grid then
+coordinate search on the simulated host-stop means (10 runs per speed, seed 0),
+minimising the largest |sim error % - seed error %| over the 12 figures; the result
+and the residuals are in the simulator report. accel_up_mm_s2 and tau_s do not affect
+Tables 1-2 much and were left at plausible values; Tables 3-4 then test them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+from ..planning.plant import AgvSpec, Limits, Plant, Pose
+from ..protocol import Message, StreamDecoder, encode_frame, enum_value
+from .params import CreateParams, RadioParams, create_params_for
+from .plant_sim import SimPlant
+from .rng import substream
+
+DT = 0.005
+POLL_S = 0.2
+
+# The seed's published figures: speed -> (mean, error %).
+SEED_LINEAR = {50: (502.5, 0.5), -50: (504.0, 0.8), 100: (521.7, 4.2), -100: (535.1, 6.5),
+               150: (541.6, 7.7), -150: (541.8, 7.7), 200: (542.8, 7.9), -200: (548.5, 8.8)}
+SEED_ANGULAR = {50: (378.0, 4.8), 100: (380.6, 5.4), 150: (385.6, 6.6), 200: (391.6, 8.1)}
+SEED_PROFILE = {
+    ("ramp", 50): (501.0, 0.2), ("ramp", 100): (1003.0, 0.3), ("ramp", 150): (1480.0, 1.3),
+    ("ramp", 190): (1843.0, 3.0),
+    ("rectangular", 50): (504.0, 0.8), ("rectangular", 100): (980.0, 2.0),
+    ("rectangular", 150): (1440.0, 4.0), ("rectangular", 190): (1780.0, 6.3),
+}
+LINEAR_MM = 500.0
+TURN_DEG = 360.0
+PROFILE_S = 10.0
+METHODS = ("host-stop", "firmware-stop")
+
+
+class BenchError(RuntimeError):
+    """A bench run did not complete (firmware never ready, motion never ended)."""
+
+
+def bench_plant() -> Plant:
+    """An empty floor with one Create 1 at the origin, like the seed's test area."""
+    return Plant(name="odometry-bench", floor=(-4000.0, 4000.0, -4000.0, 4000.0),
+                 limits=Limits(), stations={},
+                 agvs=[AgvSpec("agv1", 1, "create1", "sim://agv1", Pose(0.0, 0.0, 0.0))])
+
+
+class BenchHost:
+    """A minimal step-driven host on one sim transport (codec only, no client package)."""
+
+    def __init__(self, sim: SimPlant, name: str = "agv1") -> None:
+        self.sim = sim
+        self.robot = sim.robots[name]
+        self.tr = sim.transport(name)
+        self.dec = StreamDecoder()
+        self.seq = 0
+        self.telemetry: dict | None = None
+        self.tel_count = 0
+        self.events: list[dict] = []
+        self.infos: list[dict] = []
+        self._last_tx = 0.0
+
+    def send(self, name: str, **fields) -> int:
+        self.seq = self.seq % 255 + 1
+        self.tr.write(encode_frame(name, self.seq, **fields))
+        self._last_tx = self.sim.now
+        return self.seq
+
+    def step(self) -> bool:
+        """One sim step; True if a new TELEMETRY arrived."""
+        self.sim.step(DT)
+        new = False
+        for m in self.dec.feed(self.tr.read()):
+            if not isinstance(m, Message):
+                continue
+            if m.name == "TELEMETRY":
+                self.telemetry = m.fields
+                self.tel_count += 1
+                new = True
+            elif m.name == "EVENT":
+                self.events.append(m.fields)
+            elif m.name == "INFO":
+                self.infos.append(m.fields)
+        return new
+
+    def keepalive(self) -> None:
+        if self.sim.now - self._last_tx >= 0.2:
+            self.send("PING")
+
+    def wait(self, cond: Callable[[], bool], timeout: float, what: str) -> None:
+        end = self.sim.now + timeout
+        while not cond():
+            if self.sim.now >= end:
+                raise BenchError(f"timed out after {timeout} s waiting for {what}")
+            self.step()
+            self.keepalive()
+
+    def ready(self) -> None:
+        """Boot, OI up (Safe/Full, IDLE), HELLO answered."""
+        idle = enum_value("fw_state", "IDLE")
+        self.wait(lambda: self.telemetry is not None and self.telemetry["fw_state"] == idle
+                  and self.telemetry["oi_mode"] in (2, 3), 5.0, "the firmware to report IDLE")
+        self.send("HELLO", host_major=1, host_minor=0)
+        self.wait(lambda: bool(self.infos), 2.0, "INFO after HELLO")
+
+    def idle_for(self, seconds: float) -> None:
+        end = self.sim.now + seconds
+        while self.sim.now < end - 1e-9:
+            self.step()
+            self.keepalive()
+
+    def settle(self) -> None:
+        """Wait until the wheels have stood still for 0.3 s."""
+        still_since = None
+        end = self.sim.now + 10.0
+        while self.sim.now < end:
+            self.step()
+            self.keepalive()
+            b = self.robot.body
+            if b.w_l == 0.0 and b.w_r == 0.0 and b.cmd_l == 0.0 and b.cmd_r == 0.0:
+                still_since = self.sim.now if still_since is None else still_since
+                if self.sim.now - still_since >= 0.3:
+                    return
+            else:
+                still_since = None
+        raise BenchError("the robot did not come to rest within 10 s")
+
+
+@dataclass
+class BenchConfig:
+    runs: int = 10
+    seed: int = 0
+    firmware: str = "sil"
+    params: CreateParams = field(default_factory=lambda: create_params_for("create1"))
+    radio: RadioParams = field(default_factory=RadioParams)
+
+
+def _sim(cfg: BenchConfig, *key) -> SimPlant:
+    run_seed = substream(cfg.seed, "odometry-bench", *key).getrandbits(32)
+    return SimPlant(bench_plant(), seed=run_seed, firmware=cfg.firmware, radio=cfg.radio,
+                    create_params={"agv1": cfg.params})
+
+
+def _start(cfg: BenchConfig, i: int, *key) -> tuple[SimPlant, BenchHost]:
+    sim = _sim(cfg, *key, i)
+    host = BenchHost(sim)
+    host.ready()
+    host.idle_for(POLL_S * (i + 0.5) / cfg.runs)
+    return sim, host
+
+
+def linear_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
+    """One 500 mm move at `speed` (signed mm/s); returns the real distance travelled, mm."""
+    sim, h = _start(cfg, i, "linear", speed, method)
+    try:
+        b = h.robot.body
+        x0, y0 = b.x, b.y
+        if method == "host-stop":
+            d0 = h.telemetry["distance_mm"]
+            h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
+            end = sim.now + 3 * LINEAR_MM / abs(speed) + 5
+            while True:
+                if h.step():
+                    if abs(h.telemetry["distance_mm"] - d0) >= LINEAR_MM:
+                        h.send("STOP")
+                        break
+                    h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
+                if sim.now > end:
+                    raise BenchError(f"host-stop move at {speed} mm/s never reached {LINEAR_MM} mm")
+        else:
+            seq = h.send("MOVE", distance_mm=int(math.copysign(LINEAR_MM, speed)),
+                         speed_mm_s=abs(speed), accel_mm_s2=0)
+            done = enum_value("event", "MOVE_DONE")
+            h.wait(lambda: any(e["code"] == done and e["ref_seq"] == seq for e in h.events),
+                   3 * LINEAR_MM / abs(speed) + 10, f"MOVE_DONE at {speed} mm/s")
+        h.settle()
+        return math.hypot(b.x - x0, b.y - y0)
+    finally:
+        sim.close()
+
+
+def turn_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
+    """One 360 degree clockwise turn at wheel speed `speed`; returns the real angle, deg."""
+    sim, h = _start(cfg, i, "angular", speed, method)
+    try:
+        b = h.robot.body
+        th0 = b.heading_total
+        target_mrad = TURN_DEG * math.pi / 180 * 1000
+        if method == "host-stop":
+            a0 = h.telemetry["angle_mrad"]
+            h.send("DRIVE", left_mm_s=speed, right_mm_s=-speed)
+            end = sim.now + 60
+            while True:
+                if h.step():
+                    if abs(h.telemetry["angle_mrad"] - a0) >= target_mrad:
+                        h.send("STOP")
+                        break
+                    h.send("DRIVE", left_mm_s=speed, right_mm_s=-speed)
+                if sim.now > end:
+                    raise BenchError(f"host-stop turn at {speed} mm/s never reached {TURN_DEG} deg")
+        else:
+            seq = h.send("TURN", angle_mrad=-int(round(target_mrad)), speed_mm_s=speed, accel_mm_s2=0)
+            done = enum_value("event", "TURN_DONE")
+            h.wait(lambda: any(e["code"] == done and e["ref_seq"] == seq for e in h.events),
+                   60, f"TURN_DONE at {speed} mm/s")
+        h.settle()
+        return abs(math.degrees(b.heading_total - th0))
+    finally:
+        sim.close()
+
+
+def profile_speeds(shape: str, speed: float, duration: float = PROFILE_S, slot: float = 0.1) -> list[int]:
+    """The DRIVE speed of every 100 ms slot of a rectangular or ramp profile."""
+    n = int(round(duration / slot))
+    if shape == "rectangular":
+        return [int(round(speed))] * n
+    if shape != "ramp":
+        raise ValueError(f"profile shape must be 'ramp' or 'rectangular', got {shape!r}")
+    vmax = min(200.0, 1.5 * speed)
+    t1 = duration * (vmax - speed) / vmax
+    out = []
+    for k in range(n):
+        t = (k + 0.5) * slot
+        v = vmax * min(1.0, t / t1, (duration - t) / t1) if t1 > 0 else speed
+        out.append(int(round(v)))
+    return out
+
+
+def profile_run(cfg: BenchConfig, speed: int, shape: str, i: int) -> float:
+    sim, h = _start(cfg, i, "profile", speed, shape)
+    try:
+        b = h.robot.body
+        x0, y0 = b.x, b.y
+        t0 = sim.now
+        for k, v in enumerate(profile_speeds(shape, speed)):
+            h.send("DRIVE", left_mm_s=v, right_mm_s=v)
+            while sim.now < t0 + (k + 1) * 0.1 - 1e-9:
+                h.step()
+        h.send("STOP")
+        h.settle()
+        return math.hypot(b.x - x0, b.y - y0)
+    finally:
+        sim.close()
+
+
+def _row(samples: list[float], target: float) -> tuple[float, float]:
+    mean = sum(samples) / len(samples)
+    return mean, abs(mean - target) / target * 100.0
+
+
+def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
+                       progress: Callable[[str], None] | None = None) -> dict:
+    """All experiments; returns the JSON document of `pipeless bench odometry --json`."""
+    tick = progress or (lambda label: None)
+    out: dict = {"linear": [], "angular": [], "profile": [],
+                 "runs": cfg.runs, "seed": cfg.seed, "firmware": cfg.firmware}
+    for method in methods:
+        for speed in SEED_LINEAR:
+            samples = []
+            for i in range(cfg.runs):
+                samples.append(linear_run(cfg, speed, method, i))
+                tick(f"{method} {speed:+d} mm/s")
+            mean, err = _row(samples, LINEAR_MM)
+            s_mean, s_err = SEED_LINEAR[speed]
+            out["linear"].append({"speed": speed, "method": method, "mean_mm": round(mean, 1),
+                                  "error_pct": round(err, 2), "seed_mean_mm": s_mean,
+                                  "seed_error_pct": s_err, "samples_mm": [round(s, 1) for s in samples]})
+    for method in methods:
+        for speed in SEED_ANGULAR:
+            samples = []
+            for i in range(cfg.runs):
+                samples.append(turn_run(cfg, speed, method, i))
+                tick(f"{method} turn {speed} mm/s")
+            mean, err = _row(samples, TURN_DEG)
+            s_mean, s_err = SEED_ANGULAR[speed]
+            out["angular"].append({"speed": speed, "method": method, "direction": "clockwise",
+                                   "mean_deg": round(mean, 2), "error_pct": round(err, 2),
+                                   "seed_mean_deg": s_mean, "seed_error_pct": s_err,
+                                   "samples_deg": [round(s, 2) for s in samples]})
+    if profiles:
+        for shape in ("ramp", "rectangular"):
+            for speed in (50, 100, 150, 190):
+                samples = []
+                for i in range(cfg.runs):
+                    samples.append(profile_run(cfg, speed, shape, i))
+                    tick(f"{shape} {speed} mm/s")
+                target = speed * PROFILE_S
+                mean, err = _row(samples, target)
+                s_mean, s_err = SEED_PROFILE[(shape, speed)]
+                out["profile"].append({"speed": speed, "shape": shape, "mean_mm": round(mean, 1),
+                                       "error_pct": round(err, 2), "target_mm": target,
+                                       "seed_mean_mm": s_mean, "seed_error_pct": s_err})
+    return out
+
+
+def total_runs(cfg: BenchConfig, methods=METHODS, profiles: bool = True) -> int:
+    return cfg.runs * (len(methods) * (len(SEED_LINEAR) + len(SEED_ANGULAR)) + (8 if profiles else 0))

@@ -1,0 +1,118 @@
+"""Physical and noise parameters of the simulated Create and radio.
+
+Every number here is a plain default that `SimPlant` copies per robot (with per-robot
+random draws where a field says so). The odometry/dynamics values are the result of
+fitting the 2015 host-stop experiment (seed Tables 1 and 2); how they were fitted is
+written down in `pipeless.sim.odometry_bench` and in the simulator's report. Tables 3
+and 4 (open-loop 10 s moves) were NOT used for fitting: they check the physics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+
+@dataclass(frozen=True)
+class RadioParams:
+    """One XBee link; applies to both directions unless a fault overrides one of them.
+
+    latency_s: air + module latency of a frame (after its bytes have been clocked out).
+    jitter_s: uniform extra delay 0..jitter_s per frame (order is always preserved).
+    loss: probability that a whole frame (bytes up to and including a 0x00 delimiter)
+    is lost. baud: UART rate at both ends; it limits the byte rate.
+    packet_timeout_s: bytes not ended by 0x00 (garbage, text) leave after this idle time.
+    """
+
+    latency_s: float = 0.012
+    jitter_s: float = 0.004
+    loss: float = 0.0
+    baud: int = 57600
+    packet_timeout_s: float = 0.003
+
+
+@dataclass(frozen=True)
+class CreateParams:
+    """One simulated iRobot Create (model 1 = Create 1 / OI v2, 2 = Create 2).
+
+    Units: mm, mm/s, mm/s^2, s, mA, mAh, mV.
+    """
+
+    model: int = 1
+    radius_mm: float = 165.0                 # 330 mm disc
+    wheelbase_mm: float = 258.0              # the Create's own constant (angle packet 20)
+    # Wheel-servo dynamics: the commanded wheel speed is tracked by a first-order response
+    # whose rate of change is limited, separately when speeding up and when braking.
+    tau_s: float = 0.03
+    accel_up_mm_s2: float = 350.0
+    accel_down_mm_s2: float = 900.0
+    # Create 2 quantises commanded wheel speeds to steps of about 28.5 mm/s.
+    speed_step_mm_s: float = 0.0
+    # Odometry/ground mismatch (fitted to Tables 1-2, see odometry_bench):
+    #  ground travel of a wheel = encoder travel * ground_scale * (1 - slip_per_mm_s*|v|)
+    ground_scale: float = 1.0
+    ground_scale_reverse: float = 1.0        # extra factor while the wheel turns backwards
+    slip_per_mm_s: float = 0.0
+    wheelbase_ratio: float = 1.0             # real effective wheelbase / wheelbase_mm
+    wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
+    slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
+    slip_noise_tau_s: float = 0.5
+    sensor_period_s: float = 0.015           # the Create refreshes its sensors every 15 ms
+    encoder_mm_per_count: float = 68.0 * math.pi / (32 * 25)   # Create 1: 0.267 mm
+    # Cliff sensors: (forward, left) offsets in mm of left, front-left, front-right, right.
+    cliff_positions: tuple[tuple[float, float], ...] = (
+        (77.5, 134.2), (147.4, 47.9), (147.4, -47.9), (77.5, -134.2))
+    cliff_spot_radius_mm: float = 6.0
+    cliff_floor_signal: int = 2200           # light floor
+    cliff_tape_signal: int = 250             # black tape (below CLIFF_THRESHOLD 600)
+    cliff_noise: int = 25
+    cliff_flag_below: int = 700              # the Create's own cliff flags (packets 9-12)
+    # Battery: NiMH 14.4 V nominal.
+    capacity_mah: float = 3500.0
+    initial_pct: float = 95.0
+    idle_current_ma: float = 180.0           # Create electronics + Arduino + XBee
+    motor_current_ma_per_mm_s: float = 2.2   # per wheel, at steady speed
+    accel_current_ma: float = 0.6            # per mm/s^2 of wheel acceleration
+    charge_current_ma: float = 1500.0
+    trickle_above_pct: float = 97.0
+    internal_resistance_ohm: float = 0.15
+    boot_text: bytes = b""
+    boot_text_delay_s: float = 0.05
+
+    def with_model(self, model: int) -> "CreateParams":
+        """The defaults for the given Create model (1 or 2)."""
+        if model == 1:
+            return replace(self, model=1)
+        if model == 2:
+            return replace(
+                self, model=2, wheelbase_mm=235.0, speed_step_mm_s=28.5,
+                encoder_mm_per_count=math.pi * 72.0 / 508.8,
+                boot_text=CREATE2_BANNER,
+            )
+        raise ValueError(f"unknown Create model {model!r} (expected 1 or 2)")
+
+
+CREATE2_BANNER = (
+    b"bl-start\r\nSTR730\r\nbootloader id: #x47135160 6BFA\r\n"
+    b"r3_robot/tags/release-3.4.1:6058 CLEAN\r\n2015-08-07-1133-L\r\n"
+    b"battery-current-zero 258\r\n"
+)
+
+
+def create_params_for(model_name: str) -> CreateParams:
+    """CreateParams for a plant file's `model` string ("create1" | "create2")."""
+    names = {"create1": 1, "create2": 2}
+    if model_name not in names:
+        raise ValueError(f"unknown AGV model {model_name!r} (expected create1 or create2)")
+    return CreateParams().with_model(names[model_name])
+
+
+@dataclass
+class RadioOverrides:
+    """Per-direction fault settings for one link (None = use RadioParams)."""
+
+    latency_s: float | None = None
+    jitter_s: float | None = None
+    loss: float | None = None
+    spikes: list[tuple[float, float, float]] = field(default_factory=list)  # (t0, t1, extra)
+    dead: bool = False

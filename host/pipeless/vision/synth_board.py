@@ -1,0 +1,101 @@
+"""Synthetic checkerboard views rendered through a known camera, for testing calibration and
+floor mapping against a truth no detector has seen.
+
+Each output pixel is traced backwards: its (2×2 supersampled) position is undistorted with the
+camera's inverse model once per camera, then each view only intersects those rays with the
+board plane and reads the checker colour there. Corners therefore sit exactly where the
+camera's forward model puts them.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .camera import CameraModel
+
+_RAY_CACHE: dict = {}
+
+
+def _rays(camera: CameraModel, ss: int) -> np.ndarray:
+    key = (camera.width, camera.height, camera.model, tuple(camera.K.ravel()), tuple(camera.dist), ss)
+    r = _RAY_CACHE.get(key)
+    if r is None:
+        off = (np.arange(ss) + 0.5) / ss - 0.5
+        xs = (np.arange(camera.width)[:, None] + off[None, :]).ravel()
+        ys = (np.arange(camera.height)[:, None] + off[None, :]).ravel()
+        gx, gy = np.meshgrid(xs, ys)
+        xy = camera.normalize(np.column_stack([gx.ravel(), gy.ravel()]))
+        r = np.column_stack([xy, np.ones(len(xy))])
+        _RAY_CACHE.clear()
+        _RAY_CACHE[key] = r
+    return r
+
+
+def render_board(camera: CameraModel, rvec, tvec, board: tuple[int, int] = (15, 9), square_mm: float = 26.0,
+                 ss: int = 2, noise: float = 1.5, rng: np.random.Generator | None = None,
+                 frame_pts=None) -> np.ndarray:
+    """Grayscale uint8 image of a board whose frame (inner corner (0,0) at the origin, x along
+    columns) maps into the camera by (rvec, tvec). A white margin of one square surrounds the
+    squares, on a mid-grey background."""
+    rays = _rays(camera, ss)
+    R = cv2.Rodrigues(np.asarray(rvec, float))[0]
+    t = np.asarray(tvec, float).ravel()
+    # Camera centre and rays in the board frame; intersect with z = 0.
+    c = -R.T @ t
+    d = rays @ R  # rows: R.T @ ray
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = -c[2] / d[:, 2]
+    X = c[0] + s * d[:, 0]
+    Y = c[1] + s * d[:, 1]
+    cols, rows = board
+    q = square_mm
+    i = np.floor(X / q).astype(np.int64)
+    j = np.floor(Y / q).astype(np.int64)
+    on_squares = (X >= -q) & (X < cols * q) & (Y >= -q) & (Y < rows * q)
+    on_paper = (X >= -2 * q) & (X < (cols + 1) * q) & (Y >= -2 * q) & (Y < (rows + 1) * q)
+    val = np.full(X.shape, 110.0)
+    val[on_paper] = 225.0
+    black = on_squares & (((i + j) % 2) == 0)
+    val[black] = 25.0
+    val[~(s > 0)] = 110.0
+    img = val.reshape(camera.height, ss, camera.width, ss).mean(axis=(1, 3))
+    if noise > 0:
+        rng = rng or np.random.default_rng(0)
+        img = img + rng.normal(0, noise, img.shape)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def board_view_poses(n: int, board: tuple[int, int], square_mm: float, camera: CameraModel,
+                     rng: np.random.Generator, distance_mm: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`n` board poses (rvec, tvec) spread over the image with varied tilts, each checked to
+    keep the whole board (with a margin) inside the image."""
+    cols, rows = board
+    centre = np.array([(cols - 1) * square_mm / 2, (rows - 1) * square_mm / 2, 0.0])
+    corners = np.array([[-square_mm, -square_mm, 0], [cols * square_mm, -square_mm, 0],
+                        [cols * square_mm, rows * square_mm, 0], [-square_mm, rows * square_mm, 0]], float)
+    fx = camera.K[0, 0]
+    z0 = distance_mm or fx * (cols + 1) * square_mm / (0.55 * camera.width)
+    out = []
+    tries = 0
+    while len(out) < n and tries < 2000:
+        tries += 1
+        ang = rng.uniform(-0.55, 0.55, 2)
+        rot = cv2.Rodrigues(np.array([ang[0], ang[1], rng.uniform(-0.4, 0.4)]))[0]
+        z = z0 * rng.uniform(0.75, 1.2)
+        # Aim anywhere in the image, so the set covers the corners where distortion is largest.
+        u = rng.uniform(0.1, 0.9) * camera.width
+        v = rng.uniform(0.1, 0.9) * camera.height
+        ray = np.array([(u - camera.K[0, 2]) / fx, (v - camera.K[1, 2]) / camera.K[1, 1], 1.0])
+        tvec = ray * z - rot @ centre
+        rvec = cv2.Rodrigues(rot)[0]
+        uv = camera.project(corners, rvec, tvec.reshape(3, 1))
+        cam_pts = (rot @ corners.T).T + tvec
+        if np.any(cam_pts[:, 2] <= 0):
+            continue
+        m = 8
+        if (uv[:, 0].min() < m or uv[:, 1].min() < m or uv[:, 0].max() > camera.width - m
+                or uv[:, 1].max() > camera.height - m):
+            continue
+        out.append((rvec, tvec.reshape(3, 1)))
+    return out

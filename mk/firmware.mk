@@ -1,0 +1,73 @@
+# The AGV firmware: the Mega image (Debian's avr-gcc + Arduino core via arduino-mk) and the
+# simulator library of the same core.
+#
+#   make firmware                 build build/firmware/pipeless.{elf,hex}; print flash and
+#                                 static RAM use; fail above 24 KB flash / 2.5 KB RAM
+#   make firmware ROBOT_ID=2 OI_MODEL=2   build-time defaults (EEPROM [0xA5][id][model]
+#                                 overrides them at boot)
+#   make flash PORT=/dev/ttyACM0  upload with avrdude (Mega 2560 bootloader, 115200)
+#   make sil                      build/libpipeless_sil.so (firmware/sil, pipeless_fw_abi.h)
+.PHONY: firmware flash sil test-firmware-build
+
+APT_PACKAGES += gcc-avr avr-libc binutils-avr arduino-core-avr arduino-mk avrdude
+
+FW_SRC_DIR   := firmware/src
+FW_SRCS      := $(wildcard $(FW_SRC_DIR)/*.c)
+FW_HDRS      := $(wildcard $(FW_SRC_DIR)/*.h)
+FW_SKETCH    := firmware/arduino/pipeless/pipeless.ino
+FW_STAGE     := $(BUILD)/firmware/stage/pipeless
+FW_OUT       := $(BUILD)/firmware
+FW_ELF       := $(FW_OUT)/pipeless.elf
+FW_HEX       := $(FW_OUT)/pipeless.hex
+FW_FLASH_MAX := 24576
+FW_RAM_MAX   := 2560
+ROBOT_ID     ?= 1
+OI_MODEL     ?= 1
+PORT         ?= /dev/ttyACM0
+
+SIL_LIB      := $(BUILD)/libpipeless_sil.so
+SIL_SRCS     := $(wildcard firmware/sil/*.c)
+
+# ---------------------------------------------------------------- simulator library
+sil: $(SIL_LIB)
+
+$(SIL_LIB): $(SIL_SRCS) $(FW_SRCS) $(FW_HDRS) firmware/sil/pipeless_fw_abi.h
+	@mkdir -p $(@D)
+	cc -std=c99 -O2 -g -Wall -Wextra -fPIC -shared -I$(FW_SRC_DIR) -Ifirmware/sil \
+	  -o $@ $(SIL_SRCS) $(FW_SRCS) -lm
+
+# ---------------------------------------------------------------- Mega image
+# arduino-mk builds a sketch folder; the core sources are linked into a staging copy of
+# the sketch so the flashed code is exactly firmware/src. DECIMAL_DIG works around
+# Debian's avr-gcc failing on the Arduino core's WString.cpp.
+firmware: $(FW_ELF)
+	@text=$$(avr-size -A $(FW_ELF) | awk '$$1==".text"{print $$2}'); \
+	data=$$(avr-size -A $(FW_ELF) | awk '$$1==".data"{print $$2}'); \
+	bss=$$(avr-size -A $(FW_ELF) | awk '$$1==".bss"{print $$2}'); \
+	flash=$$((text + data)); ram=$$((data + bss)); \
+	echo "firmware: $(FW_ELF)"; \
+	echo "firmware: flash $$flash bytes (limit $(FW_FLASH_MAX)), static RAM $$ram bytes (limit $(FW_RAM_MAX))"; \
+	if [ $$flash -gt $(FW_FLASH_MAX) ]; then echo "firmware: FLASH over budget" >&2; exit 1; fi; \
+	if [ $$ram -gt $(FW_RAM_MAX) ]; then echo "firmware: static RAM over budget" >&2; exit 1; fi
+
+$(FW_ELF): $(FW_SRCS) $(FW_HDRS) $(FW_SKETCH) mk/firmware.mk | apt
+	@rm -rf $(FW_STAGE) && mkdir -p $(FW_STAGE) $(FW_OUT)
+	cp $(FW_SKETCH) $(FW_SRCS) $(FW_HDRS) $(FW_STAGE)/
+	printf '%s\n' \
+	  'BOARD_TAG = mega' 'BOARD_SUB = atmega2560' \
+	  'ARDUINO_DIR = /usr/share/arduino' 'ARDMK_DIR = /usr/share/arduino' 'AVR_TOOLS_DIR = /usr' \
+	  'TARGET = pipeless' 'ARDUINO_LIBS =' \
+	  'CPPFLAGS += -DDECIMAL_DIG=__DECIMAL_DIG__ -DPL_ROBOT_ID=$(ROBOT_ID) -DPL_OI_MODEL=$(OI_MODEL)' \
+	  'CFLAGS_STD = -std=gnu99 -flto -fno-fat-lto-objects' \
+	  'include /usr/share/arduino/Arduino.mk' > $(FW_STAGE)/Makefile
+	$(MAKE) -C $(FW_STAGE) --no-print-directory -s all > $(FW_STAGE)/build.log 2>&1 || \
+	  { tail -40 $(FW_STAGE)/build.log; exit 1; }
+	cp $(FW_STAGE)/build-mega-atmega2560/pipeless.elf $(FW_ELF)
+	cp $(FW_STAGE)/build-mega-atmega2560/pipeless.hex $(FW_HEX)
+
+flash: firmware
+	avrdude -p atmega2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(FW_HEX):i
+
+# `make test` also proves the image builds and fits.
+test: test-firmware-build
+test-firmware-build: firmware

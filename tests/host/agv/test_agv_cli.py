@@ -1,0 +1,81 @@
+"""`pipeless agv …` on sim://agv1, and its exit codes and error lines."""
+
+import json
+import threading
+import time
+
+from click.testing import CliRunner
+
+from pipeless.cli import main
+from pipeless.link.pty_bridge import PtyBridge
+
+
+def _run(*args):
+    return CliRunner(mix_stderr=False).invoke(main, ["agv", *args])
+
+
+def test_info_json_on_sim():
+    r = _run("info", "sim://agv1", "--json")
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["robot_id"] == 1 and d["protocol"] == d["host_protocol"]
+    assert "CLOSED_LOOP_MOVE" in d["capabilities"] or d["capabilities"] is not None
+    assert d["telemetry"]["soc_pct"] > 0
+
+
+def test_move_text_and_json():
+    r = _run("move", "sim://agv1", "--distance", "200", "--speed", "200")
+    assert r.exit_code == 0, r.stderr
+    assert "MOVE_DONE" in r.stdout and "RTT" in r.stdout
+    r = _run("move", "sim://agv1", "--distance", "200", "--speed", "200", "--json")
+    d = json.loads(r.stdout)
+    assert d["ok"] and abs(d["odometry"]["distance_mm"] - 200) <= 5
+
+
+def test_turn_drive_param_telemetry():
+    r = _run("turn", "sim://agv1", "--angle", "90", "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["event"] == "TURN_DONE"
+    r = _run("drive", "sim://agv1", "--left", "100", "--right", "100", "--for", "0.5", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert 20 < json.loads(r.stdout)["odometry"]["distance_mm"] < 80
+    r = _run("param", "sim://agv1", "dock_speed_mm_s", "120", "--json")
+    d = json.loads(r.stdout)
+    assert r.exit_code == 0 and d["value"] == 120 and d["previous"] == 100
+    r = _run("telemetry", "sim://agv1", "--count", "3", "--json")
+    d = json.loads(r.stdout)
+    assert [t["t_ms"] for t in d["telemetry"]] == sorted(t["t_ms"] for t in d["telemetry"])
+    assert len(d["telemetry"]) == 3
+
+
+def test_bad_input_exit_codes():
+    r = _run("info", "tcp://x:1")
+    assert r.exit_code == 3 and "unknown transport scheme" in r.stderr and "Traceback" not in r.stderr
+    r = _run("info", "serial:///dev/does-not-exist")
+    assert r.exit_code == 3 and "/dev/does-not-exist" in r.stderr
+    r = _run("info", "sim://agv9")
+    assert r.exit_code == 3 and "agv9" in r.stderr and "agv1" in r.stderr
+    r = _run("param", "sim://agv1", "NOPE")
+    assert r.exit_code == 2 and "unknown parameter" in r.stderr
+    r = _run("param", "sim://agv1", "WATCHDOG_MS", "1")
+    assert r.exit_code == 2 and "outside" in r.stderr
+    r = _run("undock", "sim://agv1")
+    assert r.exit_code == 6 and "BAD_STATE" in r.stderr
+
+
+def test_version_mismatch_exit_code_over_a_pty(scripted_peer):
+    peer = scripted_peer(version=(2, 0))
+    stop = threading.Event()
+    with PtyBridge() as bridge:
+        def serve():
+            while not stop.is_set():
+                bridge.pump(peer)
+                time.sleep(0.002)
+        th = threading.Thread(target=serve, daemon=True)
+        th.start()
+        try:
+            r = _run("info", f"serial://{bridge.path}")
+        finally:
+            stop.set()
+            th.join(2)
+    assert r.exit_code == 4, (r.stdout, r.stderr)
+    assert "2.0" in r.stderr and f"make flash PORT={bridge.path}" in r.stderr
