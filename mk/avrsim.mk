@@ -1,18 +1,11 @@
 # The flashed Mega image in the loop: a C harness on libsimavr (firmware/avrsim) built
 # as build/libpipeless_avrsim.so, the ABI of firmware/sil/pipeless_fw_abi.h.
 #
-#   make avrsim        the harness library and its own test image
-#   make test-avrsim   build them, then run the avrsim suites (harness + differential)
-#
-# The avrsim pytest suites live in tests/host/avrsim, so `make test-host` runs them too;
-# `# The Arduino-core test image (HardwareSerial ring, millis, LTO-inlined loop).
-$(AVRSIM_ARDTEST): firmware/avrsim/testfw/ardtest/ardtest.ino firmware/avrsim/testfw/ardtest/Makefile | apt
-	@mkdir -p $(@D)
-	$(MAKE) -s -C firmware/avrsim/testfw/ardtest OBJDIR=$(BUILD)/avrsim-test/ard TARGET=ardtest \
-	  >$(BUILD)/avrsim-test/ard.log 2>&1 || { cat $(BUILD)/avrsim-test/ard.log; exit 1; }
-
-test-host: avrsim` makes sure the library and the test image exist before it does.
-.PHONY: avrsim test-avrsim
+#   make avrsim        the harness library and its two test images (build/avrsim-test/)
+#   make test-avrsim   build everything, run the avrsim suites: harness, Arduino-core
+#                      image, SIL/AVR differential (tests/host/avrsim) and the e2e run
+#   pipeless bench firmware [--json]   the timing/stack/UART figures (not a test)
+.PHONY: avrsim test-avrsim test-avrsim-e2e
 
 APT_PACKAGES += simavr libsimavr-dev libelf-dev gcc-avr avr-libc binutils-avr \
                 arduino-core-avr arduino-mk
@@ -30,6 +23,7 @@ $(AVRSIM_LIB): $(AVRSIM_SRC) $(AVRSIM_HDR) | apt
 	cc -std=gnu11 -O2 -g -Wall -Wextra -fPIC -shared -Ifirmware/sil -Ifirmware/avrsim \
 	  -o $@ $(AVRSIM_SRC) -lsimavr -lelf
 
+# Bare avr-libc test image (UART echo, periodic "poll", stack/loop/XOFF commands).
 $(AVRSIM_TESTFW): firmware/avrsim/testfw/testfw.c | apt
 	@mkdir -p $(@D)
 	avr-gcc -mmcu=atmega2560 -Os -DF_CPU=16000000UL -Wall -o $@ $<
@@ -40,9 +34,20 @@ $(AVRSIM_ARDTEST): firmware/avrsim/testfw/ardtest/ardtest.ino firmware/avrsim/te
 	$(MAKE) -s -C firmware/avrsim/testfw/ardtest OBJDIR=$(BUILD)/avrsim-test/ard TARGET=ardtest \
 	  >$(BUILD)/avrsim-test/ard.log 2>&1 || { cat $(BUILD)/avrsim-test/ard.log; exit 1; }
 
-test-host: avrsim
+# The avrsim suites live in tests/host/avrsim, which `make test-host` runs; they need the
+# harness, its test images and the Mega image (host.mk brings venv and sil).
+test-host: avrsim firmware
 
-test: test-avrsim
+# `make test` also runs the end-to-end `pipeless run` on the emulated image (tests/e2e is
+# not part of test-host).
+AVRSIM_E2E := $(wildcard tests/e2e/test_avr_run.py)
 
-test-avrsim: avrsim
+test: test-avrsim-e2e
+
+test-avrsim-e2e: avrsim firmware sil venv
+ifneq ($(AVRSIM_E2E),)
+	$(PY) -m pytest -c $(ROOT)/host/pyproject.toml --rootdir=$(ROOT) -q $(AVRSIM_E2E)
+endif
+
+test-avrsim: avrsim firmware sil venv test-avrsim-e2e
 	$(PY) -m pytest -c $(ROOT)/host/pyproject.toml --rootdir=$(ROOT) -q tests/host/avrsim

@@ -58,7 +58,7 @@ $(FW_ELF): $(FW_SRCS) $(FW_HDRS) $(FW_SKETCH) mk/firmware.mk | apt
 	  'ARDUINO_DIR = /usr/share/arduino' 'ARDMK_DIR = /usr/share/arduino' 'AVR_TOOLS_DIR = /usr' \
 	  'TARGET = pipeless' 'ARDUINO_LIBS =' \
 	  'CPPFLAGS += -DDECIMAL_DIG=__DECIMAL_DIG__ -DPL_ROBOT_ID=$(ROBOT_ID) -DPL_OI_MODEL=$(OI_MODEL)' \
-	  'CFLAGS_STD = -std=gnu99 -flto -fno-fat-lto-objects' \
+	  'CFLAGS_STD = -std=gnu99 -flto -fno-fat-lto-objects' 'CFLAGS += -mcall-prologues -mrelax' 'CXXFLAGS += -mcall-prologues -mrelax' 'LDFLAGS += -mcall-prologues -mrelax' \
 	  'include /usr/share/arduino/Arduino.mk' > $(FW_STAGE)/Makefile
 	$(MAKE) -C $(FW_STAGE) --no-print-directory -s all > $(FW_STAGE)/build.log 2>&1 || \
 	  { tail -40 $(FW_STAGE)/build.log; exit 1; }

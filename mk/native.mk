@@ -6,7 +6,7 @@
 #   make protocol-gen  regenerate firmware/src/protocol_gen.[ch] from protocol/messages.yaml
 .PHONY: test-native protocol-gen protocol-vectors
 
-APT_PACKAGES += cmake libgtest-dev nlohmann-json3-dev
+APT_PACKAGES += cmake libgtest-dev nlohmann-json3-dev gcc-avr avr-libc
 
 NATIVE_BUILD := $(BUILD)/native
 

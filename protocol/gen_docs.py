@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args(argv)
-    text = SPEC_MD.read_text()
+    text = SPEC_MD.read_text(encoding="utf-8")
     try:
         head, rest = text.split(BEGIN, 1)
         _, tail = rest.split(END, 1)
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         print("gen_docs.py: SPEC.md tables are stale; run .venv/bin/python protocol/gen_docs.py",
               file=sys.stderr)
         return 1
-    SPEC_MD.write_text(new)
+    SPEC_MD.write_text(new, encoding="utf-8")
     print("gen_docs.py: SPEC.md tables rewritten")
     return 0
 

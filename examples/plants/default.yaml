@@ -51,14 +51,19 @@ hardening_s: 60
 
 # `park` (optional, planning): where an AGV waits between layers; default its start pose.
 # The start poses sit in front of storage, where every layer begins, so idle AGVs park
-# out of the traffic between the stations instead.
+# in bays beside storage and in the south-east corner, out of the main traffic.
 agvs:
-  - {name: agv1, robot_id: 1, model: create1, uri: "sim://agv1", start: [-200, -500, 0], park: [-1150, -700, 90]}
-  - {name: agv2, robot_id: 2, model: create1, uri: "sim://agv2", start: [-200, 0, 0], park: [-1150, 700, -90]}
-  - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0], park: [1150, -1450, 90]}
+  - {name: agv1, robot_id: 1, model: create1, uri: "sim://agv1", start: [-200, -500, 0], park: [1150, -1450, 90]}
+  - {name: agv2, robot_id: 2, model: create1, uri: "sim://agv2", start: [-200, 0, 0], park: [-1250, -650, 90]}
+  - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0], park: [-1250, 650, -90]}
   - {name: agv4, robot_id: 4, model: create1, uri: "sim://agv4", start_docked: charger1, spare: true}
 
 battery: {capacity_mah: 3500, exchange_below_pct: 30}
+
+# Planning parameters (all optional; defaults shown). A scheduled transit lasts
+# travel_slack × its drive time + travel_extra_s, so the router can wait for others; a
+# station is free for its next AGV clear_s after the previous one undocked.
+planning: {travel_slack: 1.5, travel_extra_s: 6, clear_s: 15, dock_speed_mm_s: 100, exchange_s: 30}
 
 obstacles: []             # rectangles {x_min, x_max, y_min, y_max} the router keeps out of
 

@@ -141,12 +141,14 @@ pl_fw *pl_fw_create(const pl_fw_config *cfg)
         return NULL;
     }
     if (!cfg->elf_path || !*cfg->elf_path) {
-        set_error("pl_fw_create: elf_path is empty (the AVR build needs the Mega image)");
+        set_error("pl_fw_create: no firmware image given (elf_path); build the Mega image "
+                  "with `make firmware` (build/firmware/pipeless.elf)");
         return NULL;
     }
     FILE *probe = fopen(cfg->elf_path, "rb");
     if (!probe) {
-        set_error("pl_fw_create: cannot open firmware image '%s'", cfg->elf_path);
+        set_error("pl_fw_create: cannot open firmware image '%s' (build it with `make firmware`)",
+                  cfg->elf_path);
         return NULL;
     }
     fclose(probe);

@@ -10,6 +10,8 @@
 /* What the outstanding OI query is. */
 enum { Q_NONE = 0, Q_FULL, Q_FAST, Q_DOCK };
 
+/* The OI refreshes its sensors every 15 ms: never query faster. */
+#define PL_OI_REFRESH_MS 15u
 /* Min time between two drive commands while ramping (a stop is never delayed). */
 #define DRIVE_MIN_INTERVAL_MS 10u
 /* OI start sequence: [128], then the mode, then polling, this far apart. */
@@ -21,6 +23,9 @@ enum { Q_NONE = 0, Q_FULL, Q_FAST, Q_DOCK };
 /* The mode the firmware set is checked only this long after setting it. */
 #define MODE_GRACE_MS 200u
 
+static bool c1_sparse_odometry(const pl_core *c);
+static float model_angle_rad(const pl_core *c, float a_deg);
+
 static bool reached(uint32_t now, uint32_t t)
 {
     return (int32_t)(now - t) >= 0;
@@ -30,7 +35,8 @@ static bool reached(uint32_t now, uint32_t t)
 
 static uint16_t ring_free(const pl_ring_idx *r)
 {
-    uint16_t used = (uint16_t)((r->head + r->cap - r->tail) % r->cap);
+    uint16_t used = r->head >= r->tail ? (uint16_t)(r->head - r->tail)
+                                       : (uint16_t)(r->head + r->cap - r->tail);
     return (uint16_t)(r->cap - 1u - used);
 }
 
@@ -43,7 +49,7 @@ static bool ring_put(pl_ring_idx *r, uint8_t *buf, const uint8_t *data, size_t n
     }
     for (i = 0; i < n; i++) {
         buf[r->head] = data[i];
-        r->head = (uint16_t)((r->head + 1u) % r->cap);
+        if (++r->head == r->cap) r->head = 0;
     }
     return true;
 }
@@ -53,7 +59,7 @@ static int ring_pop(pl_ring_idx *r, const uint8_t *buf)
     uint8_t b;
     if (r->head == r->tail) return -1;
     b = buf[r->tail];
-    r->tail = (uint16_t)((r->tail + 1u) % r->cap);
+    if (++r->tail == r->cap) r->tail = 0;
     return b;
 }
 
@@ -172,6 +178,11 @@ static void send_telemetry(pl_core *c)
     t.t_ms = c->now_ms;
     t.distance_mm = pl_accum_round(&c->odom.distance_mm);
     t.angle_mrad = pl_accum_round(&c->odom.angle_mrad);
+    if (c1_sparse_odometry(c)) { /* add the prediction since the last 19/20 read */
+        t.distance_mm += (int32_t)lroundf(c->model_d_mm * pl_scale_value(&c->odom.scale_d));
+        t.angle_mrad += (int32_t)lroundf(model_angle_rad(c, c->model_a_deg) * 1000.0f *
+                                         pl_scale_value(&c->odom.scale_a));
+    }
     t.x_mm = clamp_i16(c->odom.x_mm);
     t.y_mm = clamp_i16(c->odom.y_mm);
     t.heading_mrad = clamp_i16(c->odom.heading_rad * 1000.0f);
@@ -224,14 +235,23 @@ uint8_t pl_core_set_param(pl_core *c, uint8_t id, int32_t value)
 static void advance_model(pl_core *c, uint32_t now_ms)
 {
     int32_t dt_ms = (int32_t)(now_ms - c->model_ms);
+    float tl, tr, wb;
     if (dt_ms <= 0) return;
-    if (c->cmd_left != 0 || c->cmd_right != 0) {
-        float dt = (float)dt_ms * 0.001f;
-        float l = (float)c->cmd_left, r = (float)c->cmd_right;
-        c->model_d_mm += 0.5f * (l + r) * dt;
-        c->model_a_deg += (r - l) / c->odom.wheelbase_mm * dt * PL_RAD2DEG;
-    }
     c->model_ms = now_ms;
+    tl = pl_wheel_effective_cmd((float)c->cmd_left, c->oi_model);
+    tr = pl_wheel_effective_cmd((float)c->cmd_right, c->oi_model);
+    if (tl == 0 && tr == 0 && c->wl == 0 && c->wr == 0) return;
+    /* The angle the model predicts is the one the robot reports: the Create 1 computes it
+     * with its own wheelbase constant. */
+    wb = c->oi_model == PL_OI_MODEL_CREATE1 ? PL_ODOM_CREATE1_OI_WHEELBASE_MM
+                                             : c->odom.wheelbase_mm;
+    if (dt_ms > 1000) dt_ms = 1000; /* a stalled caller: keep the loop bounded */
+    while (dt_ms-- > 0) { /* 1 ms steps of the wheel servo model */
+        c->wl = pl_wheel_step(c->wl, tl, 0.001f);
+        c->wr = pl_wheel_step(c->wr, tr, 0.001f);
+        c->model_d_mm += 0.5f * (c->wl + c->wr) * 0.001f;
+        c->model_a_deg += (c->wr - c->wl) / wb * 0.001f * PL_RAD2DEG;
+    }
 }
 
 static int16_t speed_cap(const pl_core *c)
@@ -318,10 +338,20 @@ static float motion_progress_delta(const pl_core *c)
     return (float)c->motion.dir * d;
 }
 
+/* A modelled angle (in the robot's reported degrees) as a true heading change. */
+static float model_angle_rad(const pl_core *c, float a_deg)
+{
+    float k = c->oi_model == PL_OI_MODEL_CREATE1
+                  ? PL_ODOM_CREATE1_OI_WHEELBASE_MM / c->odom.wheelbase_mm
+                  : 1.0f;
+    return a_deg * PL_DEG2RAD * k;
+}
+
 static float model_progress(const pl_core *c, float d_mm, float a_deg)
 {
-    float d = c->motion.kind == PL_MOTION_TURN ? a_deg * PL_DEG2RAD * 0.5f * c->odom.wheelbase_mm
-                                               : d_mm;
+    float d = c->motion.kind == PL_MOTION_TURN
+                  ? model_angle_rad(c, a_deg) * 0.5f * c->odom.wheelbase_mm
+                  : d_mm;
     return (float)c->motion.dir * d;
 }
 
@@ -356,6 +386,30 @@ static void wheel_drop(pl_core *c, uint8_t bits)
 
 /* ---------------------------------------------------------------- OI polling */
 
+/* Modelled wheel speed along the current motion (mm/s). */
+static float motion_speed(const pl_core *c)
+{
+    return c->motion.kind == PL_MOTION_TURN ? 0.5f * fabsf(c->wr - c->wl)
+                                            : 0.5f * fabsf(c->wr + c->wl);
+}
+
+/* Create 1 during a MOVE/TURN/UNDOCK: every read of 19/20 throws away a fraction, so the
+ * deltas are read only every PL_C1_READ_MM of predicted progress, once more when the
+ * target is PL_C1_FINAL_READ_MM (plus the coast) away, at the stop and after it; the
+ * 200 ms telemetry polls leave 19/20 out. Between reads the wheel model predicts. */
+#define PL_C1_READ_MM 100.0f
+#define PL_C1_FINAL_READ_MM 30.0f
+
+static bool c1_sparse_odometry(const pl_core *c)
+{
+    return c->oi_model == PL_OI_MODEL_CREATE1 && is_motion_state(c->state);
+}
+
+static bool query_has_odometry(const pl_core *c, uint8_t kind)
+{
+    return !(kind == Q_FULL && c1_sparse_odometry(c));
+}
+
 static uint8_t build_query(const pl_core *c, uint8_t kind, uint8_t *ids)
 {
     uint8_t n = 0;
@@ -364,7 +418,7 @@ static uint8_t build_query(const pl_core *c, uint8_t kind, uint8_t *ids)
     if (c2) {
         ids[n++] = PL_OI_PKT_ENC_LEFT;
         ids[n++] = PL_OI_PKT_ENC_RIGHT;
-    } else {
+    } else if (query_has_odometry(c, kind)) {
         ids[n++] = PL_OI_PKT_DISTANCE;
         ids[n++] = PL_OI_PKT_ANGLE;
     }
@@ -399,13 +453,16 @@ static bool send_query(pl_core *c, uint8_t kind)
     if (len == 0u || !oi_send(c, cmd, len)) return false;
     pl_oi_parser_begin(&c->parser, ids, n, c->now_ms, timeout);
     c->query_kind = kind;
+    c->query_odometry = query_has_odometry(c, kind);
+    c->last_query_ms = c->now_ms;
+    if (!c->query_odometry) return true;
     /* Odometry bookkeeping: the reply describes the robot as of now. */
     advance_model(c, c->now_ms);
     c->q_model_d_mm = c->model_d_mm;
     c->q_model_a_deg = c->model_a_deg;
     c->model_d_mm = 0;
     c->model_a_deg = 0;
-    if (is_motion_state(c->state)) pl_motion_query_sent(&c->motion, c->now_ms);
+    if (is_motion_state(c->state)) pl_motion_query_sent(&c->motion, c->now_ms, motion_speed(c));
     return true;
 }
 
@@ -430,7 +487,9 @@ static void oi_failed(pl_core *c)
 static void reply_failed(pl_core *c, uint8_t kind, uint8_t got)
 {
     c->oi_errors++;
-    if (c->oi_model == PL_OI_MODEL_CREATE1) {
+    if (!c->query_odometry) {
+        /* no odometry in this query: nothing lost */
+    } else if (c->oi_model == PL_OI_MODEL_CREATE1) {
         if (got == 0u) {
             /* Nothing came back: most likely the robot never saw the query, so its
              * counters still hold this interval; the next read will carry it. */
@@ -440,7 +499,7 @@ static void reply_failed(pl_core *c, uint8_t kind, uint8_t got)
         } else {
             /* A garbled reply: the robot has cleared its counters, the interval's
              * deltas are gone. Credit the commanded motion instead of losing it. */
-            pl_odom_credit(&c->odom, c->q_model_d_mm, c->q_model_a_deg * PL_DEG2RAD);
+            pl_odom_credit(&c->odom, c->q_model_d_mm, model_angle_rad(c, c->q_model_a_deg));
             if (is_motion_state(c->state))
                 pl_motion_measure(&c->motion,
                                   model_progress(c, c->q_model_d_mm, c->q_model_a_deg));
@@ -478,8 +537,7 @@ static void mode_check(pl_core *c)
         /* The Create left the mode on its own (Safe drops to Passive on a cliff, a wheel
          * drop or charger power). It has stopped its wheels; say so and end the motion. */
         if (is_moving_state(c->state)) {
-            end_motion(c, PL_EVENT_MODE_CHANGE, mode,
-                       c->state == PL_FW_STATE_UNDOCKING ? PL_FW_STATE_IDLE : PL_FW_STATE_IDLE);
+            end_motion(c, PL_EVENT_MODE_CHANGE, mode, PL_FW_STATE_IDLE);
         } else {
             send_event(c, PL_EVENT_MODE_CHANGE, 0, mode);
         }
@@ -522,17 +580,21 @@ static void reply_ok(pl_core *c, uint8_t kind)
     c->have_sensors = true;
 
     if (c->oi_model == PL_OI_MODEL_CREATE2) {
-        odom_ok = pl_odom_update_create2(&c->odom, s->enc_left, s->enc_right);
+        bool back_l = c->cmd_left == 0 && c->wl < -0.5f;
+        bool back_r = c->cmd_right == 0 && c->wr < -0.5f;
+        odom_ok = pl_odom_update_create2(&c->odom, s->enc_left, s->enc_right, back_l, back_r);
         if (!odom_ok) {
             /* A count jump no wheel can make: re-anchor, lose this interval. */
             c->oi_errors++;
             pl_odom_reset_reference(&c->odom);
-            pl_odom_update_create2(&c->odom, s->enc_left, s->enc_right);
+            pl_odom_update_create2(&c->odom, s->enc_left, s->enc_right, false, false);
             if (is_motion_state(c->state)) pl_motion_query_lost(&c->motion);
         }
-    } else {
+    } else if (c->query_odometry) {
         pl_odom_update_create1(&c->odom, s->distance_mm, s->angle_deg, c->q_model_d_mm,
                                c->q_model_a_deg);
+    } else {
+        odom_ok = false; /* telemetry poll without 19/20 */
     }
     if (odom_ok && is_motion_state(c->state))
         pl_motion_measure(&c->motion, motion_progress_delta(c));
@@ -589,15 +651,24 @@ static bool fast_poll_wanted(const pl_core *c, uint32_t *period)
         return true;
     }
     if (is_motion_state(c->state)) {
-        if (pl_motion_wants_read(&c->motion, c->now_ms)) {
+        if (c->stop_read_pending || pl_motion_wants_read(&c->motion, c->now_ms)) {
             *period = 0;
             return true;
         }
-        /* Create 1 loses a fraction on every read, so it is read at the normal poll rate
-         * and predicted in between; Create 2 counts lose nothing: read fast. */
+        /* Create 2 counts lose nothing however often they are read: read fast. */
         if (c->oi_model == PL_OI_MODEL_CREATE2 && c->motion.phase == PL_MOTION_RUN) {
             *period = PL_CORE_MOVE_POLL_MS;
             return true;
+        }
+        /* Create 1 loses a fraction on every read: read sparsely (see PL_C1_READ_MM). */
+        if (c->oi_model == PL_OI_MODEL_CREATE1 && c->motion.phase == PL_MOTION_RUN) {
+            float rem = pl_motion_remaining(&c->motion) -
+                        pl_wheel_coast_mm(motion_speed(c)) - PL_C1_FINAL_READ_MM;
+            *period = 0;
+            if (pl_motion_since_read(&c->motion) >= PL_C1_READ_MM) return true;
+            if (!c->final_read_done && rem <= 0 && !c->motion.query_pending) {
+                return true;
+            }
         }
     }
     return false;
@@ -608,9 +679,12 @@ static void schedule_queries(pl_core *c)
     uint32_t period = 0;
     uint32_t quiet = c->oi_consecutive_errors ? PL_CORE_FLUSH_QUIET_MS : 0u;
     if (c->init_step < 3u || c->parser.active) return;
+    if (!reached(c->now_ms, c->last_query_ms + PL_OI_REFRESH_MS)) return;
     if (!pl_oi_parser_line_quiet(&c->parser, c->now_ms, quiet)) return;
     if (reached(c->now_ms, c->next_full_ms)) {
         if (send_query(c, Q_FULL)) {
+            /* The full poll carries odometry too: the next fast poll counts from it. */
+            if (fast_poll_wanted(c, &period)) c->next_fast_ms = c->now_ms + (period < 15u ? 15u : period);
             c->next_full_ms += (uint32_t)c->params[PL_PARAM_POLL_PERIOD_MS];
             if (reached(c->now_ms, c->next_full_ms))
                 c->next_full_ms = c->now_ms + (uint32_t)c->params[PL_PARAM_POLL_PERIOD_MS];
@@ -618,8 +692,14 @@ static void schedule_queries(pl_core *c)
         return;
     }
     if (fast_poll_wanted(c, &period) && reached(c->now_ms, c->next_fast_ms)) {
-        if (send_query(c, c->state == PL_FW_STATE_DOCKING ? Q_DOCK : Q_FAST))
+        if (send_query(c, c->state == PL_FW_STATE_DOCKING ? Q_DOCK : Q_FAST)) {
             c->next_fast_ms = c->now_ms + (period < 15u ? 15u : period);
+            if (c1_sparse_odometry(c) && c->motion.phase == PL_MOTION_RUN &&
+                pl_motion_remaining(&c->motion) - pl_wheel_coast_mm(motion_speed(c)) <=
+                    PL_C1_FINAL_READ_MM)
+                c->final_read_done = true;
+            c->stop_read_pending = false;
+        }
     }
 }
 
@@ -753,6 +833,7 @@ static uint8_t execute(pl_core *c, const pl_frame *f)
         }
         pl_motion_start(&c->motion, f->msg_id == PL_MSG_MOVE ? PL_MOTION_MOVE : PL_MOTION_TURN,
                         progress, vmax, (float)accel_or_default(c, m.accel_mm_s2), c->now_ms);
+        c->final_read_done = false;
         c->motion_seq = f->seq;
         return 0;
     }
@@ -784,6 +865,7 @@ static uint8_t execute(pl_core *c, const pl_frame *f)
         speed = (uint16_t)(m.speed_mm_s ? m.speed_mm_s : c->params[PL_PARAM_DOCK_SPEED_MM_S]);
         pl_motion_start(&c->motion, PL_MOTION_MOVE, -(float)dist, capped_speed(c, speed),
                         (float)c->params[PL_PARAM_ACCEL_MM_S2], c->now_ms);
+        c->final_read_done = false;
         c->state = PL_FW_STATE_UNDOCKING;
         c->motion_seq = f->seq;
         return 0;
@@ -830,7 +912,9 @@ static void handle_frame(pl_core *c, const pl_frame *f)
         return;
     }
     send_ack(c, f);
-    dedup_remember(c, f);
+    /* PING and GET_PARAM change nothing: a retry may run again, and they must not push
+     * a retried MOVE out of the history. */
+    if (f->msg_id != PL_MSG_PING && f->msg_id != PL_MSG_GET_PARAM) dedup_remember(c, f);
     if (f->msg_id == PL_MSG_SET_PARAM || f->msg_id == PL_MSG_GET_PARAM) send_param(c, f->payload[0]);
     /* A zero-length move is done at once. */
     if (is_motion_state(c->state) && c->motion.phase == PL_MOTION_DONE) finish_motion(c);
@@ -889,10 +973,20 @@ void pl_core_step(pl_core *c, uint32_t now_ms)
 
     if (is_motion_state(c->state)) {
         const pl_motion *m = &c->motion;
-        float v_eff = m->kind == PL_MOTION_TURN
-                          ? 0.5f * fabsf((float)c->cmd_right - (float)c->cmd_left)
-                          : 0.5f * fabsf((float)c->cmd_right + (float)c->cmd_left);
-        float v = pl_motion_step(&c->motion, now_ms, v_eff);
+        float v_eff = motion_speed(c);
+        float v;
+        if (c->oi_model == PL_OI_MODEL_CREATE1)
+            c->motion.model_scale = pl_scale_value(m->kind == PL_MOTION_TURN ? &c->odom.scale_a
+                                                                             : &c->odom.scale_d);
+        bool was_running = c->motion.phase == PL_MOTION_RUN;
+        v = pl_motion_step(&c->motion, now_ms, v_eff);
+        /* A read right at the stop splits the odometry interval there: before it the
+         * Create 2 counts follow the commanded direction, after it (command zero, wheels
+         * coasting) they count up whatever the direction. */
+        if (was_running && c->motion.phase == PL_MOTION_SETTLE) {
+            c->stop_read_pending = true;
+            c->next_fast_ms = now_ms;
+        }
         if (c->motion.phase == PL_MOTION_DONE) {
             finish_motion(c);
         } else if (c->motion.phase == PL_MOTION_SETTLE) {

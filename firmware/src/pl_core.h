@@ -17,7 +17,27 @@
  *
  * What it sends to the host: INFO (answer to HELLO and to frames of another major),
  * ACK/NACK for every command, PARAM, TELEMETRY after every full sensor poll (default
- * every 200 ms), EVENT for every completion and every stop the firmware makes.
+ * every 200 ms; fast odometry/dock polls in between send no telemetry), EVENT for every
+ * completion and every stop the firmware makes (ref_seq = seq of the command it ends).
+ *
+ * OI polling: a full 149 query (bumps, odometry, battery, cliffs, mode) every
+ * POLL_PERIOD_MS; queries are always >= 15 ms apart (the OI refresh). Extra reads:
+ *   Create 2 MOVE/TURN/UNDOCK  bumps + counts 43/44 every 20 ms (counts lose nothing)
+ *   Create 1 MOVE/TURN/UNDOCK  19/20 only every 100 mm of predicted progress, once more
+ *                              30 mm (+ coast) before the target, at the stop and after
+ *                              the wheels stand; the 200 ms polls leave 19/20 out. Every
+ *                              read truncates, so fewer reads lose less; the wheel-servo
+ *                              model predicts in between, its scale learnt from the reads
+ *   DOCKING                    bumps, odometry, four cliffs every DOCK_POLL_MS (30)
+ *
+ * Commands: HELLO -> INFO; a frame of another major -> INFO. Others -> ACK or NACK
+ * (error enum). A retry (same seq and msg_id as one of the last 4 executed commands,
+ * PING/GET_PARAM not counted) is ACKed again and not re-run. MOVE/TURN/DOCK need IDLE
+ * (BUSY while moving, BAD_STATE when DOCKED or FAULT, OI_NOT_READY before the Create
+ * answers, WHEEL_DROP with a wheel down); UNDOCK needs DOCKED; STOP ends any motion
+ * (EVENT STOPPED, or DOCK_FAILED/STOPPED for a dock) and clears FAULT.
+ * Link watchdog: in DRIVE/MOVE/TURN/DOCKING/UNDOCKING a gap of WATCHDOG_MS without a
+ * valid host frame stops the wheels (EVENT WATCHDOG_STOP): hosts PING during long moves.
  */
 #ifndef PL_CORE_H
 #define PL_CORE_H
@@ -31,6 +51,7 @@
 #include "pl_motion.h"
 #include "pl_odom.h"
 #include "pl_oi.h"
+#include "pl_wheel.h"
 #include "protocol_gen.h"
 
 #ifdef __cplusplus
@@ -92,6 +113,8 @@ typedef struct pl_core {
     pl_oi_parser parser;
     pl_oi_sensors sens;
     uint8_t query_kind;     /* what the outstanding query is (core-internal) */
+    bool query_odometry;    /* it carries odometry packets (19/20 or 43/44) */
+    bool final_read_done;   /* Create 1: the read shortly before the stop was taken */
     uint16_t oi_errors;
     uint8_t oi_consecutive_errors;
     bool oi_ready;          /* a full poll succeeded since the last failure */
@@ -100,6 +123,7 @@ typedef struct pl_core {
     uint8_t init_step;      /* OI start sequence progress */
     uint32_t init_ms;
     uint32_t next_full_ms, next_fast_ms;
+    uint32_t last_query_ms; /* queries are >= 15 ms apart: the OI refresh period */
     uint32_t reply_timeout_ms;
     bool want_full_mode;    /* docking runs in Full mode, everything else in Safe */
     uint32_t mode_sent_ms;
@@ -110,6 +134,7 @@ typedef struct pl_core {
     int16_t want_left, want_right; /* desired, sent when the rate limit allows */
     uint32_t last_drive_ms;
     uint32_t model_ms;
+    float wl, wr;        /* modelled real wheel speeds (pl_wheel.h) */
     /* Commanded-motion model since the last odometry query (Create 1 window fusion). */
     float model_d_mm, model_a_deg;
     float q_model_d_mm, q_model_a_deg; /* the interval of the outstanding query */
@@ -117,7 +142,7 @@ typedef struct pl_core {
     /* odometry and motion */
     pl_odom odom;
     pl_motion motion;
-    uint8_t motion_done_event;  /* event code sent when the motion ends */
+    bool stop_read_pending;     /* read odometry right at a motion's stop (see pl_odom) */
 
     /* docking */
     pl_dock_track dock;

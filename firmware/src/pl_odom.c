@@ -35,11 +35,42 @@ float pl_wrap_pi(float a)
     return a;
 }
 
+void pl_scale_init(pl_scale *s)
+{
+    s->sum_r = 0;
+    s->sum_m = 0;
+}
+
+void pl_scale_update(pl_scale *s, int16_t reading, float model)
+{
+    float m = fabsf(model), r = (float)(reading < 0 ? -reading : reading);
+    if (m < PL_SCALE_MIN_MODEL) return;
+    if ((reading > 0 && model < 0) || (reading < 0 && model > 0)) return;
+    s->sum_r += r + 0.5f;
+    s->sum_m += m;
+    if (s->sum_m > PL_SCALE_MEMORY) {
+        s->sum_r *= 0.5f;
+        s->sum_m *= 0.5f;
+    }
+}
+
+float pl_scale_value(const pl_scale *s)
+{
+    float k;
+    if (s->sum_m < PL_SCALE_MIN_SUM) return 1.0f;
+    k = s->sum_r / s->sum_m;
+    if (k < 0.8f) k = 0.8f; /* beyond this the model, not the scale, is wrong */
+    if (k > 1.2f) k = 1.2f;
+    return k;
+}
+
 void pl_odom_init(pl_odom *o, uint8_t model, float wheelbase_mm)
 {
     memset(o, 0, sizeof *o);
     o->model = model;
     o->wheelbase_mm = wheelbase_mm;
+    pl_scale_init(&o->scale_d);
+    pl_scale_init(&o->scale_a);
 }
 
 void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad)
@@ -98,11 +129,14 @@ void pl_odom_credit(pl_odom *o, float d_mm, float a_rad)
 void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
                             float model_distance_mm, float model_angle_deg)
 {
-    float d = pl_odom_fuse_truncated(distance_mm, model_distance_mm);
-    float a = pl_odom_fuse_truncated(angle_deg, model_angle_deg);
+    float d, a;
+    d = pl_odom_fuse_truncated(distance_mm, model_distance_mm * pl_scale_value(&o->scale_d));
+    a = pl_odom_fuse_truncated(angle_deg, model_angle_deg * pl_scale_value(&o->scale_a));
+    pl_scale_update(&o->scale_d, distance_mm, model_distance_mm);
+    pl_scale_update(&o->scale_a, angle_deg, model_angle_deg);
     o->raw_distance_mm += distance_mm;
     o->raw_angle_deg += angle_deg;
-    apply(o, d, a * (PL_PI / 180.0f));
+    apply(o, d, a * (PL_PI / 180.0f) * (PL_ODOM_CREATE1_OI_WHEELBASE_MM / o->wheelbase_mm));
 }
 
 int16_t pl_odom_count_delta(uint16_t new_count, uint16_t old_count)
@@ -115,7 +149,8 @@ void pl_odom_reset_reference(pl_odom *o)
     o->enc_valid = false;
 }
 
-bool pl_odom_update_create2(pl_odom *o, uint16_t enc_left, uint16_t enc_right)
+bool pl_odom_update_create2(pl_odom *o, uint16_t enc_left, uint16_t enc_right, bool back_l,
+                            bool back_r)
 {
     int16_t dl, dr;
     float dl_mm, dr_mm;
@@ -132,6 +167,8 @@ bool pl_odom_update_create2(pl_odom *o, uint16_t enc_left, uint16_t enc_right)
     if (dl > PL_ODOM_MAX_COUNT_DELTA || dl < -PL_ODOM_MAX_COUNT_DELTA ||
         dr > PL_ODOM_MAX_COUNT_DELTA || dr < -PL_ODOM_MAX_COUNT_DELTA)
         return false;
+    if (back_l && dl > 0) dl = (int16_t)-dl;
+    if (back_r && dr > 0) dr = (int16_t)-dr;
     o->enc_left_last = enc_left;
     o->enc_right_last = enc_right;
     o->enc_left_total += dl;

@@ -32,6 +32,10 @@ extern "C" {
 /* Create 2: mm = counts * pi * 72 / 508.8 */
 #define PL_ODOM_MM_PER_COUNT 0.44456729f
 #define PL_ODOM_CREATE2_WHEELBASE_MM 235.0f
+/* The Create 1 computes its angle packet with this wheelbase. When the effective
+ * wheelbase differs (calibrated with param WHEELBASE_UM), the reported angle is scaled by
+ * this / wheelbase_mm. */
+#define PL_ODOM_CREATE1_OI_WHEELBASE_MM 258.0f
 /* Largest plausible encoder delta per read: 500 mm/s for 2 s is 2250 counts. */
 #define PL_ODOM_MAX_COUNT_DELTA 4000
 
@@ -45,8 +49,26 @@ void pl_accum_add(pl_accum *a, float delta);
 float pl_accum_value(const pl_accum *a); /* for telemetry; loses precision past 2^24 */
 int32_t pl_accum_round(const pl_accum *a);
 
+/* Create 1 scale estimate: real distance per modelled mm (or degree), from the reads
+ * themselves. Each read r of a modelled interval m lost a fraction in [0, 1) to
+ * truncation, on average 0.5, so over many long reads k = sum(|r| + 0.5) / sum(|m|).
+ * Only reads of at least PL_SCALE_MIN_MODEL units count (short ones are mostly
+ * truncation); the sums are halved past PL_SCALE_MEMORY units, so the estimate follows
+ * slow changes (battery, floor). It is 1 until PL_SCALE_MIN_SUM units have been seen. */
+#define PL_SCALE_MIN_MODEL 20.0f
+#define PL_SCALE_MIN_SUM 60.0f
+#define PL_SCALE_MEMORY 3000.0f
+typedef struct {
+    float sum_r, sum_m;
+} pl_scale;
+
+void pl_scale_init(pl_scale *s);
+void pl_scale_update(pl_scale *s, int16_t reading, float model);
+float pl_scale_value(const pl_scale *s);
+
 typedef struct {
     uint8_t model;        /* PL_ODOM_CREATE1 / CREATE2 */
+    pl_scale scale_d, scale_a; /* Create 1 distance / angle model scale */
     float wheelbase_mm;   /* used for heading from wheel distances and the Create 1 model */
 
     /* Create 1: exact sums of what the robot reported. */
@@ -75,8 +97,9 @@ void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad);
 float pl_odom_fuse_truncated(int16_t reading, float model);
 
 /* Create 1 reading (packets 19, 20) with the model prediction of the same interval
- * (mm along the centre, degrees CCW), from the commanded wheel speeds.
- * Updates totals and pose; returns nothing to reject (any int16 is possible). */
+ * (mm along the centre, degrees CCW as the robot reports them), from the modelled wheel
+ * speeds: the delta used is the scaled model clamped into the reading's window.
+ * Updates totals and pose; any int16 is possible. */
 void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
                             float model_distance_mm, float model_angle_deg);
 
@@ -85,8 +108,13 @@ void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
 void pl_odom_credit(pl_odom *o, float d_mm, float a_rad);
 
 /* Create 2 reading (packets 43, 44). The first reading only sets the reference.
- * Returns false (nothing changed) if a delta is implausibly large. */
-bool pl_odom_update_create2(pl_odom *o, uint16_t enc_left, uint16_t enc_right);
+ * Returns false (nothing changed) if a delta is implausibly large.
+ * The encoders are not quadrature: the robot counts down only while a wheel is commanded
+ * backwards, and counts UP when the command is zero and the wheel still turns (it coasts
+ * after a stop). back_l / back_r true = "this wheel is commanded zero but still turning
+ * backwards": a count increase is then backward motion. */
+bool pl_odom_update_create2(pl_odom *o, uint16_t enc_left, uint16_t enc_right, bool back_l,
+                            bool back_r);
 /* Forget the encoder reference (after an OI restart the counts may jump). */
 void pl_odom_reset_reference(pl_odom *o);
 

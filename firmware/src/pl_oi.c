@@ -79,9 +79,9 @@ static uint16_t be16(const uint8_t *p)
 
 /* Decode one packet into t; false if its value is physically impossible (which is what a
  * misaligned reply usually looks like: a high byte where a low byte should be). */
-static bool decode_one(uint8_t id, const uint8_t *p, pl_oi_sensors *t)
+static bool decode_one(uint8_t id, const uint8_t *p, uint8_t size, pl_oi_sensors *t)
 {
-    uint16_t u = be16(p);
+    uint16_t u = size == 2u ? be16(p) : p[0]; /* never read past a 1-byte packet */
     int16_t s = (int16_t)u;
     switch (id) {
     case PL_OI_PKT_BUMPS:
@@ -170,7 +170,7 @@ bool pl_oi_decode(const uint8_t *ids, uint8_t n, const uint8_t *data, uint8_t le
     for (i = 0; i < n; i++) {
         uint8_t sz = pl_oi_packet_size(ids[i]);
         if (sz == 0u || (unsigned)off + sz > len) return false;
-        if (!decode_one(ids[i], data + off, &t)) return false;
+        if (!decode_one(ids[i], data + off, sz, &t)) return false;
         off = (uint8_t)(off + sz);
     }
     if (off != len) return false;

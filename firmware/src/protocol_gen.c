@@ -4,6 +4,17 @@
 
 #include <string.h>
 
+/* Constant tables live in flash on the AVR (a plain const array would be
+ * copied to its 8 KB of RAM); elsewhere they are ordinary arrays. */
+#if defined(__AVR__)
+#include <avr/pgmspace.h>
+#define PL_ROM PROGMEM
+#define PL_ROM_U8(p) pgm_read_byte(p)
+#else
+#define PL_ROM
+#define PL_ROM_U8(p) (*(p))
+#endif
+
 bool pl_param_info_get(uint8_t id, pl_param_info *out)
 {
     switch (id) {
@@ -84,48 +95,31 @@ bool pl_param_info_get(uint8_t id, pl_param_info *out)
     }
 }
 
+static const uint8_t param_ids[PL_PARAM_COUNT + 1] PL_ROM = {PL_PARAM_POLL_PERIOD_MS, PL_PARAM_WATCHDOG_MS, PL_PARAM_CLIFF_THRESHOLD, PL_PARAM_DOCK_SPEED_MM_S, PL_PARAM_BATTERY_LOW_PCT, PL_PARAM_WHEELBASE_UM, PL_PARAM_SPEED_CAP_MM_S, PL_PARAM_DOCK_TIMEOUT_MS, PL_PARAM_DOCK_MAX_MM, PL_PARAM_DOCK_POLL_MS, PL_PARAM_UNDOCK_MM, PL_PARAM_ACCEL_MM_S2, 0};
+
 uint8_t pl_param_id_at(uint8_t index)
 {
-    switch (index) {
-    case 0: return PL_PARAM_POLL_PERIOD_MS;
-    case 1: return PL_PARAM_WATCHDOG_MS;
-    case 2: return PL_PARAM_CLIFF_THRESHOLD;
-    case 3: return PL_PARAM_DOCK_SPEED_MM_S;
-    case 4: return PL_PARAM_BATTERY_LOW_PCT;
-    case 5: return PL_PARAM_WHEELBASE_UM;
-    case 6: return PL_PARAM_SPEED_CAP_MM_S;
-    case 7: return PL_PARAM_DOCK_TIMEOUT_MS;
-    case 8: return PL_PARAM_DOCK_MAX_MM;
-    case 9: return PL_PARAM_DOCK_POLL_MS;
-    case 10: return PL_PARAM_UNDOCK_MM;
-    case 11: return PL_PARAM_ACCEL_MM_S2;
-    default: return 0;
-    }
+    return index < PL_PARAM_COUNT ? PL_ROM_U8(&param_ids[index]) : 0u;
 }
+
+/* Minimum payload length by id - 0x01; 0xFF = no such message. */
+static const uint8_t min_len_by_id[33] PL_ROM = {
+    PL_HELLO_MIN_LEN, PL_INFO_MIN_LEN, PL_ACK_MIN_LEN, PL_NACK_MIN_LEN, PL_LOG_MIN_LEN, PL_PING_MIN_LEN,
+    0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,
+    0xFF, 0xFF, 0xFF, PL_DRIVE_MIN_LEN, PL_STOP_MIN_LEN, PL_MOVE_MIN_LEN,
+    PL_TURN_MIN_LEN, PL_DOCK_MIN_LEN, PL_UNDOCK_MIN_LEN, PL_SET_PARAM_MIN_LEN, PL_GET_PARAM_MIN_LEN, PL_PARAM_MIN_LEN,
+    PL_SET_POSE_MIN_LEN, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,
+    0xFF, PL_TELEMETRY_MIN_LEN, PL_EVENT_MIN_LEN,
+};
 
 int pl_msg_min_len(uint8_t id)
 {
-    switch (id) {
-    case PL_MSG_HELLO: return PL_HELLO_MIN_LEN;
-    case PL_MSG_INFO: return PL_INFO_MIN_LEN;
-    case PL_MSG_ACK: return PL_ACK_MIN_LEN;
-    case PL_MSG_NACK: return PL_NACK_MIN_LEN;
-    case PL_MSG_LOG: return PL_LOG_MIN_LEN;
-    case PL_MSG_PING: return PL_PING_MIN_LEN;
-    case PL_MSG_DRIVE: return PL_DRIVE_MIN_LEN;
-    case PL_MSG_STOP: return PL_STOP_MIN_LEN;
-    case PL_MSG_MOVE: return PL_MOVE_MIN_LEN;
-    case PL_MSG_TURN: return PL_TURN_MIN_LEN;
-    case PL_MSG_DOCK: return PL_DOCK_MIN_LEN;
-    case PL_MSG_UNDOCK: return PL_UNDOCK_MIN_LEN;
-    case PL_MSG_SET_PARAM: return PL_SET_PARAM_MIN_LEN;
-    case PL_MSG_GET_PARAM: return PL_GET_PARAM_MIN_LEN;
-    case PL_MSG_PARAM: return PL_PARAM_MIN_LEN;
-    case PL_MSG_SET_POSE: return PL_SET_POSE_MIN_LEN;
-    case PL_MSG_TELEMETRY: return PL_TELEMETRY_MIN_LEN;
-    case PL_MSG_EVENT: return PL_EVENT_MIN_LEN;
-    default: return -1;
+    uint8_t v;
+    if (id < 0x01u || id > 0x21u) {
+        return -1;
     }
+    v = PL_ROM_U8(&min_len_by_id[id - 0x01u]);
+    return v == 0xFFu ? -1 : (int)v;
 }
 
 bool pl_msg_known(uint8_t id)

@@ -38,7 +38,10 @@ class Session:
 
     def __init__(self, uris: Sequence[str], *, plant: Any = None, seed: int = 0,
                  firmware: str = "sil", radio: Any = None, dt: float = DEFAULT_DT,
-                 realtime: bool = False, sim: Any = None, **client_options: Any) -> None:
+                 realtime: bool = False, sim: Any = None, close_sim: bool = True,
+                 **client_options: Any) -> None:
+        """`sim`: an existing SimPlant to use for sim:// URIs (else one is built from
+        plant/seed/firmware/radio); close() closes it unless close_sim=False."""
         if not uris:
             raise ValueError("a session needs at least one AGV URI")
         links = [parse_uri(u) for u in uris]
@@ -52,7 +55,7 @@ class Session:
         self.realtime = realtime
         self.sim = sim
         self.simulated = bool(sim_names)
-        self._owns_sim = sim is None
+        self._close_sim = close_sim
         if self.simulated and self.sim is None:
             self.sim = make_sim(sim_names, plant=plant, seed=seed, firmware=firmware,
                                 radio=radio)
@@ -161,7 +164,7 @@ class Session:
                 pass
         for c in self.clients.values():
             c.close()
-        if self._owns_sim and self.sim is not None and hasattr(self.sim, "close"):
+        if self._close_sim and self.sim is not None and hasattr(self.sim, "close"):
             self.sim.close()
 
     def stats(self) -> dict[str, dict]:

@@ -275,10 +275,10 @@ def main(argv: list[str] | None = None) -> int:
     stale = []
     for path, data in files.items():
         text = json.dumps(data, indent=1, ensure_ascii=False) + "\n"
-        if (path.read_text() if path.exists() else "") != text:
+        if (path.read_text(encoding="utf-8") if path.exists() else "") != text:
             stale.append(path.name)
             if not args.check:
-                path.write_text(text)
+                path.write_text(text, encoding="utf-8")
     counts = {p.name: len(d["vectors"]) for p, d in files.items()}
     if args.check and stale:
         print(f"gen_vectors: {stale} out of date", file=sys.stderr)

@@ -160,8 +160,23 @@ class AgvClient:
         return cmd
 
     def stop(self) -> Command:
-        """Stop any motion at once (and clear FAULT). Jumps ahead of queued commands."""
-        return self._command("STOP", _urgent=True)
+        """Stop any motion at once (and clear FAULT).
+
+        STOP is sent before anything else, and motion commands not yet acknowledged are
+        cancelled: one still being retried might otherwise arrive after the STOP and start
+        the robot again. (If it had already run, this STOP ends it.)"""
+        cmd = self._command("STOP", _urgent=True)
+        moving_kinds = (*MOTION_END, "DRIVE")
+        pending = self._inflight
+        if pending is not None and pending.name in moving_kinds and not pending.finished:
+            self._inflight = None
+            self._finish(pending, FAILED, error="cancelled by STOP before it was acknowledged",
+                         _cancelled=True)
+        for queued in [q for q in self._queue if q.name in moving_kinds]:
+            self._queue.remove(queued)
+            self._finish(queued, FAILED, error="cancelled by STOP before it was sent",
+                         _cancelled=True)
+        return cmd
 
     def move(self, distance_mm: float, speed_mm_s: float = 100, accel_mm_s2: float = 0) -> Command:
         """Closed-loop straight move on the robot's odometry; negative = backwards."""
@@ -210,7 +225,10 @@ class AgvClient:
         elif name == "STOP":
             self._driving = False
         if _urgent:
-            self._queue.appendleft(cmd)
+            # ahead of everything except the dedup-flushing PINGs of the handshake: before
+            # those, an old session's seq could make the firmware take it for a retry
+            ahead = sum(1 for q in self._queue if q in self._sync)
+            self._queue.insert(ahead, cmd)
         else:
             self._queue.append(cmd)
         return cmd
@@ -279,12 +297,12 @@ class AgvClient:
         self._active.clear()
         self._awaiting_param.clear()
 
-    def _finish(self, cmd: Command, status: str, **attrs: Any) -> None:
+    def _finish(self, cmd: Command, status: str, _cancelled: bool = False, **attrs: Any) -> None:
         cmd.status = status
         cmd.finished_at = self.now
         for k, v in attrs.items():
             setattr(cmd, k, v)
-        if status == FAILED:
+        if status == FAILED and not _cancelled:
             self.stats.failures += 1
 
     def _update_rtt(self, rtt: float) -> None:
@@ -405,8 +423,11 @@ class AgvClient:
         cmd = self._inflight
         if cmd is not None and cmd.seq == seq and cmd.msg_id == msg_id:
             self._inflight = None
+            wait = self.now - cmd.first_sent_at
+            if self.stats.ack_wait_max is None or wait > self.stats.ack_wait_max:
+                self.stats.ack_wait_max = wait
             if cmd.attempts == 1:
-                cmd.rtt = self.now - cmd.first_sent_at
+                cmd.rtt = wait
                 self._update_rtt(cmd.rtt)
             if error is not None:
                 self.stats.nacks += 1

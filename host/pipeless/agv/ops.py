@@ -13,7 +13,6 @@ from typing import Any, Callable
 from ..protocol import PARAMS, PROTOCOL_VERSION, enum_name
 from .client import AgvClient
 from .command import Command
-from .errors import CommandError
 from .telemetry import Telemetry
 
 

@@ -25,6 +25,8 @@ class LinkStats:
     ping_timeouts: int = 0            # keep-alives never answered (not errors by themselves)
     events_inferred: int = 0          # motions whose end event was lost; ended from telemetry
     late_acks: int = 0                # ACKs for something already answered or given up
+    ack_wait_max: float | None = None   # longest first-send -> ACK of any command, retries
+                                        # included (RTT samples skip retried ones: Karn)
     rtt_samples: int = 0
     rtt_min: float | None = None
     rtt_max: float | None = None

@@ -18,45 +18,42 @@ from ..link import LinkError
 from .common import emit_json, fail
 
 
-def _agv_command(json_flag: bool = True):
-    """Shared arguments/options of every `agv` subcommand, and error → exit-code mapping."""
-    def wrap(fn: Callable) -> Callable:
-        @click.argument("uri")
-        @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil",
-                      show_default=True, help="sim:// only: the portable core (sil) or the "
-                      "real AVR image under simavr (avr).")
-        @click.option("--seed", type=int, default=0, show_default=True,
-                      help="sim:// only: random seed of the simulated plant.")
-        @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-                      help="sim:// only: plant file (default examples/plants/default.yaml).")
-        @functools.wraps(fn)
-        def inner(uri: str, firmware: str, seed: int, plant: str | None, **kw: Any) -> None:
-            sim = {"firmware": firmware, "seed": seed, "plant": plant}
-            try:
-                fn(uri, sim, **kw)
-            except VersionError as exc:
-                fail(str(exc), 4)
-            except HandshakeError as exc:
-                fail(str(exc), 5)
-            except LinkError as exc:
-                fail(str(exc), 3)
-            except CommandError as exc:
-                fail(str(exc), 6)
-            except (ValueError, KeyError) as exc:
-                fail(str(exc).strip("'\""), 2)
-            except Exception as exc:  # noqa: BLE001 — a clear line, never a traceback
-                from ..session import SessionTimeout
-                from ..planning.plant import PlantError
-                if isinstance(exc, SessionTimeout):
-                    fail(f"{uri}: {exc}", 6)
-                if isinstance(exc, PlantError):
-                    fail(str(exc), 2)
-                raise
-        if json_flag:
-            inner = click.option("--json", "as_json", is_flag=True,
-                                 help="Print the result as JSON.")(inner)
-        return inner
-    return wrap
+def _run_or_exit(label: str, fn: Callable[[], None]) -> None:
+    """Run fn; map every expected failure to one clear line and its exit code."""
+    from ..session import SessionTimeout
+
+    try:
+        fn()
+    except VersionError as exc:
+        fail(str(exc), 4)
+    except HandshakeError as exc:
+        fail(str(exc), 5)
+    except LinkError as exc:
+        fail(str(exc), 3)
+    except SessionTimeout as exc:
+        fail(f"{label}: {exc}", 6)
+    except CommandError as exc:
+        fail(str(exc), 6)
+    except (ValueError, KeyError) as exc:   # bad input, incl. PlantError
+        fail(str(exc).strip("'\""), 2)
+
+
+def _agv_command(fn: Callable) -> Callable:
+    """Shared URI argument, sim:// options and --json of every one-AGV subcommand."""
+    @click.argument("uri")
+    @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil",
+                  show_default=True, help="sim:// only: the portable core (sil) or the "
+                  "real AVR image under simavr (avr).")
+    @click.option("--seed", type=int, default=0, show_default=True,
+                  help="sim:// only: random seed of the simulated plant.")
+    @click.option("--plant", type=click.Path(dir_okay=False), default=None,
+                  help="sim:// only: plant file (default examples/plants/default.yaml).")
+    @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+    @functools.wraps(fn)
+    def inner(uri: str, firmware: str, seed: int, plant: str | None, **kw: Any) -> None:
+        sim = {"firmware": firmware, "seed": seed, "plant": plant}
+        _run_or_exit(uri, lambda: fn(uri, sim, **kw))
+    return inner
 
 
 @click.group()
@@ -100,7 +97,7 @@ def _print_link(r: dict[str, Any]) -> None:
 
 
 @agv.command("info")
-@_agv_command()
+@_agv_command
 def info_cmd(uri: str, sim: dict, as_json: bool) -> None:
     """Handshake and show firmware, protocol, robot id, model, battery and link RTT."""
     r = ops.agv_info(uri, **sim)
@@ -123,7 +120,7 @@ def info_cmd(uri: str, sim: dict, as_json: bool) -> None:
 
 
 @agv.command("move")
-@_agv_command()
+@_agv_command
 @click.option("--distance", type=float, required=True, help="mm; negative = backwards.")
 @click.option("--speed", type=click.FloatRange(1, 500), default=100, show_default=True,
               help="mm/s")
@@ -137,7 +134,7 @@ def move_cmd(uri: str, sim: dict, as_json: bool, distance: float, speed: float,
 
 
 @agv.command("turn")
-@_agv_command()
+@_agv_command
 @click.option("--angle", type=float, required=True, help="degrees, counter-clockwise positive.")
 @click.option("--speed", type=click.FloatRange(1, 500), default=100, show_default=True,
               help="wheel speed, mm/s")
@@ -156,7 +153,7 @@ def turn_cmd(uri: str, sim: dict, as_json: bool, angle: float, speed: float,
 
 
 @agv.command("drive")
-@_agv_command()
+@_agv_command
 @click.option("--left", type=click.FloatRange(-500, 500), required=True, help="mm/s")
 @click.option("--right", type=click.FloatRange(-500, 500), required=True, help="mm/s")
 @click.option("--for", "duration", type=click.FloatRange(0.01, 600), default=1.0,
@@ -176,7 +173,7 @@ def drive_cmd(uri: str, sim: dict, as_json: bool, left: float, right: float,
 
 
 @agv.command("dock")
-@_agv_command()
+@_agv_command
 @click.option("--speed", type=click.FloatRange(0, 300), default=0, show_default=True,
               help="mm/s; 0 = the firmware's DOCK_SPEED_MM_S.")
 def dock_cmd(uri: str, sim: dict, as_json: bool, speed: float) -> None:
@@ -186,7 +183,7 @@ def dock_cmd(uri: str, sim: dict, as_json: bool, speed: float) -> None:
 
 
 @agv.command("undock")
-@_agv_command()
+@_agv_command
 @click.option("--distance", type=click.FloatRange(0, 2000), default=0, show_default=True,
               help="mm to reverse; 0 = the firmware's UNDOCK_MM.")
 def undock_cmd(uri: str, sim: dict, as_json: bool, distance: float) -> None:
@@ -196,7 +193,7 @@ def undock_cmd(uri: str, sim: dict, as_json: bool, distance: float) -> None:
 
 
 @agv.command("param")
-@_agv_command()
+@_agv_command
 @click.argument("name")
 @click.argument("value", type=int, required=False)
 def param_cmd(uri: str, sim: dict, as_json: bool, name: str, value: int | None) -> None:
@@ -227,7 +224,7 @@ def _telemetry_row(d: dict) -> list[str]:
 
 
 @agv.command("telemetry")
-@_agv_command()
+@_agv_command
 @click.option("--count", type=click.IntRange(0), default=10, show_default=True,
               help="frames to show; 0 = until Ctrl-C.")
 def telemetry_cmd(uri: str, sim: dict, as_json: bool, count: int) -> None:
@@ -283,16 +280,10 @@ def link_cmd(uris: tuple[str, ...], duration: float, idle: bool, firmware: str, 
 
     Several URIs run together (e.g. sim://agv1 sim://agv2 sim://agv3 sim://agv4).
     """
-    try:
-        r = ops.link_budget(list(uris), duration, not idle, firmware=firmware, seed=seed)
-    except VersionError as exc:
-        fail(str(exc), 4)
-    except HandshakeError as exc:
-        fail(str(exc), 5)
-    except LinkError as exc:
-        fail(str(exc), 3)
-    except (CommandError, ValueError) as exc:
-        fail(str(exc), 6 if isinstance(exc, CommandError) else 2)
+    result: dict[str, Any] = {}
+    _run_or_exit(" ".join(uris), lambda: result.update(
+        ops.link_budget(list(uris), duration, not idle, firmware=firmware, seed=seed)))
+    r = result
     if as_json:
         emit_json(r)
         return

@@ -22,7 +22,7 @@ TARGETS = {
 
 @bench.command("firmware")
 @click.option("--seconds", default=20.0, show_default=True, type=click.FloatRange(1.0, 600.0),
-              help="Simulated seconds of DRIVE commands (every 100 ms) to measure over.")
+              help="Simulated seconds of DRIVE commands (100-198 ms apart) to measure over.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Simulator seed.")
 @click.option("--plant", "plant_path", default=None, type=click.Path(dir_okay=False),
               help="Plant file (default: examples/plants/default.yaml); its first AGV is used.")
@@ -46,9 +46,11 @@ def bench_firmware_cmd(seconds: float, seed: int, plant_path: str | None, as_jso
         progress = None
         bar_ctx = None
     else:
-        bar_ctx = click.progressbar(length=int(seconds / 0.1), label="emulating", file=None)
+        bar_ctx = click.progressbar(length=int(seconds * 10), label="emulating", file=None)
         bar = bar_ctx.__enter__()
-        progress = lambda i, n: bar.update(1)  # noqa: E731
+
+        def progress(done_s: float, total_s: float) -> None:
+            bar.update(int(done_s * 10) - bar.pos)
     try:
         result = bench_firmware(seconds=seconds, seed=seed, plant=plant, progress=progress)
     except (AvrSimError, FirmwareError) as exc:
@@ -66,4 +68,4 @@ def bench_firmware_cmd(seconds: float, seed: int, plant_path: str | None, as_jso
                f"stack free by SP {d['stack_free_sp']} B, bad frames {d['bad_frames']}, "
                f"OI errors {d['oi_errors']})")
     click.echo(f"{d['sim_seconds']} simulated s in {d['wall_seconds']} s wall "
-               f"({d['wall_per_sim_second']} s per emulated second)")
+               f"({d['wall_per_sim_second']} s wall, {d['cpu_per_sim_second']} s CPU per emulated second)")

@@ -18,7 +18,8 @@ from .common import emit_json, fail
 def bench_vision(frames, seed, as_json):
     """Render FRAMES 1600×1200 frames with full realism (noise, blur, bloom, exposure drift,
     reflections, uncovered XBee LEDs), localize them on one core and report timing (full-frame
-    and tracking), position/heading RMS, identity errors and phantom detections."""
+    and tracking; CPU time of the single benchmark thread, wall-clock beside it), position and
+    heading RMS, identity errors and phantom detections."""
     from ..vision.bench import run_vision_bench
 
     try:
@@ -29,7 +30,8 @@ def bench_vision(frames, seed, as_json):
     if as_json:
         emit_json(res)
         return
-    rows = [("full-frame median", f"{res['full_ms_median']} ms"), ("tracking median", f"{res['track_ms_median']} ms"),
+    rows = [("full-frame median", f"{res['full_ms_median']} ms (wall {res['full_wall_ms_median']} ms)"),
+            ("tracking median", f"{res['track_ms_median']} ms (wall {res['track_wall_ms_median']} ms)"),
             ("p99 (loop)", f"{res['p99_ms']} ms"), ("position RMS", f"{res['pos_rms_mm']} mm"),
             ("heading RMS", f"{res['heading_rms_deg']}°"), ("identity errors", res["id_errors"]),
             ("phantoms", res["phantoms"]), ("missed", res["missed"]), ("frames", res["frames"]),

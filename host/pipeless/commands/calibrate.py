@@ -75,9 +75,11 @@ def _floor_points(path: str):
 @click.option("--floor-points", default=None, help="Floor mapping from marked points: YAML list of "
                                                    "{px: [u, v], plant: [x, y]} (mm).")
 @click.option("--led-height", default=None, type=float, help="LED plane height above the floor (mm).")
+@click.option("--skip-unreadable", is_flag=True,
+              help="Reject unreadable/corrupt image files as views instead of failing.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def calibrate_cmd(images, board, square, model, out, report_png, intrinsics, floor_boards, floor_board_size,
-                  floor_square, floor_points, led_height, as_json):
+                  floor_square, floor_points, led_height, skip_unreadable, as_json):
     """Calibrate the camera from checkerboard IMAGES and (optionally) map it to the plant floor.
 
     Detects the board in every image (views it cannot use are listed with a reason), fits the
@@ -100,7 +102,8 @@ def calibrate_cmd(images, board, square, model, out, report_png, intrinsics, flo
             if not files:
                 fail("no IMAGES given (or pass --intrinsics FILE to only map the floor)")
             with click.progressbar(length=len(files), label="detecting board", file=sys.stderr) as bar:
-                result = calibrate_images(files, bsize, square, model, progress=lambda _f: bar.update(1))
+                result = calibrate_images(files, bsize, square, model, progress=lambda _f: bar.update(1),
+                                          skip_unreadable=skip_unreadable)
             cam = result.camera
         summary = result.summary() if result else {"model": cam.model}
         if floor_boards or floor_points:
@@ -140,11 +143,15 @@ def calibrate_cmd(images, board, square, model, out, report_png, intrinsics, flo
     if result is not None:
         click.echo(f"model {result.model}: RMS {result.rms_px:.3f} px on {result.views_used} views, "
                    f"held-out {result.heldout_rms_px:.3f} px, coverage {100 * result.coverage:.0f} %")
+        for p in result.per_view:
+            click.echo(f"  {p['error_px']:6.3f} px  {'held out ' if p['heldout'] else 'training '} {p['file']}")
         for name, c in result.candidates.items():
             txt = c.get("error") or f"RMS {c['rms_px']:.3f} px, held-out {c['heldout_rms_px']:.3f} px"
             click.echo(f"  {name:9s} {txt}")
         for r in result.views_rejected:
             click.echo(f"  rejected {r.file}: {r.reason}")
+        for w in result.warnings:
+            click.echo(f"  warning: {w}")
     if "floor" in summary:
         f = summary["floor"]
         click.echo(f"floor: {f['points']} points, {f['reproj_rms_px']:.3f} px, {f['floor_rms_mm']:.2f} mm RMS; "

@@ -9,8 +9,8 @@ The estimator keeps a transform C (plant ← odometry) and a short history of od
 with their host times. A camera fix z taken at t_c is compared with the estimate at t_c,
 C ∘ odo(t_c) — not with the estimate now — and a fraction of that innovation (a
 complementary filter) is folded into C. The current pose is C ∘ odo(now), where odo(now)
-extrapolates the last telemetry with the wheel speeds the host has commanded since, so the
-estimate stays smooth between telemetry packets and through camera dropouts.
+extrapolates the last telemetry with the motion measured between the last two telemetry
+packets, so the estimate stays smooth between packets and through camera dropouts.
 
 Fixes inconsistent with the estimate (a mis-identified marker, a reflection) are rejected by
 an innovation gate; several rejections in a row mean the estimate itself is wrong (e.g. the
@@ -164,24 +164,24 @@ class PoseEstimator:
         return self._extrapolate(times[-1], self._hist[-1][1], t)
 
     def _extrapolate(self, t0: float, p: Pose2, t1: float) -> Pose2:
+        """Odometry pose past the last telemetry: continue the motion the last two telemetry
+        samples measured. (Extrapolating the *commanded* speeds instead goes wrong exactly
+        when it matters: a robot stopped by a bump or a cliff reflex still has speeds
+        commanded.) With a single sample, the commanded speeds are all there is."""
         t1 = min(t1, t0 + self.cfg.max_extrapolate_s)
-        x, y, th = p
-        # Command in force at t0 and the changes after it; unicycle integration, piecewise.
+        if len(self._hist) >= 2:
+            (ta, pa), (tb, pb) = self._hist[-2], self._hist[-1]
+            dt = tb - ta
+            if dt > 1e-6:
+                rel = compose(inverse(pa), pb)
+                v = math.copysign(math.hypot(rel[0], rel[1]), rel[0]) / dt
+                w = rel[2] / dt
+                return _advance(p[0], p[1], p[2], v, w, t1 - t0)
         v, w = 0.0, 0.0
-        cmds = list(self._cmds)
-        for tc, vc, wc in cmds:
-            if tc <= t0:
+        for tc, vc, wc in self._cmds:
+            if tc <= t1:
                 v, w = vc, wc
-        t = t0
-        for tc, vc, wc in cmds:
-            if tc <= t0:
-                continue
-            if tc >= t1:
-                break
-            x, y, th = _advance(x, y, th, v, w, tc - t)
-            t, v, w = tc, vc, wc
-        x, y, th = _advance(x, y, th, v, w, t1 - t)
-        return (x, y, th)
+        return _advance(p[0], p[1], p[2], v, w, t1 - t0)
 
 
 def _advance(x, y, th, v, w, dt):

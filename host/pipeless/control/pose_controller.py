@@ -8,7 +8,8 @@
    robot lags, and it decelerates smoothly to a stop in front of a *hold point* (an arc
    length the executor does not yet allow the AGV to pass, from the dependency graph).
 2. FINAL — a polar-coordinate pose controller (ρ, α, β; Astolfi / Siegwart) brings the
-   AGV onto the goal pose at low speed, reversing if the goal is behind it.
+   AGV toward the goal pose at low speed, reversing if the goal is behind it; within
+   `fine_radius_mm` it turns to face the goal point and then drives straight onto it.
 3. ALIGN — in-place rotation to the goal heading once the position is within tolerance.
 4. SETTLE — wheels stopped while the estimator collects fresh camera fixes; then the pose
    is checked against the tolerance (10 mm / 1° by default) and FINAL is retried (bounded)
@@ -33,6 +34,7 @@ class FollowerConfig:
     heading_tol_rad: float = math.radians(1.0)
     # Aim inside the tolerance so that estimate noise does not put the true pose outside.
     aim_fraction: float = 0.5
+    verify_fraction: float = 0.6
     k_x: float = 1.2          # 1/s
     k_y: float = 6e-5         # 1/mm² (times v_r in mm/s → rad/s per mm)
     k_theta: float = 2.0      # 1/s
@@ -47,6 +49,10 @@ class FollowerConfig:
     align_gain: float = 1.5
     align_min_rad_s: float = 0.02
     settle_s: float = 0.6
+    fine_radius_mm: float = 150.0   # inside this, FINAL turns and drives separately
+    fine_turn_start: float = math.radians(20)
+    fine_turn_stop: float = math.radians(4)
+    fine_min_mm_s: float = 6.0
     final_attempts: int = 8
     final_timeout_s: float = 40.0
 
@@ -96,6 +102,7 @@ class MoveFollower:
         self._last: float | None = None
         self._settle_until = 0.0
         self._final_started: float | None = None
+        self._fine_turning = False
 
     @property
     def done(self) -> bool:
@@ -147,9 +154,11 @@ class MoveFollower:
                 self.state = "align"
             elif now - self._final_started > cfg.final_timeout_s:
                 return self._finish(now, pose)
-            else:
+            elif rho > cfg.fine_radius_mm:
                 v, w = polar_command(pose, self.goal, cfg)
                 return self.limiter.command(v, w, dt)
+            else:
+                return self.limiter.command(*self._fine(pose, rho), dt)
         if self.state == "align":
             rho = distance(pose, self.goal)
             err = wrap(self.goal[2] - pose[2])
@@ -160,15 +169,13 @@ class MoveFollower:
                 self.state = "settle"
                 self._settle_until = now + cfg.settle_s
                 return self.limiter.command(0.0, 0.0, dt)
-            w = cfg.align_gain * err
-            w = math.copysign(max(abs(w), cfg.align_min_rad_s), err)
-            w = max(-cfg.final_turn_rad_s, min(cfg.final_turn_rad_s, w))
-            return self.limiter.command(0.0, w, dt)
+            return self.limiter.command(0.0, self._turn_rate(err), dt)
         if self.state == "settle":
             if now >= self._settle_until and abs(self.limiter.left) < 1e-6 and abs(self.limiter.right) < 1e-6:
                 pos_err = distance(pose, self.goal)
                 head_err = abs(wrap(pose[2] - self.goal[2]))
-                if pos_err <= cfg.pos_tol_mm * 0.8 and head_err <= cfg.heading_tol_rad * 0.8:
+                # Verify with a margin: the estimate itself is off by a few mm and tenths of a degree.
+                if pos_err <= cfg.pos_tol_mm * cfg.verify_fraction and head_err <= cfg.heading_tol_rad * cfg.verify_fraction:
                     self.within_tolerance = True
                     return self._finish(now, pose)
                 self.attempts += 1
@@ -177,6 +184,29 @@ class MoveFollower:
                 self.state = "final"
             return self.limiter.command(0.0, 0.0, dt)
         return self.limiter.command(0.0, 0.0, dt)
+
+    def _fine(self, pose: Pose2, rho: float) -> tuple[float, float]:
+        """Close to the goal: face the goal point (or away from it, to reverse), then drive
+        straight at it. Turning and driving are kept apart so that estimate lag cannot make
+        the two chase each other (a polar law near ρ = 0 would)."""
+        cfg = self.cfg
+        bearing = math.atan2(self.goal[1] - pose[1], self.goal[0] - pose[0])
+        err = wrap(bearing - pose[2])
+        direction = 1.0
+        if abs(err) > math.pi / 2:
+            direction, err = -1.0, wrap(err + math.pi)
+        limit = cfg.fine_turn_start if not self._fine_turning else cfg.fine_turn_stop
+        self._fine_turning = abs(err) > limit
+        if self._fine_turning:
+            return 0.0, self._turn_rate(err)
+        v = direction * min(cfg.final_speed_mm_s, cfg.k_rho * rho + cfg.fine_min_mm_s)
+        return v, max(-0.3, min(0.3, 1.5 * err))
+
+    def _turn_rate(self, err: float) -> float:
+        cfg = self.cfg
+        w = cfg.align_gain * err
+        w = math.copysign(max(abs(w), cfg.align_min_rad_s), err)
+        return max(-cfg.final_turn_rad_s, min(cfg.final_turn_rad_s, w))
 
     def _finish(self, now: float, pose: Pose2) -> tuple[float, float]:
         self.state = "done"

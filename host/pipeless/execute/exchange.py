@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 from ..control import MoveFollower, TimedPath
 from ..planning.motion import line, polyline_pieces
 from ..planning.roadmap import NoPath, Roadmap, pre_approach
+from .departure import undock_distance, with_entry
 
 if TYPE_CHECKING:  # pragma: no cover
     from .agv_runtime import AgvRuntime
@@ -85,7 +86,9 @@ class Exchange:
         self.cmd = None
         self.storage = self.low.docked_at or next(s.name for s in ex.plant.of_type("storage"))
         self.spare_from = spare.docked_at
-        self.rm = Roadmap(ex.plant)
+        from .planning_view import planning_plant
+        self.view = planning_plant(ex.plant)
+        self.rm = Roadmap(self.view)
 
     def _others_at_rest(self) -> bool:
         for a in self.ex.agents.values():
@@ -135,7 +138,7 @@ class Exchange:
         j = ex.journal
         if self.phase == "wait_rest":
             if self._others_at_rest():
-                self.cmd = self.low.command("UNDOCK", distance_mm=ex.plant.stations[self.storage].lane_mm)
+                self.cmd = self.low.command("UNDOCK", distance_mm=undock_distance(ex.plant.stations[self.storage]))
                 self.phase = "low_undock"
             return
         if self.phase in ("low_undock", "spare_undock"):
@@ -147,7 +150,8 @@ class Exchange:
             rt.docked_at = None
             goal = self.charger if rt is self.low else self.storage
             try:
-                path = timed_path_to(ex.plant, self.rm, rt.pose(now), goal, self._blockers(rt, now))
+                path = timed_path_to(self.view, self.rm, rt.pose(now), goal, self._blockers(rt, now))
+                path = with_entry(path, ex.plant.stations[goal], ex.plant.limits.accel_mm_s2)
             except NoPath as exc:
                 return self._fail(now, f"no free path for {rt.name} to {goal}: {exc}")
             self.follower = MoveFollower(path, rt.limiter, ex.cfg.follower)
@@ -174,7 +178,7 @@ class Exchange:
             rt.docked_at = station
             j.write("event", now, agv=rt.name, code="DOCKED", station=station)
             if rt is self.low:
-                self.cmd = self.spare.command("UNDOCK", distance_mm=ex.plant.stations[self.spare_from].lane_mm)
+                self.cmd = self.spare.command("UNDOCK", distance_mm=undock_distance(ex.plant.stations[self.spare_from]))
                 self.phase = "spare_undock"
                 return
             # The spare takes over the role.

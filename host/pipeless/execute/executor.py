@@ -34,6 +34,7 @@ from ..stations import StationDriver, StationRun, build_steps
 from ..stations.base import OpStatus
 from .actions import Action
 from .agv_runtime import AgvRuntime, ground_truth_error
+from .departure import undock_distance, with_entry
 from .journal import Journal
 
 CONTROL_PERIOD_S = 0.05
@@ -98,6 +99,9 @@ class Agent:
 @dataclass
 class ExecConfig:
     follower: FollowerConfig = field(default_factory=FollowerConfig)
+    # Park poses are not hand-overs: a looser final tolerance saves time there.
+    park_follower: FollowerConfig = field(default_factory=lambda: FollowerConfig(
+        pos_tol_mm=40.0, heading_tol_rad=math.radians(5.0), settle_s=0.0))
     control_period_s: float = CONTROL_PERIOD_S
     pose_sample_s: float = POSE_SAMPLE_S
     max_dock_attempts: int = MAX_DOCK_ATTEMPTS
@@ -176,6 +180,8 @@ class Executor:
             for agent in self.agents.values():
                 if agent.phys.name in self.lost:
                     continue
+                if self.exchange is not None and self.exchange.agent is agent:
+                    continue  # its AGV is being exchanged; the role waits for the spare
                 self._advance(agent, now)
             self._check_end(now)
         self._sample(now)
@@ -304,7 +310,11 @@ class Executor:
         a.state, a.started_at = "running", now
         phys = agent.phys
         if a.kind == "move":
-            agent.follower = MoveFollower(a.path, phys.limiter, self.cfg.follower)
+            if a.station in self.plant.stations and not getattr(a, "_entry", False):
+                a.path = with_entry(a.path, self.plant.stations[a.station], self.plant.limits.accel_mm_s2)
+                a._entry = True
+            cfg = self.cfg.follower if a.station in self.plant.stations else self.cfg.park_follower
+            agent.follower = MoveFollower(a.path, phys.limiter, cfg)
             self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
                                agv=phys.name, role=agent.role, station=a.station)
         elif a.kind == "dock":
@@ -313,7 +323,8 @@ class Executor:
             self._send_dock(agent, a, now)
         elif a.kind == "undock":
             st = self.plant.stations[a.station]
-            agent.cmd = phys.command("UNDOCK", distance_mm=st.lane_mm)
+            # Back out to the lane mouth, where the plan's next move starts (departure.py).
+            agent.cmd = phys.command("UNDOCK", distance_mm=undock_distance(st))
         elif a.kind == "op":
             self._start_op(agent, a, now)
 

@@ -42,6 +42,7 @@ class Journal:
         self._fh = fh
         self.path = path
         self.lines = 0
+        self.t_offset = 0.0  # added to every record's t (a resumed run continues the time line)
 
     @classmethod
     def create(cls, path: str | Path) -> "Journal":
@@ -78,7 +79,7 @@ class Journal:
         return cls(io.StringIO())
 
     def write(self, type_: str, t: float, **fields: Any) -> None:
-        rec = {"type": type_, "t": round(float(t), 4), **fields}
+        rec = {"type": type_, "t": round(float(t) + self.t_offset, 4), **fields}
         self._fh.write(json.dumps(rec, separators=(",", ":"), default=_plain) + "\n")
         self._fh.flush()
         self.lines += 1
@@ -164,6 +165,7 @@ class ResumeState:
     t: float = 0.0                               # plant time reached
     finished_layers: set[tuple[str, int]] = field(default_factory=set)
     layer_done_count: dict[tuple[str, int], int] = field(default_factory=dict)
+    layer_done_t: dict[tuple[str, int], float] = field(default_factory=dict)
     in_progress: dict[tuple[str, int], LayerProgress] = field(default_factory=dict)
     tasks_done: set[str] = field(default_factory=set)
     vessels: dict[str, dict] = field(default_factory=dict)   # piece -> {"at": ..., "slot": ...}
@@ -210,6 +212,7 @@ def resume_state(read: JournalRead) -> ResumeState:
             key = (str(rec["piece"]), int(rec["layer"]))
             st.finished_layers.add(key)
             st.layer_done_count[key] = st.layer_done_count.get(key, 0) + 1
+            st.layer_done_t[key] = float(rec.get("t", 0.0))
             st.in_progress.pop(key, None)
         elif kind == "vessel":
             st.vessels[str(rec["piece"])] = {"at": rec["at"], "slot": rec.get("slot")}

@@ -15,7 +15,7 @@ import time
 import tty
 from typing import Callable
 
-from .base import LinkError, Transport
+from .base import Transport
 
 
 class PtyBridge:
@@ -85,10 +85,7 @@ def run_realtime(bridge: PtyBridge, transport: Transport, advance_to: Callable[[
         now = time.monotonic() - t0
         if (duration is not None and now >= duration) or should_stop():
             return now
-        try:
-            bridge.pump(transport)
-            advance_to(now)
-            bridge.pump(transport)
-        except LinkError:
-            raise
+        bridge.pump(transport)      # host bytes in before the step, so they arrive in it
+        advance_to(now)
+        bridge.pump(transport)      # and the AGV's answers out at once
         bridge.wait_readable(tick)

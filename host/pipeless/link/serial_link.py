@@ -18,7 +18,9 @@ class SerialTransport(Transport):
         self._link = link
         try:
             # exclusive: a second program on the same port corrupts both streams silently.
-            kwargs = {"baudrate": link.baud, "timeout": 0, "write_timeout": 2.0}
+            kwargs = {"baudrate": link.baud, "timeout": 0}
+            if not link.target.lower().startswith("rfc2217://"):
+                kwargs["write_timeout"] = 2.0   # pyserial's rfc2217 client cannot do this
             if not link.is_pyserial_url:
                 kwargs["exclusive"] = True
             self._port = serial.serial_for_url(link.target, **kwargs)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 
 def wrap(a: float) -> float:
     """Angle wrapped to (-pi, pi]."""
@@ -56,6 +58,18 @@ class Ramp:
         return self.dist - 0.5 * a * r * r, a * r
 
 
+def ramp_sample(ramp: Ramp, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorized Ramp.at: (distance, speed) at times t."""
+    if ramp.dist <= 0:
+        return np.zeros_like(t), np.zeros_like(t)
+    T, vp, ta, a = ramp.duration, ramp.peak, ramp.t_acc, ramp.acc
+    t = np.clip(t, 0.0, T)
+    r = T - t
+    s = np.where(t < ta, 0.5 * a * t * t, np.where(t <= T - ta, 0.5 * a * ta * ta + vp * (t - ta), ramp.dist - 0.5 * a * r * r))
+    v = np.where(t < ta, a * t, np.where(t <= T - ta, vp, a * r))
+    return s, v
+
+
 @dataclass(frozen=True)
 class Piece:
     """One primitive: kind 'line' (x0,y0)→(x1,y1) at heading th (reverse: drive backwards)
@@ -73,6 +87,26 @@ class Piece:
     @property
     def duration(self) -> float:
         return self.ramp.duration
+
+    def sample(self, dt: float) -> np.ndarray:
+        """(n+1, 5) rows x, y, heading, v, w at 0, dt, ..., n*dt ≥ duration (clamped)."""
+        dur = self.duration
+        n = max(1, int(math.ceil(dur / dt - 1e-9)))
+        t = np.minimum(np.arange(n + 1) * dt, dur)
+        s, v = ramp_sample(self.ramp, t)
+        out = np.zeros((n + 1, 5))
+        if self.kind == "line":
+            f = s / self.ramp.dist if self.ramp.dist > 0 else np.ones_like(s)
+            out[:, 0] = self.x0 + (self.x1 - self.x0) * f
+            out[:, 1] = self.y0 + (self.y1 - self.y0) * f
+            out[:, 2] = self.th
+            out[:, 3] = -v if self.reverse else v
+        else:
+            sign = 1.0 if wrap(self.th1 - self.th) >= 0 else -1.0
+            out[:, 0], out[:, 1] = self.x0, self.y0
+            out[:, 2] = np.arctan2(np.sin(self.th + sign * s), np.cos(self.th + sign * s))
+            out[:, 4] = sign * v
+        return out
 
     def at(self, t: float) -> tuple[float, float, float, float, float]:
         """(x, y, heading, v, w) at time t into the piece."""

@@ -13,7 +13,8 @@ import numpy as np
 
 from .plant import CREATE_RADIUS_MM, Plant, Pose
 
-PRE_APPROACH_MM = 200.0  # the last straight before an approach pose, along the lane axis
+PRE_APPROACH_MM = 200.0
+GROW = 0.7  # how fast a path must move away from an AGV it starts next to  # the last straight before an approach pose, along the lane axis
 
 
 class NoPath(RuntimeError):
@@ -37,6 +38,12 @@ class Roadmap:
         X, Y = np.meshgrid(self.xs, self.ys, indexing="ij")
         self.X, self.Y = X, Y
         self.free = self._static_free(X, Y)
+        # A 10 mm raster of where an AGV centre may be, ignoring other AGVs.
+        self.res = 10.0
+        rx = np.arange(x0, x1 + self.res, self.res)
+        ry = np.arange(y0, y1 + self.res, self.res)
+        RX, RY = np.meshgrid(rx, ry, indexing="ij")
+        self.raster = self._raster_ok(RX, RY, plant)
         # Lane capsules: segment from just inside the approach pose to the docked pose.
         self.lanes = []
         for st in plant.stations.values():
@@ -55,40 +62,57 @@ class Roadmap:
         return free
 
     # --- point and segment tests -----------------------------------------------------
-    def point_ok(self, x: float, y: float, blockers: list[tuple[float, float, float]]) -> bool:
+    @staticmethod
+    def _raster_ok(x, y, plant) -> np.ndarray:
+        x0, x1, y0, y1 = plant.floor
+        R = CREATE_RADIUS_MM
+        ok = (x >= x0 + R) & (x <= x1 - R) & (y >= y0 + R) & (y <= y1 - R)
+        r = R + 10.0
+        for (ox0, ox1, oy0, oy1) in plant.obstacles:
+            ok &= ~((x > ox0 - r) & (x < ox1 + r) & (y > oy0 - r) & (y < oy1 + r))
+        for st in plant.stations.values():
+            a, d = st.approach.offset(CREATE_RADIUS_MM + 40.0), st.docked_pose
+            ok &= _seg_dist(x, y, a.x, a.y, d.x, d.y) > R + 20.0
+        return ok
+
+    def points_ok(self, x: np.ndarray, y: np.ndarray, blockers) -> bool:
+        """All points clear of floor edge, obstacles, lanes and blockers (vectorized)."""
         x0, x1, y0, y1 = self.plant.floor
-        if not (x0 + CREATE_RADIUS_MM <= x <= x1 - CREATE_RADIUS_MM and y0 + CREATE_RADIUS_MM <= y <= y1 - CREATE_RADIUS_MM):
+        i = np.rint((x - x0) / self.res).astype(int)
+        j = np.rint((y - y0) / self.res).astype(int)
+        if np.any((i < 0) | (j < 0) | (i >= self.raster.shape[0]) | (j >= self.raster.shape[1])):
             return False
-        r = CREATE_RADIUS_MM + 10.0
-        for (ox0, ox1, oy0, oy1) in self.plant.obstacles:
-            if ox0 - r < x < ox1 + r and oy0 - r < y < oy1 + r:
-                return False
-        for (ax, ay, dx, dy) in self.lanes:
-            if float(_seg_dist(np.array(x), np.array(y), ax, ay, dx, dy)) <= CREATE_RADIUS_MM + 20.0:
-                return False
-        for (bx, by, br) in blockers:
-            if math.hypot(x - bx, y - by) < br:
+        if not np.all(self.raster[i, j]):
+            return False
+        for (bx, by, br, ds, dg, s, g) in blockers:
+            rr = np.minimum(br, np.minimum(ds + GROW * np.hypot(x - s[0], y - s[1]), dg + GROW * np.hypot(x - g[0], y - g[1])))
+            if np.any(np.hypot(x - bx, y - by) < rr):
                 return False
         return True
 
+    def point_ok(self, x: float, y: float, blockers) -> bool:
+        return self.points_ok(np.array([x]), np.array([y]), blockers)
+
     def segment_ok(self, p, q, blockers) -> bool:
         n = max(2, int(math.hypot(q[0] - p[0], q[1] - p[1]) / 20.0) + 1)
-        for i in range(n + 1):
-            f = i / n
-            if not self.point_ok(p[0] + (q[0] - p[0]) * f, p[1] + (q[1] - p[1]) * f, blockers):
-                return False
-        return True
+        f = np.linspace(0.0, 1.0, n + 1)
+        return self.points_ok(p[0] + (q[0] - p[0]) * f, p[1] + (q[1] - p[1]) * f, blockers)
 
     # --- search ----------------------------------------------------------------------
     def path(self, start: tuple[float, float], goal: tuple[float, float],
              blockers: list[tuple[float, float, float]] = ()) -> list[tuple[float, float]]:
-        """Shortest collision-free polyline start → goal (both must be free points)."""
-        blockers = list(blockers)
+        """Shortest collision-free polyline start → goal.  A blocker (x, y, radius) shrinks
+        to leave the start and goal outside it (the AGV is already that close)."""
+        # A blocker the AGV starts (or ends) close to must be moved away from (towards)
+        # steadily: its radius grows with the distance from the start (goal).
+        blockers = [(bx, by, br, math.hypot(start[0] - bx, start[1] - by) - 1.0, math.hypot(goal[0] - bx, goal[1] - by) - 1.0,
+                     start, goal) for bx, by, br in blockers]
         if self.segment_ok(start, goal, blockers):
             return [start, goal]
         free = self.free.copy()
-        for (bx, by, br) in blockers:
-            free &= np.hypot(self.X - bx, self.Y - by) >= br + 1.0
+        for (bx, by, br, ds, dg, s, g) in blockers:
+            r = np.minimum(br, np.minimum(ds + GROW * np.hypot(self.X - s[0], self.Y - s[1]), dg + GROW * np.hypot(self.X - g[0], self.Y - g[1])))
+            free &= np.hypot(self.X - bx, self.Y - by) >= r + 1.0
         s_nodes = self._attach(start, free, blockers)
         g_nodes = set(self._attach(goal, free, blockers))
         if not s_nodes or not g_nodes:

@@ -256,6 +256,7 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
                          + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage))
         m.Add(stay_out[i] == 0)
 
+    stagger = _stagger(plant, names)
     arcs_all = {}
     stay_lits_in = {j.idx: [] for j in jobs}
     stay_lits_out = {j.idx: [] for j in jobs}
@@ -266,7 +267,7 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
         start = agv.start_docked or f"start:{a}"
         init = 0
         if start != pk:
-            init = (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
+            init = stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
         to_st = W(pk, storage) + (d[pk] if pk in plant.stations else 0)
         home = W(storage, pk) + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage)
         arcs = []
@@ -341,6 +342,13 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
     return _Sol(solver.StatusName(st), solver.Value(makespan), int(math.floor(solver.BestObjectiveBound() + 1e-6)), vals, seqs)
 
 
+def _stagger(plant: Plant, names: list[str]) -> dict[str, int]:
+    """AGVs leave their start poses for their park poses one after the other, 5 s apart,
+    so that the crowd at the start does not have to untangle itself all at once."""
+    movers = [a for a in names if park_place(plant, plant.agv(a)) != (plant.agv(a).start_docked or f"start:{a}")]
+    return {a: (movers.index(a) * ticks(5.0) if a in movers else 0) for a in names}
+
+
 def _dispatch(jobs: list[_Job], names: list[str]) -> dict[str, list[int]]:
     """List scheduling: layer by layer, each job to the AGV that becomes free first."""
     free = {a: 0.0 for a in names}
@@ -394,10 +402,11 @@ def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -
         start = agv.start_docked or f"start:{a}"
         seq = sol.order[a]
         t = 0
-        if seq and start != pk:
+        if start != pk:
+            t = _stagger(plant, names)[a]
             if start in plant.stations:
-                tasks.append(Task(f"{a}.undock0", None, None, "travel", None, a, 0.0, S(d[start]), {"from": start, "to": start, "undock": True}))
-                t = d[start]
+                tasks.append(Task(f"{a}.undock0", None, None, "travel", None, a, S(t), S(t + d[start]), {"from": start, "to": start, "undock": True}))
+                t += d[start]
             t = travel(f"{a}.to_park", None, a, start, pk, t)
         prev = None
         for j in seq:

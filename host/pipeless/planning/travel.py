@@ -18,8 +18,8 @@ from .plant_check import HOME
 from .roadmap import Roadmap, pre_approach, place_pose
 
 DT = 0.1  # the global time grid of schedule and routes, s
-DEFAULTS = {"travel_slack": 1.3, "travel_extra_s": 3.0, "dock_speed_mm_s": 100.0,
-            "exchange_s": 30.0, "clear_s": 3.0, "grid_mm": 100.0}
+DEFAULTS = {"travel_slack": 1.5, "travel_extra_s": 6.0, "dock_speed_mm_s": 100.0,
+            "exchange_s": 30.0, "clear_s": 15.0, "grid_mm": 100.0}
 
 
 def param(plant: Plant, key: str) -> float:

@@ -130,7 +130,7 @@ def load_spec(path: str | os.PathLike[str] | None = None) -> Spec:
     """Read and validate a protocol definition (default: protocol/messages.yaml)."""
     path = Path(path or os.environ.get("PIPELESS_PROTOCOL_YAML") or DEFAULT_SPEC_PATH)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as e:
         raise SpecError(f"cannot read protocol definition {path}: {e}") from None
     except yaml.YAMLError as e:

@@ -11,6 +11,10 @@ Public API (everything else in this package is internal):
                   firmware/sil/pipeless_fw_abi.h; one private instance per AGV
         radio     RadioParams(latency_s, jitter_s, loss, baud=57600, packet_timeout_s)
         agvs      names to simulate; None = every AGV of the plant
+        create_params  optional {name: CreateParams} to override a robot's physics
+                  (default: params.py's fitted Create 1 / Create 2 values per plant model)
+        env       PIPELESS_FW_SIL / PIPELESS_FW_AVR override the library path of a
+                  target; PIPELESS_AVR_ELF the image the avr target loads
     sim.clock                  SimClock (pipeless.clock); sim.now is sim.clock.now()
     sim.transport(name)        Transport (pipeless.link.base): host end of that AGV's
                                radio; write() queues toward the radio model, read()
@@ -21,6 +25,7 @@ Public API (everything else in this package is internal):
                                .bumper (bool), .bump_bits, .docked_at (station or None),
                                .wheel_speeds (left, right mm/s), .oi_mode (0..3)
     sim.ground_truth()         {name: Pose}
+    sim.firmware(name)         the Firmware (ctypes) instance of that AGV
     sim.faults                 .radio_loss(name, p, direction="both"|"up"|"down")
                                .radio_latency(name, s, direction) .radio_jitter(name, s, direction)
                                .kill_link(name) .restore_link(name)

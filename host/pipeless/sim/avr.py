@@ -23,10 +23,11 @@ UART_OI = 1
 DIR_IN = 0
 DIR_OUT = 1
 
-_REPO = Path(__file__).resolve().parents[3]
-DEFAULT_LIB = _REPO / "build" / "libpipeless_avrsim.so"
-TEST_IMAGE = _REPO / "build" / "avrsim-test" / "testfw.elf"
-ARDUINO_TEST_IMAGE = _REPO / "build" / "avrsim-test" / "ard" / "ardtest.elf"
+from .. import REPO_ROOT
+
+DEFAULT_LIB = REPO_ROOT / "build" / "libpipeless_avrsim.so"
+TEST_IMAGE = REPO_ROOT / "build" / "avrsim-test" / "testfw.elf"  # firmware/avrsim/testfw
+ARDUINO_TEST_IMAGE = REPO_ROOT / "build" / "avrsim-test" / "ard" / "ardtest.elf"
 
 
 class AvrSimError(RuntimeError):
@@ -517,6 +518,7 @@ class FirmwareBench:
     sim_seconds: float
     wall_seconds: float
     wall_per_sim_second: float
+    cpu_per_sim_second: float  # process CPU time: robust when the machine is shared
     stack_free_sp: int
     bad_frames: int
     oi_errors: int
@@ -555,11 +557,13 @@ def host_frames_in(events: Sequence[ByteEvent]) -> list[tuple[int, object]]:
 def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=None) -> FirmwareBench:
     """Run the emulated image on a one-AGV simulated plant and measure it.
 
-    Scenario: handshake, then DRIVE commands every 100 ms with alternating wheel speeds
-    (each one must produce a new drive command on UART1; they also feed the watchdog),
-    telemetry at the firmware's 5 Hz poll, then a closed-loop MOVE and TURN so the
-    stack high-water mark covers those paths too.
+    Scenario: handshake, then DRIVE commands 100..198 ms apart (seeded random, on a 2 ms
+    host step, so frames land at every phase of the firmware's 200 ms poll cycle) with
+    alternating wheel speeds, so each one must produce a new drive command on UART1;
+    they also feed the watchdog. Telemetry runs at the firmware's 5 Hz poll. Then a
+    closed-loop MOVE and TURN, so the stack high-water mark covers those paths too.
     """
+    import random
     import time
 
     from ..planning.plant import load_plant
@@ -567,22 +571,24 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
 
     plant = plant or load_plant()
     agv = plant.agvs[0].name
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     sim = SimPlant(plant, seed=seed, firmware="avr", agvs=[agv])
     view = attach_measurements(sim, agv)
-    host = HostSession(sim, agv)
+    host = HostSession(sim, agv, dt=0.002)
     host.on_step = view.drain
     host.send("HELLO", host_major=1, host_minor=0)
     host.wait_for(lambda m: m.name == "INFO", 3.0, "INFO after HELLO")
     host.wait_for(lambda m: m.name == "TELEMETRY" and m["fw_state"] == 1, 5.0, "IDLE telemetry")
     t_start = host.t
-    n = max(1, int(seconds / 0.1))
-    for i in range(n):
+    rng = random.Random(seed)
+    i = 0
+    while host.t - t_start < seconds:
         v = 100 if i % 2 == 0 else 60
         host.send("DRIVE", left_mm_s=v, right_mm_s=v)
-        host.run(0.1)
+        host.run(0.1 + rng.randrange(50) * host.dt)
+        i += 1
         if progress:
-            progress(i + 1, n)
+            progress(min(host.t - t_start, seconds), seconds)
     t_end = host.t
     host.send("STOP")
     host.keepalive_s = 0.2
@@ -591,7 +597,7 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
     host.wait_for(lambda m: m.name == "EVENT" and m["code"] == 1, 10.0, "MOVE_DONE")
     host.send("TURN", angle_mrad=1571, speed_mm_s=100, accel_mm_s2=0)
     host.wait_for(lambda m: m.name == "EVENT" and m["code"] == 2, 10.0, "TURN_DONE")
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     view.drain()
     st = view.stats()
 
@@ -616,6 +622,7 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
         sim_seconds=round(host.t, 3),
         wall_seconds=round(wall, 3),
         wall_per_sim_second=round(wall / max(1e-9, host.t), 4),
+        cpu_per_sim_second=round(cpu / max(1e-9, host.t), 4),
         stack_free_sp=st.stack_free_sp,
         bad_frames=int(last["bad_frames"]),
         oi_errors=int(last["oi_errors"]),

@@ -7,7 +7,7 @@ robot moves; a robot at rest costs almost nothing per step.
 Odometry chain (why the encoder reading and the ground truth differ):
   commanded speed -> wheel servo (first order, accel-limited, separately up/down) -> the
   wheel turns at w (what the encoders count) -> the ground moves at
-  w * wheel_scale * ground_scale * (1 - slip_per_mm_s*|w|) * (1 + OU slip noise)
+  w * wheel_scale * ground_scale * (1 - slip_k * max(0, |w| - slip_onset)^2) * (1 + OU noise)
   (and * ground_scale_reverse when the wheel turns backwards) -> pose, blocked by end stops
   and other robots (the wheels then spin: the encoders keep counting, the body stays).
 """
@@ -35,6 +35,8 @@ class Body:
         # Commanded (after the OI's clamp/quantisation) and actual encoder-level wheel speeds.
         self.cmd_l = 0.0
         self.cmd_r = 0.0
+        self.tgt_l = 0.0   # what the servo actually settles at
+        self.tgt_r = 0.0
         self.w_l = 0.0
         self.w_r = 0.0
         self.ground_l = 0.0
@@ -70,14 +72,17 @@ class Body:
         self.allow_charging = True
         self._acc_l = 0.0
         self._acc_r = 0.0
-        self._others: list[tuple[float, float, float]] = []
+        self._others: tuple[tuple[float, float, float], ...] = ()
+        self._bump_key: object = None
+        self._floor_clear = (0.0, 0.0, -1.0)   # (x, y, clearance to end stops there)
+        self._docked: str | None = None
 
     # -- world -------------------------------------------------------------------------
     @property
     def pose(self) -> Pose:
         return Pose(self.x, self.y, self.theta)
 
-    def set_others(self, others: list[tuple[float, float, float]]) -> None:
+    def set_others(self, others: tuple[tuple[float, float, float], ...]) -> None:
         """Discs (x, y, r) of the other robots, refreshed by the plant every step."""
         self._others = others
 
@@ -92,6 +97,10 @@ class Body:
             left = round(left / step) * step
             right = round(right / step) * step
         self.cmd_l, self.cmd_r = float(left), float(right)
+        # The wheel servo settles a little below the command (steady-state error).
+        d = self.p.servo_deficit_mm_s
+        self.tgt_l = math.copysign(max(0.0, abs(left) - d), left)
+        self.tgt_r = math.copysign(max(0.0, abs(right) - d), right)
 
     # -- time --------------------------------------------------------------------------
     def advance(self, t1: float, on_tick) -> None:
@@ -118,18 +127,18 @@ class Body:
         gr_k = self.scale_r * p.ground_scale * (1.0 + self.noise_r)
         k = min(1.0, h / p.tau_s)
         up, down = p.accel_up_mm_s2 * h, p.accel_down_mm_s2 * h
-        slip = p.slip_per_mm_s
+        slip_k, onset = p.slip_k, p.slip_onset_mm_s
         rev = p.ground_scale_reverse
         base = p.wheelbase_mm * p.wheelbase_ratio
         r = p.radius_mm
-        cmd_l, cmd_r = self.cmd_l, self.cmd_r
+        cmd_l, cmd_r = self.tgt_l, self.tgt_r
         wl, wr = self.w_l, self.w_r
         x, y, th = self.x, self.y, self.theta
         enc_l, enc_r = self.enc_l, self.enc_r
         acc = 0.0
         # Collision checks only when an obstacle is within reach during this call.
         reach = (max(abs(wl), abs(wr), abs(cmd_l), abs(cmd_r)) * 1.2 + 5.0) * dt_total + 1.0
-        check = -penetration(self.floor, x, y, r, self._others, reach) < reach
+        check = self._near_obstacle(x, y, r, reach)
         cos, sin = math.cos, math.sin
         gl = gr = 0.0
         for _ in range(n):
@@ -143,8 +152,15 @@ class Body:
                 acc += abs(dv)
             enc_l += wl * h
             enc_r += wr * h
-            gl = wl * gl_k * (1.0 - slip * abs(wl)) * (rev if wl < 0 else 1.0)
-            gr = wr * gr_k * (1.0 - slip * abs(wr)) * (rev if wr < 0 else 1.0)
+            gl = wl * gl_k * (rev if wl < 0 else 1.0)
+            gr = wr * gr_k * (rev if wr < 0 else 1.0)
+            if slip_k:
+                e = abs(wl) - onset
+                if e > 0:
+                    gl *= 1.0 - slip_k * e * e
+                e = abs(wr) - onset
+                if e > 0:
+                    gr *= 1.0 - slip_k * e * e
             v = 0.5 * (gl + gr)
             om = (gr - gl) / base
             thm = th + 0.5 * om * h
@@ -165,6 +181,20 @@ class Body:
         self.t = t1
         if wl == 0.0 and wr == 0.0 and cmd_l == 0.0 and cmd_r == 0.0:
             self.ground_l = self.ground_r = 0.0
+
+    def _near_obstacle(self, x: float, y: float, r: float, reach: float) -> bool:
+        """Could the disc touch an end stop or a robot within `reach` mm of travel?"""
+        for ox, oy, orad in self._others:
+            if math.hypot(x - ox, y - oy) - r - orad < reach + 2 * reach:  # they move too
+                return True
+        # End stops are static: keep a lower bound of the clearance, refreshed only
+        # when the robot has travelled most of it away.
+        fx, fy, clear = self._floor_clear
+        if clear - math.hypot(x - fx, y - fy) >= reach:
+            return False
+        clear = -penetration(self.floor, x, y, r, (), 1e9)
+        self._floor_clear = (x, y, clear)
+        return clear < reach
 
     def _slip_noise(self, dt: float) -> None:
         """OU slip noise, advanced on the sensor tick (its time constant is much longer)."""
@@ -191,10 +221,14 @@ class Body:
             # Create 2 counts are not quadrature: the direction comes from the command.
             self.counts_l = (self.counts_l + (abs(dl) if self.cmd_l >= 0 else -abs(dl))) & 0xFFFF
             self.counts_r = (self.counts_r + (abs(dr) if self.cmd_r >= 0 else -abs(dr))) & 0xFFFF
-        self.bumps = bumper_bits(self.floor, self.x, self.y, self.theta, p.radius_mm, self._others)
         key = (self.x, self.y, self.theta)
+        bkey = (key, self._others)
+        if bkey != self._bump_key:   # nothing moved: the contacts are what they were
+            self._bump_key = bkey
+            self.bumps = bumper_bits(self.floor, self.x, self.y, self.theta, p.radius_mm, self._others)
         if key != self._cliff_pose:
             self._cliff_pose = key
+            self._docked = self.floor.docked_station(self.pose)
             c, s = math.cos(self.theta), math.sin(self.theta)
             lo, hi = p.cliff_tape_signal, p.cliff_floor_signal
             for i, (f, l) in enumerate(p.cliff_positions):
@@ -207,7 +241,7 @@ class Body:
 
     def _battery(self, dt: float) -> None:
         p = self.p
-        docked = self.floor.docked_station(self.pose) if self.charging_possible() else None
+        docked = self._docked if self.charging_possible() else None
         at_charger = docked in self.floor.chargers
         self.charging_sources = 0x02 if at_charger else 0
         acc = (self._acc_l + self._acc_r) / dt
@@ -249,7 +283,7 @@ def _servo_dv(w: float, target: float, k: float, up: float, down: float) -> floa
     """One substep of the wheel servo: first order toward target, rate-limited
     (speeding up, away from zero, by `up`; braking by `down`)."""
     err = target - w
-    if -0.05 < err < 0.05:
+    if -1.0 < err < 1.0:   # the last 1 mm/s: the servo holds/brakes fully
         return err
     dv = err * k
     lim = up if (w >= 0 and dv > 0) or (w <= 0 and dv < 0) else down

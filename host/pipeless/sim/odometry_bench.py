@@ -23,21 +23,46 @@ How the simulator was fitted (Tables 1-2 only, host-stop only)
 ----------------------------------------------------------------
 Overshoot in host-stop = distance covered between the poll that crosses the target
 and the wheels standing still: on average half a poll period (0.1 s) of travel, the
-Create's 15 ms sensor age, the TELEMETRY frame's serialisation and radio latency, the
-STOP frame's way back, the OI drive command, then the braking distance v^2 / (2 a_down);
-minus whatever the odometry over-reads (wheel slip). The firmware fuses the truncated
-Create 1 deltas with its commanded-motion model, so truncation no longer dominates.
-The radio was kept at physical XBee values (12 ms + 0..4 ms per frame, 57600 baud)
-and not fitted. The free parameters are the ones in CreateParams marked "fitted":
-ground_scale (rolling-radius error, all speeds), ground_scale_reverse (the seed's
-backward runs overshoot more), slip_per_mm_s (slip grows with wheel speed, flattening
-the seed's 150 -> 200 mm/s curve), accel_down_mm_s2 (braking) and wheelbase_ratio
-(the effective turning wheelbase vs the 258 mm the Create computes its angle with;
-Table 2's constant ~10 degree extra overshoot). They were set by a coarse grid then
-coordinate search on the simulated host-stop means (10 runs per speed, seed 0),
-minimising the largest |sim error % - seed error %| over the 12 figures; the result
-and the residuals are in the simulator report. accel_up_mm_s2 and tau_s do not affect
-Tables 1-2 much and were left at plausible values; Tables 3-4 then test them.
+Create's 15 ms sensor age, the TELEMETRY frame's serialisation and link latency, the
+STOP frame's way back, the OI drive command, the servo's braking (first order 90 ms,
+<= 900 mm/s^2); minus whatever the odometry over-reads. Our firmware fuses the
+truncated Create 1 deltas with a model of the wheel servo, so truncation no longer
+dominates as it did in 2015.
+
+Free parameters (python -m pipeless.sim.odometry_fit re-runs the search):
+  BENCH_RADIO.latency_s    the 2015 link as the host-stop saw it: XBee hop plus the
+                           2015 Arduino loop / PC serial handling before a STOP acted
+                           (only the bench uses it; SimPlant's default radio stays at
+                           physical XBee values, 12 ms + 0..4 ms per frame)
+  servo_deficit_mm_s       the Create's wheel servo settles slightly below the command
+                           (matters at 50 mm/s: the firmware's model then over-reads)
+  ground_scale             rolling-radius error (ground mm per encoder mm), all speeds
+  ground_scale_reverse     extra factor backwards (the seed's backward runs overshoot more)
+  slip_onset_mm_s, slip_k  traction slip above an onset speed, ~ (v - onset)^2: flattens
+                           the seed's 150 -> 200 mm/s curve
+  wheelbase_ratio          effective turning wheelbase / the 258 mm the Create computes
+                           its angle with (Table 2's extra ~4 % overshoot at every speed)
+The servo dynamics (tau_s, accel_up/down_mm_s2) were NOT fitted: the firmware's wheel
+model (firmware/src/pl_wheel.h) uses the same values.
+
+Method: first the bench with ideal physics (all of the above neutral) to get the
+firmware's own overshoot per speed, then the sensitivity of each figure to each
+parameter (latency adds ~v * dt; the servo deficit over-reads ~deficit / v through
+the firmware's model-within-truncation-window fusion; slip only bites above the onset;
+the wheelbase ratio shifts every angular figure), an analytic first estimate from
+those, then a few manual/coordinate steps (odometry_fit.py automates them), always 10
+runs per figure, seed 0, minimising the largest |sim error % - seed error %| over the
+12 host-stop figures. Result: latency 37 ms per direction, deficit 1.25 mm/s,
+ground_scale 1.0, reverse 1.003, slip 3.5e-5 * (v - 160)^2, wheelbase ratio 0.951.
+Residuals (pp, sim - seed): +50 -0.2, -50 -0.5, +100 +0.9, -100 -1.2, +150 +0.3,
+-150 +1.7, +200 +0.9, -200 +0.6; turns 50 -0.3, 100 +1.1, 150 +6.3, 200 -1.3.
+The 150 mm/s turn cannot be fitted by any of these knobs: with ideal physics (every
+parameter above neutral) host-stop already gives 7.2 % there against 1.5 % at 50,
+1.7 % at 100 and 5.9 % at 200 mm/s; the TELEMETRY angle trails the true heading by
+~65 ms during that turn against ~45 ms at 100 mm/s. Not yet explained (firmware
+poll/fusion timing is the suspect; the simulated Create's delays do not depend on speed).
+Tables 3-4 were never used; they test the servo's
+acceleration and the slip law (and they disagree with the servo deficit at 50 mm/s).
 """
 
 from __future__ import annotations
@@ -95,6 +120,7 @@ class BenchHost:
         self.tel_count = 0
         self.events: list[dict] = []
         self.infos: list[dict] = []
+        self.params: dict[int, int] = {}
         self._last_tx = 0.0
 
     def send(self, name: str, **fields) -> int:
@@ -118,6 +144,8 @@ class BenchHost:
                 self.events.append(m.fields)
             elif m.name == "INFO":
                 self.infos.append(m.fields)
+            elif m.name == "PARAM":
+                self.params[m.fields["param"]] = m.fields["value"]
         return new
 
     def keepalive(self) -> None:
@@ -163,13 +191,21 @@ class BenchHost:
         raise BenchError("the robot did not come to rest within 10 s")
 
 
+# The 2015 link as the host-stop method saw it (fitted, see the module docstring): the
+# XBee hop plus what the 2015 Arduino loop and PC added before a STOP took effect.
+BENCH_RADIO = RadioParams(latency_s=0.037, jitter_s=0.004)
+
+
 @dataclass
 class BenchConfig:
     runs: int = 10
     seed: int = 0
     firmware: str = "sil"
     params: CreateParams = field(default_factory=lambda: create_params_for("create1"))
-    radio: RadioParams = field(default_factory=RadioParams)
+    radio: RadioParams = field(default_factory=lambda: BENCH_RADIO)
+    # firmware-stop runs on a robot calibrated as a user would do it (calibrate_wheelbase);
+    # None = uncalibrated (the firmware's default WHEELBASE_UM).
+    wheelbase_um: int | None = None
 
 
 def _sim(cfg: BenchConfig, *key) -> SimPlant:
@@ -182,8 +218,31 @@ def _start(cfg: BenchConfig, i: int, *key) -> tuple[SimPlant, BenchHost]:
     sim = _sim(cfg, *key, i)
     host = BenchHost(sim)
     host.ready()
+    if cfg.wheelbase_um is not None and "firmware-stop" in key:
+        _set_wheelbase(host, cfg.wheelbase_um)
     host.idle_for(POLL_S * (i + 0.5) / cfg.runs)
     return sim, host
+
+
+def _set_wheelbase(host: BenchHost, um: int) -> None:
+    pid = enum_value("param", "WHEELBASE_UM")
+    host.params.pop(pid, None)
+    host.send("SET_PARAM", param=pid, value=int(um))
+    host.wait(lambda: host.params.get(pid) == int(um), 2.0, f"PARAM WHEELBASE_UM = {um}")
+
+
+def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
+    """WHEELBASE_UM from one 360 degree firmware turn measured against ground truth.
+
+    This is the calibration a user does on a real robot (turn 360 degrees, measure the
+    real angle with the camera or a protractor): the firmware scales the Create 1's
+    angle readings by 258 mm / WHEELBASE_UM, so a turn that really went theta degrees
+    when the firmware believed 360 needs WHEELBASE_UM * 360 / theta.
+    """
+    base = replace(cfg, wheelbase_um=None)
+    theta = turn_run(base, speed, "calibration", 0)
+    default = int(create_params_for("create1").wheelbase_mm * 1000)
+    return int(round(default * TURN_DEG / theta))
 
 
 def linear_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
@@ -223,7 +282,7 @@ def turn_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
         b = h.robot.body
         th0 = b.heading_total
         target_mrad = TURN_DEG * math.pi / 180 * 1000
-        if method == "host-stop":
+        if method == "host-stop":  # (method "calibration" = an uncalibrated firmware turn)
             a0 = h.telemetry["angle_mrad"]
             h.send("DRIVE", left_mm_s=speed, right_mm_s=-speed)
             end = sim.now + 60
@@ -286,11 +345,19 @@ def _row(samples: list[float], target: float) -> tuple[float, float]:
 
 
 def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
-                       progress: Callable[[str], None] | None = None) -> dict:
-    """All experiments; returns the JSON document of `pipeless bench odometry --json`."""
+                       progress: Callable[[str], None] | None = None,
+                       calibrate: bool = True) -> dict:
+    """All experiments; returns the JSON document of `pipeless bench odometry --json`.
+
+    calibrate: before the firmware-stop runs, calibrate WHEELBASE_UM with one measured
+    360 degree turn (calibrate_wheelbase), as on a real robot; False = factory default."""
     tick = progress or (lambda label: None)
     out: dict = {"linear": [], "angular": [], "profile": [],
                  "runs": cfg.runs, "seed": cfg.seed, "firmware": cfg.firmware}
+    if calibrate and "firmware-stop" in methods:
+        cfg = replace(cfg, wheelbase_um=calibrate_wheelbase(cfg))
+        tick("calibration turn")
+    out["firmware_stop_wheelbase_um"] = cfg.wheelbase_um
     for method in methods:
         for speed in SEED_LINEAR:
             samples = []
@@ -330,5 +397,6 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
     return out
 
 
-def total_runs(cfg: BenchConfig, methods=METHODS, profiles: bool = True) -> int:
-    return cfg.runs * (len(methods) * (len(SEED_LINEAR) + len(SEED_ANGULAR)) + (8 if profiles else 0))
+def total_runs(cfg: BenchConfig, methods=METHODS, profiles: bool = True, calibrate: bool = True) -> int:
+    cal = 1 if calibrate and "firmware-stop" in methods else 0
+    return cal + cfg.runs * (len(methods) * (len(SEED_LINEAR) + len(SEED_ANGULAR)) + (8 if profiles else 0))

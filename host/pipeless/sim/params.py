@@ -43,17 +43,21 @@ class CreateParams:
     wheelbase_mm: float = 258.0              # the Create's own constant (angle packet 20)
     # Wheel-servo dynamics: the commanded wheel speed is tracked by a first-order response
     # whose rate of change is limited, separately when speeding up and when braking.
-    tau_s: float = 0.03
+    tau_s: float = 0.09                      # not fitted (firmware pl_wheel.h uses it)
     accel_up_mm_s2: float = 350.0
-    accel_down_mm_s2: float = 900.0
+    accel_down_mm_s2: float = 900.0          # not fitted (firmware pl_wheel.h uses it)
     # Create 2 quantises commanded wheel speeds to steps of about 28.5 mm/s.
     speed_step_mm_s: float = 0.0
+    # The servo settles this much below the commanded wheel speed (P-control error).
+    servo_deficit_mm_s: float = 1.25         # fitted
     # Odometry/ground mismatch (fitted to Tables 1-2, see odometry_bench):
-    #  ground travel of a wheel = encoder travel * ground_scale * (1 - slip_per_mm_s*|v|)
-    ground_scale: float = 1.0
-    ground_scale_reverse: float = 1.0        # extra factor while the wheel turns backwards
-    slip_per_mm_s: float = 0.0
-    wheelbase_ratio: float = 1.0             # real effective wheelbase / wheelbase_mm
+    #  ground travel of a wheel = encoder travel * ground_scale
+    #      * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)   (traction slip at speed)
+    ground_scale: float = 1.0                # fitted
+    ground_scale_reverse: float = 1.003      # fitted: extra factor while a wheel turns backwards
+    slip_onset_mm_s: float = 160.0           # fitted
+    slip_k: float = 3.5e-5                   # fitted, per (mm/s)^2
+    wheelbase_ratio: float = 0.956           # fitted: real effective wheelbase / wheelbase_mm
     wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
     slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
     slip_noise_tau_s: float = 0.5

@@ -251,6 +251,7 @@ class SimPlant:
         self._order = list(self.robots.values())
         self.faults = Faults(self)
         self.steps = 0
+        self._discs: tuple = ()
 
     @property
     def now(self) -> float:
@@ -269,6 +270,10 @@ class SimPlant:
             r._transport = SimTransport(self, r)
         return r._transport
 
+    def firmware(self, agv_name: str) -> Firmware:
+        """The firmware instance running that AGV (for measurement tools)."""
+        return self._robot(agv_name).fw
+
     def ground_truth(self) -> dict[str, Pose]:
         return {n: r.pose for n, r in self.robots.items()}
 
@@ -279,8 +284,11 @@ class SimPlant:
         t1 = self.now + dt
         robots = self._order
         if len(robots) > 1:
-            for r in robots:
-                r.body.set_others([(o.body.x, o.body.y, o.params.radius_mm) for o in robots if o is not r])
+            discs = tuple((r.body.x, r.body.y, r.params.radius_mm) for r in robots)
+            if discs != self._discs:   # someone moved: refresh everyone's obstacles
+                self._discs = discs
+                for i, r in enumerate(robots):
+                    r.body.set_others(discs[:i] + discs[i + 1:])
         for r in robots:
             r.step_body(t1)
         for r in robots:

@@ -5,6 +5,10 @@ Each frame is localized twice: by a one-off full-frame search (full_ms) and by t
 localizer the control loop uses (track_ms; calls that fell back to a full search count in
 p99 but not in the tracking median). Accuracy is measured on the tracking path; identity
 errors, phantoms and misses are counted on both paths.
+
+Times are the benchmark thread's CPU time (single-threaded OpenCV, so this is the work done
+on one core), which stays meaningful on a machine shared with other jobs; the wall-clock
+medians are reported beside them (`*_wall_ms_median`) and equal them on an idle machine.
 """
 
 from __future__ import annotations
@@ -79,23 +83,27 @@ def run_vision_bench(frames: int = 2000, seed: int = 1, rate_hz: float = 5.0, pl
     tracker = Localizer(camera, {a.robot_id for a in plant.agvs} | {1, 2, 3, 4})
     oneoff = Localizer(camera, tracker.known_ids)
     full_ms, track_ms, loop_ms, render_ms = [], [], [], []
+    full_wall, track_wall = [], []
+    clock = time.thread_time
     acc_t = {"phantoms": 0, "id_errors": 0, "missed": 0, "pos": [], "head": []}
     acc_f = {"phantoms": 0, "id_errors": 0, "missed": 0}
     for i in range(frames):
         t = i / rate_hz
         poses, motion = bench_trajectories(t)
-        t0 = time.perf_counter()
+        t0 = clock()
         img, truth = rend.render(poses, rng, t, motion)
-        t1 = time.perf_counter()
+        t1, w1 = clock(), time.perf_counter()
         dets_f = oneoff.locate_full(img)
-        t2 = time.perf_counter()
+        t2, w2 = clock(), time.perf_counter()
         dets_t = tracker.locate(img, t)
-        t3 = time.perf_counter()
+        t3, w3 = clock(), time.perf_counter()
         render_ms.append((t1 - t0) * 1e3)
         full_ms.append((t2 - t1) * 1e3)
+        full_wall.append((w2 - w1) * 1e3)
         loop_ms.append((t3 - t2) * 1e3)
         if tracker.last_mode == "track":
             track_ms.append((t3 - t2) * 1e3)
+            track_wall.append((w3 - w2) * 1e3)
         _score(dets_f, truth, acc_f)
         _score(dets_t, truth, acc_t)
         if progress:
@@ -113,4 +121,7 @@ def run_vision_bench(frames: int = 2000, seed: int = 1, rate_hz: float = 5.0, pl
         "full_p99_ms": round(float(np.percentile(full_ms, 99)), 3),
         "track_fraction": round(len(track_ms) / max(frames, 1), 3),
         "render_ms_median": round(float(np.median(render_ms)), 3),
+        "full_wall_ms_median": round(float(np.median(full_wall)), 3),
+        "track_wall_ms_median": round(float(np.median(track_wall)), 3) if track_wall else None,
+        "timer": "thread CPU time (wall-clock medians in *_wall_ms_median)",
     }

@@ -47,6 +47,7 @@ class BoardView:
 class Rejected:
     file: str
     reason: str
+    unreadable: bool = False  # the file itself is bad (vs. a readable view that cannot be used)
 
 
 @dataclass
@@ -73,6 +74,7 @@ class CalibrationResult:
     candidates: dict = field(default_factory=dict)  # model → {rms_px, heldout_rms_px} or {error}
     coverage_map: np.ndarray | None = None
     views: list[BoardView] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     def summary(self) -> dict:
         """The JSON document `pipeless calibrate --json` prints."""
@@ -85,6 +87,7 @@ class CalibrationResult:
             "coverage": round(self.coverage, 4),
             "per_view": self.per_view,
             "candidates": self.candidates,
+            "warnings": self.warnings,
             "K": self.camera.K.tolist(),
             "dist": self.camera.dist.tolist(),
         }
@@ -118,10 +121,10 @@ def detect_board(path: str | Path, board: tuple[int, int], image: np.ndarray | N
         try:
             data = np.fromfile(f, dtype=np.uint8)
         except OSError as exc:
-            return Rejected(f, f"cannot read file: {exc.strerror or exc}")
+            return Rejected(f, f"cannot read file: {exc.strerror or exc}", unreadable=True)
         gray = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE) if data.size else None
         if gray is None:
-            return Rejected(f, "not a readable image (corrupt or unsupported format)")
+            return Rejected(f, "not a readable image (corrupt or unsupported format)", unreadable=True)
     elif gray.ndim == 3:
         gray = cv2.cvtColor(gray, cv2.COLOR_BGR2GRAY)
     h, w = gray.shape[:2]
@@ -310,13 +313,17 @@ def calibrate_views(views: list[BoardView], rejected: list[Rejected], board: tup
         e = (float(np.sqrt(np.mean(view_error_fixed(fit_tr, v, obj)))) if (fit_tr is not None and i in held)
              else fit_all.per_view_px[i])
         per_view.append({"file": v.file, "error_px": round(e, 4), "heldout": i in held})
+    # Blurred views still calibrate, but users want to know (FACTS.md, calibration UX).
+    sharp_med = float(np.median([v.sharpness for v in views]))
+    warnings = [f"{v.file}: looks blurred (sharpness {v.sharpness:.0f} vs median {sharp_med:.0f})"
+                for v in views if v.sharpness < 0.25 * sharp_med]
     cov = coverage_map(views, size)
     cam = CameraModel(size[0], size[1], fit_all.K, fit_all.dist, m, meta={
         "calibration": {"rms_px": round(fit_all.rms_px, 4), "heldout_rms_px": round(ho, 4),
                         "views_used": len(views), "board": f"{board[0]}x{board[1]}", "square_mm": square_mm,
                         "coverage": round(float((cov > 0).mean()), 4)}})
     return CalibrationResult(cam, m, fit_all.rms_px, ho, len(views), rejected, float((cov > 0).mean()), per_view,
-                             candidates, cov, views)
+                             candidates, cov, views, warnings)
 
 
 def _safe_fit(m, views, obj):
@@ -327,8 +334,13 @@ def _safe_fit(m, views, obj):
 
 
 def calibrate_images(paths: list[str], board: tuple[int, int] = (15, 9), square_mm: float = 26.0,
-                     model: str = "auto", progress: Callable[[str], None] | None = None) -> CalibrationResult:
-    """Detect the board in every image and calibrate (raises CalibrationError)."""
+                     model: str = "auto", progress: Callable[[str], None] | None = None,
+                     skip_unreadable: bool = False) -> CalibrationResult:
+    """Detect the board in every image and calibrate (raises CalibrationError).
+
+    A file that is not a readable image is an input error (the whole calibration fails, so a
+    typo or a truncated copy is noticed) unless `skip_unreadable`; a readable view without a
+    detectable board is only rejected with its reason."""
     if model not in ("auto", "pinhole", "rational", "fisheye"):
         raise CalibrationError(f"--model {model!r}: choose auto, pinhole, rational or fisheye")
     if square_mm <= 0:
@@ -336,6 +348,8 @@ def calibrate_images(paths: list[str], board: tuple[int, int] = (15, 9), square_
     views, rejected = [], []
     for p in paths:
         r = detect_board(p, board)
+        if isinstance(r, Rejected) and r.unreadable and not skip_unreadable:
+            raise CalibrationError(f"{r.file}: {r.reason} (pass --skip-unreadable to calibrate without it)")
         (views if isinstance(r, BoardView) else rejected).append(r)
         if progress:
             progress(p)

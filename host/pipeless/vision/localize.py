@@ -32,6 +32,7 @@ from . import markers
 from .camera import CameraModel
 
 COARSE_STRIDE = 4
+LOST_SEARCH_S = 10.0  # search the full frame on every call this long after losing a robot
 
 
 @dataclass(frozen=True)
@@ -67,10 +68,9 @@ def _wrap(a: float) -> float:
 
 
 def fit_rigid(model, meas) -> tuple[float, float, float, float]:
-    """Least-squares 2-D rigid transform model→meas (N×2 each, N ≥ 2); returns
-    (x, y, theta, rms residual in mm). Plain floats: N is 3–5 and this runs per candidate."""
-    model = [(float(a), float(b)) for a, b in model]
-    meas = [(float(a), float(b)) for a, b in meas]
+    """Least-squares 2-D rigid transform model→meas (sequences of N (x, y) pairs, N ≥ 2);
+    returns (x, y, theta, rms residual in mm). Plain Python floats: N is 3–5 and this runs
+    per candidate, where numpy's call overhead would dominate."""
     n = len(model)
     mx = sum(p[0] for p in model) / n
     my = sum(p[1] for p in model) / n
@@ -112,38 +112,70 @@ class Localizer:
         self.margin = window_margin_mm
         self.tracks: dict[int, _Track] = {}
         self._calls_since_search = 0
+        self._lost: dict[int, float] = {}  # robot id → when its track was lost
         self.last_mode = "none"
 
     def reset(self) -> None:
         self.tracks.clear()
+        self._lost.clear()
 
     # ---------------------------------------------------------------- public
     def locate(self, image: np.ndarray, t: float) -> list[Detection]:
-        """Detections in `image` captured at time t (s); uses and updates the tracks."""
+        """Detections in `image` captured at time t (s); uses and updates the tracks.
+
+        Windows around the tracked robots first; a full-frame search when there are no
+        tracks, while a robot lost in the last LOST_SEARCH_S seconds is not found again
+        (every call), and every `search_every` calls while another known id is missing."""
         self._check(image)
         dets: dict[int, Detection] = {}
-        lost = False
         if self.tracks:
-            dets = self._track(image, t)
-            lost = len(dets) < len(self.tracks)
+            dets = self._keep_identities(self._track(image, t), t)
+            for rid in set(self.tracks) - set(dets):
+                self._lost[rid] = t
+        self._lost = {rid: tl for rid, tl in self._lost.items()
+                      if rid not in dets and t - tl <= LOST_SEARCH_S}
         missing = self.known_ids - set(dets)
         self._calls_since_search += 1
-        if not self.tracks or lost or (missing and self._calls_since_search >= self.search_every):
+        if not self.tracks or self._lost or (missing and self._calls_since_search >= self.search_every):
             self.last_mode = "full"
             self._calls_since_search = 0
-            for d in self._search(image, None):
+            for d in self._keep_identities(self._search(image), t).values():
                 if d.robot_id not in dets or d.confidence > dets[d.robot_id].confidence:
                     dets[d.robot_id] = d
+                self._lost.pop(d.robot_id, None)
         else:
             self.last_mode = "track"
         self._update_tracks(dets, t)
         return sorted(dets.values(), key=lambda d: d.robot_id)
 
+    def _keep_identities(self, dets: list[Detection], t: float) -> dict[int, Detection]:
+        """No identity switch on a tracked robot: a detection where robot k is tracked that
+        decodes as another id is robot k with identity LEDs missing (occluded or failed) if
+        its lit extras are a subset of k's, and is dropped for this frame otherwise."""
+        out: dict[int, Detection] = {}
+        for d in sorted(dets, key=lambda d: -d.confidence):
+            rid = d.robot_id
+            near = None
+            for tid, tr in self.tracks.items():
+                x, y, _ = tr.predict(t)
+                if math.hypot(d.x_mm - x, d.y_mm - y) < 100.0:
+                    near = tid
+                    break
+            if near is not None and near != rid:
+                if set(markers.EXTRAS[rid]) < set(markers.EXTRAS[near]):
+                    d = Detection(near, d.x_mm, d.y_mm, d.heading_rad, 0.5 * d.confidence, d.leds_px)
+                    rid = near
+                else:
+                    continue
+            if rid not in out:
+                out[rid] = d
+        return out
+
     def locate_full(self, image: np.ndarray) -> list[Detection]:
         """A full-frame search that neither uses nor changes the tracks (one-off frames)."""
         self._check(image)
         best: dict[int, Detection] = {}
-        for d in self._search(image, None):
+        for d in self._search(image):
             if d.robot_id not in best or d.confidence > best[d.robot_id].confidence:
                 best[d.robot_id] = d
         return sorted(best.values(), key=lambda d: d.robot_id)
@@ -156,15 +188,16 @@ class Localizer:
             raise ValueError(f"image is {image.shape[1]}×{image.shape[0]} but the camera model is "
                              f"{self.camera.width}×{self.camera.height}")
 
-    def _search(self, image: np.ndarray, _unused) -> list[Detection]:
+    def _search(self, image: np.ndarray) -> list[Detection]:
+        """Full-frame search: a coarse redness pass finds candidate windows, measured at full resolution."""
         s = COARSE_STRIDE
         r = np.ascontiguousarray(image[::s, ::s, 2])
         g = np.ascontiguousarray(image[::s, ::s, 1])
         mask = cv2.compare(cv2.subtract(r, g), self.thr, cv2.CMP_GT)
-        n, _, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if n <= 1:
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not contours:
             return []
-        pts = cents[1:] * s
+        pts = np.array([c.reshape(-1, 2).mean(axis=0) for c in contours]) * s
         # Group coarse blobs into robot-sized windows (union of blobs closer than ~a marker).
         grp = self._group(pts, 90.0)
         blobs = []
@@ -203,10 +236,11 @@ class Localizer:
     def _blobs(self, image: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> list[tuple[float, float]]:
         """Sub-pixel centroids of LED-coloured blobs inside one full-resolution window."""
         roi = image[y0:y1, x0:x1]
-        red = cv2.subtract(np.ascontiguousarray(roi[:, :, 2]), np.ascontiguousarray(roi[:, :, 1]))
+        red = cv2.subtract(cv2.extractChannel(roi, 2), cv2.extractChannel(roi, 1))
         mask = cv2.compare(red, self.thr, cv2.CMP_GT)
-        n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        if n <= 1:
+        # Outer contours are several times cheaper than labelling the window.
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not contours:
             return []
         # Weight = redness above threshold; LED blobs are far apart, so a blob's bounding box
         # holds no other blob and its moments give the weighted centroid directly.
@@ -214,9 +248,10 @@ class Localizer:
         rh, rw = red.shape
         at_edge = x0 == 0 or y0 == 0 or x1 == image.shape[1] or y1 == image.shape[0]
         out = []
-        for bx, by, bw, bh, area in stats[1:].tolist():
-            if area < 6 or area > 900:
-                continue
+        for c in contours:
+            bx, by, bw, bh = cv2.boundingRect(c)
+            if bw < 3 or bh < 3 or bw > 40 or bh > 40:
+                continue  # noise speck or a large glare patch
             if max(bw, bh) > 2.2 * min(bw, bh) + 2:  # elongated: a streak, not an LED
                 continue
             if (bx == 0 or by == 0 or bx + bw == rw or by + bh == rh) and not at_edge:
@@ -243,12 +278,13 @@ class Localizer:
 
     def _decode_cluster(self, mm: np.ndarray, px: np.ndarray, expect: int | None) -> list[Detection]:
         found = []
-        free = set(range(len(mm)))
+        pts = [tuple(p) for p in mm.tolist()]  # plain floats: this is the per-frame hot loop
+        free = set(range(len(pts)))
         D = np.sqrt(np.sum((mm[:, None, :] - mm[None, :, :]) ** 2, axis=2)).tolist()
         while len(free) >= 3:
             best = None
             for tri in itertools.combinations(sorted(free), 3):
-                cand = self._try_triangle(mm, D, tri, free)
+                cand = self._try_triangle(pts, D, tri, free)
                 if cand is not None and (best is None or (cand[0], -cand[1]) > (best[0], -best[1])):
                     best = cand
             if best is None:
@@ -264,35 +300,35 @@ class Localizer:
                                    tuple((float(a), float(b)) for a, b in px[list(used)])))
         return found
 
-    def _try_triangle(self, mm: np.ndarray, D: list, tri: tuple[int, int, int], free: set[int]):
+    def _try_triangle(self, pts: list, D: list, tri: tuple[int, int, int], free: set[int]):
         i, j, k = tri
-        # Side opposite each vertex; plain floats: this runs for every triple in a cluster.
-        d = ((D[j][k], i), (D[i][k], j), (D[i][j], k))
-        (s0, apex), (s1, _), (s2, _) = sorted(d)
+        # Side opposite each vertex.
+        (s0, apex), (s1, _), (s2, _) = sorted(((D[j][k], i), (D[i][k], j), (D[i][j], k)))
         tb, tl1, tl2 = markers.TRIANGLE_SIDES
         tol = self.tri_tol
         if abs(s0 - tb) > tol or abs(s1 - tl1) > tol or abs(s2 - tl2) > tol:
             return None
         b1, b2 = [v for v in tri if v != apex]
-        mid = (mm[b1] + mm[b2]) / 2
-        head = mm[apex] - mid
+        ax, ay = pts[apex]
+        mx, my = (pts[b1][0] + pts[b2][0]) / 2, (pts[b1][1] + pts[b2][1]) / 2
+        hx, hy = ax - mx, ay - my  # heading vector p12 → apex
         # Left base LED: positive cross product with the heading.
-        if head[0] * (mm[b1] - mid)[1] - head[1] * (mm[b1] - mid)[0] < 0:
+        if hx * (pts[b1][1] - my) - hy * (pts[b1][0] - mx) < 0:
             b1, b2 = b2, b1
         used = [apex, b1, b2]
         model = [markers.APEX, markers.BASE_LEFT, markers.BASE_RIGHT]
-        x, y, th, _ = fit_rigid(model, mm[used])
+        x, y, th, _ = fit_rigid(model, [pts[q] for q in used])
         c, s = math.cos(th), math.sin(th)
         extras = set()
         unexplained = 0
         for q_i in free - set(used):
-            qx, qy = mm[q_i, 0] - x, mm[q_i, 1] - y
+            px_, py_ = pts[q_i]
+            qx, qy = px_ - x, py_ - y
             lx, ly = c * qx + s * qy, -s * qx + c * qy
             if math.hypot(lx, ly) > 230:
                 continue  # belongs to something else in the cluster
             # Which side of the heading (seed §5.2.4: sign of the cross product p3 × p12).
-            vx, vy = mm[q_i, 0] - mid[0], mm[q_i, 1] - mid[1]
-            side = "left" if head[0] * vy - head[1] * vx > 0 else "right"
+            side = "left" if hx * (py_ - my) - hy * (px_ - mx) > 0 else "right"
             slot = markers.EXTRA_POS[side]
             if math.hypot(lx - slot[0], ly - slot[1]) < self.slot_tol and side not in extras:
                 extras.add(side)
@@ -303,10 +339,10 @@ class Localizer:
         rid = markers.id_from_extras(extras)
         if rid is None:
             return None
-        x, y, th, rms = fit_rigid(model, mm[used])
+        x, y, th, rms = fit_rigid(model, [pts[q] for q in used])
         return len(used), rms, rid, (x, y, th), used, unexplained
 
-    def _track(self, image: np.ndarray, t: float) -> dict[int, Detection]:
+    def _track(self, image: np.ndarray, t: float) -> list[Detection]:
         """Look only at windows around each track's predicted position."""
         cam = self.camera
         h, w = image.shape[:2]
@@ -323,11 +359,7 @@ class Localizer:
             y0, y1 = max(int(c[:, 1].min()), 0), min(int(c[:, 1].max()) + 1, h)
             if x0 < x1 and y0 < y1:
                 blobs.extend(self._blobs(image, x0, y0, x1, y1))
-        out: dict[int, Detection] = {}
-        for d in self._decode(np.array(blobs) if blobs else np.zeros((0, 2)), None):
-            if d.robot_id in self.tracks and (d.robot_id not in out or d.confidence > out[d.robot_id].confidence):
-                out[d.robot_id] = d
-        return out
+        return self._decode(np.array(blobs) if blobs else np.zeros((0, 2)), None)
 
     def _update_tracks(self, dets: dict[int, Detection], t: float) -> None:
         new = {}

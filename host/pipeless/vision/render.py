@@ -15,7 +15,7 @@ Ground truth (robot poses and projected LED centres) comes with every frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -25,6 +25,7 @@ from . import markers
 from .camera import CameraModel
 
 DISC_TOP_MM = 75.0  # top of the Create's body
+PCB_RADIUS_MM = 135.0
 NOISE_BANK = 4  # pre-drawn noise images cycled through
 NOISE_OFFSET = 16  # noise images are uint8 around this value
 
@@ -59,6 +60,7 @@ class Realism:
     reflections: bool = True  # bolt glints on robots and stations, acrylic streaks
     station_lamps: bool = True  # red indicator lamps on stations (same colour as the LEDs)
     xbee_uncovered: bool = True  # each robot's XBee LED visible (same colour as the LEDs)
+    extra_led_dropout: float = 0.0  # chance per frame that an identity LED is dark (occluded/failed)
 
     @classmethod
     def off(cls) -> "Realism":
@@ -74,6 +76,7 @@ class RobotTruth:
     y_mm: float
     heading_rad: float
     leds_px: list[tuple[float, float]]
+    dark_leds: list[int] = field(default_factory=list)  # pattern indices not lit in this frame
 
 
 @dataclass
@@ -188,6 +191,18 @@ class SceneRenderer:
         gy = np.exp(-((np.arange(ya, yb) - v) ** 2) / (2 * sigma * sigma))
         img[ya:yb, xa:xb] += (amp * np.outer(gy, gx))[..., None] * colour
 
+    @staticmethod
+    def _spots(shape, origin: np.ndarray, spots: list) -> np.ndarray:
+        """Sum of Gaussian spots [(uv, amplitude, sigma), …] over a window (float32 H×W)."""
+        h, w = shape[:2]
+        f4 = np.float32
+        uv = (np.array([s[0] for s in spots], dtype=np.float64).reshape(-1, 2) - origin).astype(f4)
+        amp = np.array([s[1] for s in spots], dtype=f4)
+        inv = (0.5 / np.array([s[2] for s in spots], dtype=f4) ** 2)
+        gx = np.exp(-((np.arange(w, dtype=f4)[None, :] - uv[:, :1]) ** 2) * inv[:, None])
+        gy = np.exp(-((np.arange(h, dtype=f4)[None, :] - uv[:, 1:]) ** 2) * inv[:, None]) * amp[:, None]
+        return gy.T @ gx
+
     # ---------------------------------------------------------------- frames
     def gain_at(self, t: float, rng: np.random.Generator) -> float:
         r = self.realism
@@ -208,12 +223,12 @@ class SceneRenderer:
         frame = cv2.addWeighted(self.background, gain, noise, 1.0, -NOISE_OFFSET)
         truth = FrameTruth(t=t, gain=gain, distractors_px=list(self.static_distractors))
         for rid, pose in robots.items():
-            rt = self._draw_robot(frame, noise, gain, rid, pose, (motion or {}).get(rid))
+            rt = self._draw_robot(frame, noise, gain, rid, pose, (motion or {}).get(rid), rng)
             if rt is not None:
                 truth.robots[rid] = rt
         return frame, truth
 
-    def _draw_robot(self, frame, noise, gain, rid, pose: Pose, vel) -> RobotTruth | None:
+    def _draw_robot(self, frame, noise, gain, rid, pose: Pose, vel, rng) -> RobotTruth | None:
         cam, r = self.camera, self.realism
         ang = np.linspace(0, 2 * math.pi, 40, endpoint=False)
         disc = np.column_stack([pose.x + CREATE_RADIUS_MM * np.cos(ang), pose.y + CREATE_RADIUS_MM * np.sin(ang),
@@ -230,10 +245,11 @@ class SceneRenderer:
         for (x, y, th) in sub:
             p = markers.to_plant(leds_r, x, y, th)
             pts3.append(np.column_stack([p, np.full(len(p), led_h)]))
-        pcb = markers.to_plant(np.array([(105, 0), (-70, 110), (-70, -110), (60, 110), (60, -110)]),
-                               pose.x, pose.y, pose.theta)
+        # The PCB: a round board reaching ≥ 35 mm past every LED, so the background under each
+        # LED's glow is uniform (an LED near the PCB edge would see half green, half grey).
+        pcb = np.column_stack([pose.x + PCB_RADIUS_MM * np.cos(ang[::2]), pose.y + PCB_RADIUS_MM * np.sin(ang[::2])])
         xbee = markers.to_plant(np.array([markers.XBEE_LED]), pose.x, pose.y, pose.theta)
-        bolts = markers.to_plant(np.array([(0.0, 135.0), (0.0, -135.0), (-135.0, 0.0)]), pose.x, pose.y, pose.theta)
+        bolts = markers.to_plant(np.array([(0.0, 150.0), (0.0, -150.0), (-150.0, 0.0)]), pose.x, pose.y, pose.theta)
         pts3.append(np.column_stack([pcb, np.full(len(pcb), led_h - 5)]))
         pts3.append(np.column_stack([xbee, [led_h - 20]]))
         pts3.append(np.column_stack([bolts, np.full(len(bolts), DISC_TOP_MM)]))
@@ -242,9 +258,15 @@ class SceneRenderer:
         disc_uv = uv[:nd]
         led_uv = [uv[nd + k * nl: nd + (k + 1) * nl] for k in range(len(sub))]
         rest = uv[nd + len(sub) * nl:]
-        pcb_uv, xbee_uv, bolt_uv = rest[:5], rest[5:6], rest[6:]
+        npcb = len(pcb)
+        pcb_uv, xbee_uv, bolt_uv = rest[:npcb], rest[npcb:npcb + 1], rest[npcb + 1:]
         mid = led_uv[len(sub) // 2]
         truth = RobotTruth(rid, pose.x, pose.y, pose.theta, [(float(a), float(b)) for a, b in mid])
+        if r.extra_led_dropout > 0 and nl > 3:
+            # Identity LEDs (after the main triangle) may be dark in this frame.
+            lit = [k for k in range(nl) if k < 3 or rng.random() >= r.extra_led_dropout]
+            led_uv = [q[lit] for q in led_uv]
+            truth.dark_leds = [k for k in range(nl) if k not in lit]
         m = 14
         x0 = max(int(disc_uv[:, 0].min()) - m, 0)
         x1 = min(int(disc_uv[:, 0].max()) + m, self.w)
@@ -255,25 +277,31 @@ class SceneRenderer:
         roi = self.background[y0:y1, x0:x1].astype(np.float32)
         o = np.array([x0, y0], dtype=np.float64)
         cv2.fillPoly(roi, [np.round((disc_uv - o) * 16).astype(np.int32)], ROBOT, cv2.LINE_8, shift=4)
-        cv2.fillPoly(roi, [np.round((pcb_uv[[1, 3, 0, 4, 2]] - o) * 16).astype(np.int32)], PCB, cv2.LINE_8, shift=4)
-        if r.reflections:
-            for b in bolt_uv:
-                self._splat(roi, b, 500.0, 1.2, WHITE, origin=o)
-        if r.xbee_uncovered:
-            self._splat(roi, xbee_uv[0], 0.7 * r.led_peak, 0.8 * r.led_sigma_px, LED_COLOUR, origin=o)
+        cv2.fillPoly(roi, [np.round((pcb_uv - o) * 16).astype(np.int32)], PCB, cv2.LINE_8, shift=4)
+        # All spots of one kind at once: a sum of separable Gaussians over the window is one
+        # small matrix product (Gy.T @ Gx), far cheaper than drawing spot by spot.
         w = 1.0 / len(sub)
-        for k in range(len(sub)):
-            for p in led_uv[k]:
-                self._splat(roi, p, w * r.led_peak, r.led_sigma_px, LED_COLOUR, origin=o)
-                if r.bloom > 0:
-                    self._splat(roi, p, w * r.bloom * r.led_peak, r.bloom_sigma_px, BLOOM_COLOUR, origin=o)
+        core = [(p, w * r.led_peak, r.led_sigma_px) for k in range(len(sub)) for p in led_uv[k]]
+        if r.xbee_uncovered:
+            core.append((xbee_uv[0], 0.7 * r.led_peak, 0.8 * r.led_sigma_px))
+        layers = [(self._spots(roi.shape, o, core), LED_COLOUR)]
+        if r.bloom > 0:
+            layers.append((self._spots(roi.shape, o, [(p, w * r.bloom * r.led_peak, r.bloom_sigma_px)
+                                                      for k in range(len(sub)) for p in led_uv[k]]), BLOOM_COLOUR))
+        if r.reflections:
+            layers.append((self._spots(roi.shape, o, [(b, 500.0, 1.2) for b in bolt_uv]), WHITE))
+        # Colour-mix per channel on contiguous planes (broadcasting over a length-3 axis is slow).
+        planes = []
+        for ch in range(3):
+            acc = layers[0][0] * float(layers[0][1][ch])
+            for p, col in layers[1:]:
+                acc += p * float(col[ch])
+            planes.append(acc)
+        roi += cv2.merge(planes)
         if r.blur_sigma_px > 0:
             roi = cv2.GaussianBlur(roi, (0, 0), r.blur_sigma_px)
-        roi *= gain
-        roi += noise[y0:y1, x0:x1]
-        roi -= NOISE_OFFSET
-        np.clip(roi, 0, 255, out=roi)
-        frame[y0:y1, x0:x1] = roi.astype(np.uint8)
+        # Exposure gain + sensor noise + saturation in one pass, exactly as for the whole frame.
+        frame[y0:y1, x0:x1] = cv2.addWeighted(roi, gain, noise[y0:y1, x0:x1], 1.0, -NOISE_OFFSET, dtype=cv2.CV_8U)
         return truth
 
 

@@ -26,7 +26,7 @@ def _rays(camera: CameraModel, ss: int) -> np.ndarray:
         ys = (np.arange(camera.height)[:, None] + off[None, :]).ravel()
         gx, gy = np.meshgrid(xs, ys)
         xy = camera.normalize(np.column_stack([gx.ravel(), gy.ravel()]))
-        r = np.column_stack([xy, np.ones(len(xy))])
+        r = np.column_stack([xy, np.ones(len(xy))]).astype(np.float32)
         _RAY_CACHE.clear()
         _RAY_CACHE[key] = r
     return r
@@ -41,25 +41,22 @@ def render_board(camera: CameraModel, rvec, tvec, board: tuple[int, int] = (15, 
     rays = _rays(camera, ss)
     R = cv2.Rodrigues(np.asarray(rvec, float))[0]
     t = np.asarray(tvec, float).ravel()
-    # Camera centre and rays in the board frame; intersect with z = 0.
-    c = -R.T @ t
-    d = rays @ R  # rows: R.T @ ray
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = -c[2] / d[:, 2]
-    X = c[0] + s * d[:, 0]
-    Y = c[1] + s * d[:, 1]
+    # A ray r meets the board plane where r ∝ [R1 R2 t]·(X, Y, 1): board coordinates are one
+    # 3×3 inverse homography away (in float32: ~1 M supersamples per view).
+    Hinv = np.linalg.inv(np.column_stack([R[:, 0], R[:, 1], t])).astype(np.float32)
+    P = rays @ Hinv.T
+    w = P[:, 2]
+    X = P[:, 0] / w
+    Y = P[:, 1] / w
     cols, rows = board
-    q = square_mm
-    i = np.floor(X / q).astype(np.int64)
-    j = np.floor(Y / q).astype(np.int64)
+    q = float(square_mm)
     on_squares = (X >= -q) & (X < cols * q) & (Y >= -q) & (Y < rows * q)
-    on_paper = (X >= -2 * q) & (X < (cols + 1) * q) & (Y >= -2 * q) & (Y < (rows + 1) * q)
-    val = np.full(X.shape, 110.0)
-    val[on_paper] = 225.0
-    black = on_squares & (((i + j) % 2) == 0)
-    val[black] = 25.0
-    val[~(s > 0)] = 110.0
-    img = val.reshape(camera.height, ss, camera.width, ss).mean(axis=(1, 3))
+    on_paper = (X >= -2 * q) & (X < (cols + 1) * q) & (Y >= -2 * q) & (Y < (rows + 1) * q) & (w > 0)
+    parity = (np.floor(X / q) + np.floor(Y / q)).astype(np.int32) & 1
+    val = np.where(on_paper, np.float32(225.0), np.float32(110.0))
+    val[on_squares & on_paper & (parity == 0)] = 25.0
+    img = cv2.resize(val.reshape(camera.height * ss, camera.width * ss), (camera.width, camera.height),
+                     interpolation=cv2.INTER_AREA).astype(np.float64)
     if noise > 0:
         rng = rng or np.random.default_rng(0)
         img = img + rng.normal(0, noise, img.shape)

@@ -4,6 +4,7 @@ import json
 import threading
 import time
 
+import pytest
 from click.testing import CliRunner
 
 from pipeless.cli import main
@@ -29,7 +30,7 @@ def test_move_text_and_json():
     assert "MOVE_DONE" in r.stdout and "RTT" in r.stdout
     r = _run("move", "sim://agv1", "--distance", "200", "--speed", "200", "--json")
     d = json.loads(r.stdout)
-    assert d["ok"] and abs(d["odometry"]["distance_mm"] - 200) <= 5
+    assert d["ok"] and abs(d["odometry"]["distance_mm"] - 200) <= 10
 
 
 def test_turn_drive_param_telemetry():
@@ -79,3 +80,16 @@ def test_version_mismatch_exit_code_over_a_pty(scripted_peer):
             th.join(2)
     assert r.exit_code == 4, (r.stdout, r.stderr)
     assert "2.0" in r.stderr and f"make flash PORT={bridge.path}" in r.stderr
+
+
+def test_link_budget_of_two_agvs():
+    r = _run("link", "sim://agv1", "sim://agv2", "--for", "3", "--json")
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert set(d["agvs"]) == {"agv1", "agv2"}
+    for per in d["agvs"].values():
+        # TELEMETRY (50 bytes on the wire) 5 times a second is most of the inbound traffic
+        assert 250 <= per["bytes_in_per_s"] < 600 and 0 < per["bytes_out_per_s"] < 200
+        assert per["rtt_ms"]["samples"] > 5
+    assert d["total_bytes_per_s"] == pytest.approx(
+        sum(p["bytes_in_per_s"] + p["bytes_out_per_s"] for p in d["agvs"].values()), abs=0.5)

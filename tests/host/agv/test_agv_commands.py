@@ -98,3 +98,38 @@ def test_value_errors_before_anything_is_sent(sim_session):
         c.move(10 ** 10)
     with pytest.raises(ValueError, match="DRIVE"):
         c.drive(40000, 0)
+
+
+def test_stop_cancels_a_motion_not_yet_acknowledged(sim_session):
+    # Lose the MOVE on the way down: a retry after the STOP would start the robot again.
+    s = sim_session
+    c = s.client("agv1")
+    sim = s.sim
+    sim.faults.kill_link("agv1", "down")
+    move = c.move(500, 150)
+    s.run_for(0.1)
+    sim.faults.restore_link("agv1", "down")
+    stop = c.stop()
+    assert move.status == "failed" and "cancelled by STOP" in move.error
+    s.execute(stop, 2)
+    p0 = sim.robots["agv1"].pose
+    s.run_for(1.5)
+    p1 = sim.robots["agv1"].pose
+    assert math.hypot(p1.x - p0.x, p1.y - p0.y) < 1 and c.stats.failures == 0
+    with pytest.raises(CommandError, match="cancelled by STOP"):
+        move.result()
+
+
+def test_set_pose_then_odometry_continues_from_it(sim_session):
+    s = sim_session
+    c = s.client("agv1")
+    s.execute(c.set_pose(1000, -250, math.radians(90)), 2)
+    s.execute(c.move(100, 150), 10)
+    n = c.stats.telemetry
+    s.run_until(lambda: c.stats.telemetry > n, 1, "telemetry")
+    x, y, h = c.telemetry.pose
+    assert x == pytest.approx(1000, abs=5) and y == pytest.approx(-150, abs=8)
+    assert h == pytest.approx(math.pi / 2, abs=0.05)
+    # headings are wrapped before sending: 270° goes out as -90°
+    cmd = s.execute(c.set_pose(0, 0, math.radians(270)), 2)
+    assert cmd.fields["heading_mrad"] == -1571

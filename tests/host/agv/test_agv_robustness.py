@@ -21,26 +21,42 @@ def _true_progress(sim, p0):
     return (p.x - p0.x) * math.cos(p0.theta) + (p.y - p0.y) * math.sin(p0.theta)
 
 
+def _settled_odometry(s, c):
+    """The robot's own distance odometry once it has come to rest (a fresh telemetry)."""
+    s.run_for(0.4)
+    n = c.stats.telemetry
+    s.run_until(lambda: c.stats.telemetry > n, 2, "fresh telemetry")
+    return c.telemetry.distance_mm
+
+
 @pytest.mark.parametrize("seed", [1, 2])
 def test_moves_execute_exactly_once_under_loss_and_latency_spikes(seed):
     with open_session(["sim://agv1"], seed=seed) as s:
         c = s.client("agv1")
         sim = s.sim
         sim.faults.radio_loss("agv1", 0.10)
-        p0 = sim.robots["agv1"].pose
         s.run_until(lambda: c.telemetry is not None, 2, "telemetry")
-        odo0 = c.telemetry.distance_mm
+        odo = _settled_odometry(s, c)
+        c.pop_events()
         done = []
         for i, d in enumerate(MOVES):
+            p0 = sim.robots["agv1"].pose
             cmd = c.move(d, 200)
             if i % 3 != 2:      # the ACK (and maybe the frame itself) is caught in a spike
                 sim.faults.latency_spike("agv1", 0.4, 0.2)
             done.append(s.wait(cmd, 15))
-        s.run_for(1.0)
-        assert all(cmd.ok for cmd in done), [cmd.as_dict() for cmd in done if not cmd.ok]
-        progress = _true_progress(sim, p0)
-        assert progress == pytest.approx(sum(MOVES), abs=20)   # once each
-        assert c.telemetry.distance_mm - odo0 == pytest.approx(sum(MOVES), abs=8)
+            assert cmd.ok, cmd.as_dict()
+            # Ran once: the robot's odometry and its true pose moved by d, not 2·d (the
+            # shortest move is 15 mm, so a second run would stand out) ...
+            now_odo = _settled_odometry(s, c)
+            assert now_odo - odo == pytest.approx(d, abs=12), f"move {i}"
+            assert _true_progress(sim, p0) == pytest.approx(d, abs=max(12, 0.06 * abs(d)))
+            odo = now_odo
+        # ... and at most one MOVE_DONE per command (a re-run would send a second one); an
+        # EVENT lost on the radio is made up for from telemetry (inferred).
+        ends = sorted(e.ref_seq for e in c.pop_events() if e.name == "MOVE_DONE")
+        assert len(ends) == len(set(ends))
+        assert ends == sorted(cmd.seq for cmd in done if not cmd.inferred)
         st = c.stats
         # the faults were really exercised: resends, and re-ACKs of already executed ones
         assert st.retries >= 5 and st.ack_timeouts >= 1 and st.late_acks >= 3
@@ -180,3 +196,20 @@ def test_dock_and_undock_exactly_once_under_loss_and_a_spike():
         back = mixer.docked_pose.offset(-300)
         assert math.hypot(p.x - back.x, p.y - back.y) < 30
         assert sim.robots["agv1"].docked_at is None and c.stats.failures == 0
+
+
+def test_flashed_avr_image_under_simavr_dedups_a_delayed_retry():
+    # The same client against the real Mega image (firmware="avr"): a retry caught in a
+    # latency spike is re-ACKed, not run again. Short, since simavr runs ~1 sim s / wall s.
+    with open_session(["sim://agv1"], seed=9, firmware="avr") as s:
+        c = s.client("agv1")
+        sim = s.sim
+        odo = _settled_odometry(s, c)
+        p0 = sim.robots["agv1"].pose
+        cmd = c.move(30, 200)
+        sim.faults.latency_spike("agv1", 0.5, 0.2)
+        s.execute(cmd, 10)
+        assert cmd.attempts >= 2                      # it really was retried
+        assert _settled_odometry(s, c) - odo == pytest.approx(30, abs=8)
+        assert _true_progress(sim, p0) == pytest.approx(30, abs=8)
+        assert c.stats.late_acks >= 1 and c.stats.failures == 0

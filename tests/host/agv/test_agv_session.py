@@ -60,15 +60,18 @@ def test_hooks_are_called_every_tick():
 
 def test_close_stops_a_moving_robot():
     sim = make_sim(["agv1"])
-    s = Session(["sim://agv1"], sim=sim)
+    s = Session(["sim://agv1"], sim=sim, close_sim=False)
     s.connect()
     c = s.client()
     s.execute(c.drive(150, 150), 2)
     s.run_for(0.5)
     assert sim.robots["agv1"].wheel_speeds != (0, 0)
+    speed_at_close = max(abs(v) for v in sim.robots["agv1"].wheel_speeds)
     s.close()
     assert c.dead
+    # the session sent STOP: the firmware ended the drive (not the watchdog, later) ...
+    assert [e.name for e in c.events if e.name in ("STOPPED", "WATCHDOG_STOP")] == ["STOPPED"]
     sim.advance_to(sim.now + 0.2)    # well inside the 500 ms watchdog
-    # stopped (the body is still spinning down), not driving on until the watchdog fires
-    assert max(abs(v) for v in sim.robots["agv1"].wheel_speeds) < 10
+    # ... and the wheels are spinning down
+    assert max(abs(v) for v in sim.robots["agv1"].wheel_speeds) < 0.5 * speed_at_close
     sim.close()

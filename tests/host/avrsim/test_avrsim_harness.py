@@ -6,8 +6,6 @@ and a 0x8E 0x07 "poll" on UART1 every 200 ms off a 1 kHz timer interrupt.
 
 from __future__ import annotations
 
-import ctypes
-
 import pytest
 
 from pipeless.sim.avr import (
@@ -15,7 +13,6 @@ from pipeless.sim.avr import (
     DIR_IN,
     DIR_OUT,
     TEST_IMAGE,
-    UART_OI,
     UART_RADIO,
     AvrFirmware,
     AvrSimError,
@@ -148,4 +145,3 @@ def test_advance_never_goes_back(fw):
     c = fw.stats().cycle
     fw.advance(10_000)  # earlier than now: no-op
     assert fw.stats().cycle == c
-    assert isinstance(ctypes.sizeof(ctypes.c_void_p), int)

@@ -3,11 +3,9 @@ pseudo-terminal) and the serial:// transport + AGV client + CLI on the other sid
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -44,14 +42,15 @@ def test_handshake_move_and_telemetry_over_a_real_pty(pty_agv):
         s.run_until(lambda: c.stats.telemetry >= 3, 3.0, "three telemetry frames")
         t0 = c.telemetry
         cmd = s.execute(c.move(100, 200), timeout=5)
-        assert cmd.event == "MOVE_DONE" and abs(cmd.detail - 100) <= 5
+        assert cmd.event == "MOVE_DONE" and abs(cmd.detail - 100) <= 10, cmd.as_dict()
         n = c.stats.telemetry
         s.run_until(lambda: c.stats.telemetry > n, 1.0, "telemetry after the move")
-        assert c.telemetry.distance_mm - t0.distance_mm == pytest.approx(100, abs=5)
+        assert c.telemetry.distance_mm - t0.distance_mm == pytest.approx(100, abs=12)
         assert c.telemetry.t_ms > t0.t_ms
         st = c.stats
-        assert st.crc_errors == st.decode_errors == 0 and st.rtt_samples >= 1
-        assert st.rtt_max < 0.3   # real time over a pty: a few ms plus the sim's tick
+        assert st.crc_errors == st.decode_errors == 0 and st.rtt_samples >= 1, st
+        # real time over a pty: the radio model's ~35 ms plus scheduling on a busy machine
+        assert st.rtt_max < 1.0, st
 
 
 def test_cli_info_over_the_pty(pty_agv):

@@ -1,6 +1,5 @@
 """serial:// over a real pseudo-terminal and over pyserial's socket:// URL, byte-exact."""
 
-import os
 import socket
 import threading
 import time
@@ -97,3 +96,53 @@ def test_serial_port_is_exclusive():
             with pytest.raises(LinkError) as exc:
                 open_transport(f"serial://{bridge.path}")
             assert bridge.path in str(exc.value)
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")   # pyserial's own thread setup
+def test_rfc2217_url_bridge_escapes_telnet_bytes():
+    # A minimal RFC 2217 server (pyserial's PortManager) on a loopback serial port: what we
+    # send comes back, including 0xFF, which telnet must escape on the wire.
+    import serial
+    from serial.rfc2217 import PortManager
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+    stop = threading.Event()
+
+    class _Conn:
+        def __init__(self, sock):
+            self.sock = sock
+
+        def write(self, data):
+            self.sock.sendall(data)
+
+    def serve():
+        conn, _ = server.accept()
+        conn.settimeout(0.01)
+        loop = serial.serial_for_url("loop://", timeout=0)
+        manager = PortManager(loop, _Conn(conn))
+        while not stop.is_set():
+            try:
+                data = conn.recv(4096)
+                if not data:
+                    break
+                loop.write(b"".join(manager.filter(data)))
+            except socket.timeout:
+                pass
+            back = loop.read(4096)
+            if back:
+                conn.sendall(b"".join(manager.escape(back)))
+        conn.close()
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    try:
+        with open_transport(f"serial://rfc2217://127.0.0.1:{port}?baud=57600") as t:
+            t.write(ALL_BYTES)
+            assert _read_n(t, len(ALL_BYTES), timeout=5) == ALL_BYTES
+    finally:
+        stop.set()
+        th.join(2)
+        server.close()

@@ -95,7 +95,7 @@ def _newer_minor_codec():
     import copy
 
     import yaml
-    raw = yaml.safe_load(open(SPEC.path).read())
+    raw = yaml.safe_load(open(SPEC.path, encoding="utf-8").read())
     raw = copy.deepcopy(raw)
     major, minor = PROTOCOL_VERSION
     raw["protocol"]["version"]["minor"] = minor + 1
@@ -128,7 +128,7 @@ def test_minor_versions_interoperate():
 
 def test_spec_rejects_base_field_after_since():
     import yaml
-    raw = yaml.safe_load(open(SPEC.path).read())
+    raw = yaml.safe_load(open(SPEC.path, encoding="utf-8").read())
     raw["protocol"]["version"]["minor"] = 1
     for m in raw["messages"]:
         if m["name"] == "ACK":
@@ -219,3 +219,16 @@ def test_decode_speed_is_reasonable():
     out = dec.feed(frame * 2000)
     assert len(out) == 2000 and dec.stats.frames == 2000
     assert struct.calcsize("<IiihhhHhHHbBBHHHHBBHH") == 43
+
+
+def test_over_long_across_feeds_reported_once():
+    dec = StreamDecoder()
+    out = []
+    out += dec.feed(b"\x41" * 102)  # the longest possible frame body: not yet too long
+    assert out == []
+    out += dec.feed(b"\x41")  # one more byte: rejected before any other check
+    assert [e.code for e in out] == ["too_long"]
+    out += dec.feed(b"\x41" * 500)
+    out += dec.feed(b"\x00" + encode_frame("PING", 3))
+    assert [getattr(r, "code", None) or r.name for r in out] == ["too_long", "PING"]
+    assert dec.stats.by_code == {"too_long": 1} and dec.stats.frames == 1

@@ -19,7 +19,7 @@ def test_generated_files_not_stale(script):
 def test_gen_c_check_detects_staleness(tmp_path):
     """--check really compares: a changed definition makes it fail."""
     import yaml
-    raw = yaml.safe_load((ROOT / "protocol" / "messages.yaml").read_text())
+    raw = yaml.safe_load((ROOT / "protocol" / "messages.yaml").read_text(encoding="utf-8"))
     raw["messages"][0]["doc"] = "changed"
     for m in raw["messages"]:
         if m["name"] == "ACK":

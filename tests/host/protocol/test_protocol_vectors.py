@@ -11,8 +11,8 @@ from pipeless.protocol import (
 )
 
 VECTORS = Path(__file__).resolve().parents[3] / "protocol" / "vectors"
-GOOD = json.loads((VECTORS / "good.json").read_text())
-BAD = json.loads((VECTORS / "bad.json").read_text())
+GOOD = json.loads((VECTORS / "good.json").read_text(encoding="utf-8"))
+BAD = json.loads((VECTORS / "bad.json").read_text(encoding="utf-8"))
 
 
 def test_vector_counts_and_coverage():

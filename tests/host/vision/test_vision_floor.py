@@ -72,3 +72,27 @@ def test_board_plant_points_layout():
     np.testing.assert_allclose(p[0], (100, 50, 0))
     np.testing.assert_allclose(p[1], (100, 60, 0), atol=1e-9)  # along the column direction
     np.testing.assert_allclose(p[3], (110, 50, 0), atol=1e-9)  # rows run to the right of it
+
+
+def test_cli_floor_points_and_bad_points_file(truth, tmp_path):
+    import yaml
+
+    marks = [(-1500, -1900), (1500, -1900), (1500, 1900), (-1500, 1900), (0, 0)]
+    px = truth.project([(x, y, 0.0) for x, y in marks])
+    pts = tmp_path / "marks.yaml"
+    pts.write_text(yaml.safe_dump({"points": [{"px": [float(u), float(v)], "plant": [x, y]}
+                                              for (u, v), (x, y) in zip(px, marks)]}))
+    intr = tmp_path / "intr.yaml"
+    CameraModel(truth.width, truth.height, truth.K, truth.dist).save(intr)
+    out = tmp_path / "cam.yaml"
+    run = CliRunner()
+    r = run.invoke(calibrate_cmd, ["--intrinsics", str(intr), "--floor-points", str(pts), "--out", str(out),
+                                   "--led-height", "105", "--json"])
+    assert r.exit_code == 0, r.output
+    cam = CameraModel.load(out)
+    assert cam.led_height_mm == 105 and _grid_error(truth, cam, 0.0) < 0.5
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("points: [{px: [1, 2]}]")
+    r = run.invoke(calibrate_cmd, ["--intrinsics", str(intr), "--floor-points", str(bad), "--out",
+                                   str(tmp_path / "never.yaml")])
+    assert r.exit_code != 0 and "point 1" in r.output and not (tmp_path / "never.yaml").exists()

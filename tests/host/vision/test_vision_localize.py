@@ -83,3 +83,54 @@ def test_realism_off_still_works(plant, sim_camera):
     img, _ = r.render(POSES[1], np.random.default_rng(0))
     dets = Localizer(sim_camera).locate_full(img)
     assert sorted(d.robot_id for d in dets) == [1, 2, 3, 4]
+
+
+def test_robots_side_by_side_are_told_apart(sim_camera, renderer):
+    # Bumpers touching (centres 335 mm apart): LEDs of the two PCBs come within ~130 mm.
+    robots = {2: Pose(0, 0, 0.0), 3: Pose(335, 0, math.pi), 4: Pose(0, 335, -math.pi / 2)}
+    img, _ = renderer.render(robots, np.random.default_rng(4))
+    dets = {d.robot_id: d for d in Localizer(sim_camera).locate_full(img)}
+    assert sorted(dets) == [2, 3, 4]
+    for rid, d in dets.items():
+        assert _err(d, robots[rid])[0] < 3.0
+
+
+def test_fisheye_camera_end_to_end(plant):
+    from pipeless.vision.camera import CameraModel
+
+    base = CameraModel.default_sim()
+    fish = CameraModel(1600, 1200, [[560, 0, 800], [0, 560, 600], [0, 0, 1]], [0.03, 0.01, -0.005, 0.001],
+                       "fisheye", base.rvec, base.tvec)
+    r = SceneRenderer(plant, fish, Realism(), seed=1)
+    img, _ = r.render(POSES[1], np.random.default_rng(0))
+    dets = Localizer(fish).locate_full(img)
+    assert sorted(d.robot_id for d in dets) == [1, 2, 3, 4]
+    for d in dets:
+        pos, head = _err(d, POSES[1][d.robot_id])
+        assert pos < 3.0 and head < 0.5
+
+
+def test_tracked_identity_survives_dark_identity_leds(plant, sim_camera):
+    from dataclasses import replace
+
+    # Every identity LED dark half of the time: robot IV then looks like II, III or I.
+    r = SceneRenderer(plant, sim_camera, replace(Realism(), extra_led_dropout=0.5), seed=2)
+    rng = np.random.default_rng(3)
+    robots = POSES[0]
+    img, truth = r.render(robots, rng, 0.0)
+    while truth.robots[4].dark_leds:  # acquire with every LED lit
+        img, truth = r.render(robots, rng, 0.0)
+    loc = Localizer(sim_camera)
+    loc.locate(img, 0.0)
+    dark = 0
+    for k in range(1, 30):
+        img, truth = r.render(robots, rng, 0.2 * k)
+        dark += bool(truth.robots[4].dark_leds)
+        dets = {d.robot_id: d for d in loc.locate(img, 0.2 * k)}
+        assert set(dets) <= {1, 2, 3, 4}
+        for rid, d in dets.items():
+            assert _err(d, robots[rid])[0] < 3.0  # never a swapped identity
+        assert 4 in dets
+        if truth.robots[4].dark_leds:
+            assert dets[4].confidence < 0.5
+    assert dark > 5

@@ -66,3 +66,24 @@ def test_bad_sources_are_clear_errors(tmp_path):
     src = open_source(str(bad))
     with pytest.raises(SourceError, match="cannot read image"):
         src.read()
+
+
+def test_sim_source_in_a_control_loop_with_the_localizer(plant, sim_camera):
+    import math
+
+    from pipeless.vision.localize import Localizer
+
+    def poses(t):
+        return {1: Pose(-500 + 150 * t, 300, 0.2 * t), 2: Pose(600, -900 + 100 * t, math.pi / 2)}
+    src = open_source("sim", poses=poses, plant=plant, camera=sim_camera, rate_hz=5.0, seed=3)
+    loc = Localizer(sim_camera, known_ids={1, 2})
+    n = 0
+    for step in range(40):  # a 20 Hz loop, the camera at 5 Hz
+        f = src.read(step * 0.05)
+        if f is None:
+            continue
+        n += 1
+        dets = {d.robot_id: d for d in loc.locate(f.image, f.t)}
+        for rid, p in poses(f.t).items():
+            assert math.hypot(dets[rid].x_mm - p.x, dets[rid].y_mm - p.y) < 3.0
+    assert n == 10 and loc.last_mode == "track"

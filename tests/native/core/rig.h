@@ -24,11 +24,16 @@ struct FakeCreate {
     double wheelbase = 258.0;
     int mode = 0;               // 0 off, 1 passive, 2 safe, 3 full
     int16_t vl = 0, vr = 0;     // commanded
+    double wl = 0, wr = 0;      // real wheel speeds: a servo follows the command
+    bool servo = true;          // first order 90 ms, 350 / 900 mm/s^2 (the simulator's)
     double scale_l = 1.0, scale_r = 1.0;
     double x = 0, y = 0, th = 0; // true pose (mm, rad)
     double travelled = 0;       // true centre distance, signed
     double turned = 0;          // true heading change, rad
-    double acc_dist = 0, acc_angle_deg = 0; // Create 1 counters since last read
+    double acc_dist = 0, acc_angle_deg = 0; // Create 1 counters since last read (as of the last tick)
+    double live_dist = 0, live_angle_deg = 0; // since the last 15 ms sensor tick
+    double live_cnt_l = 0, live_cnt_r = 0;
+    int tick_ms = 0;
     double cnt_l = 0, cnt_r = 0;           // Create 2 cumulative counts (wrap on report)
     uint8_t drops = 0;
     uint8_t bumps_forced = 0;
@@ -79,7 +84,19 @@ struct FakeCreate {
     void physics(double dt_s)
     {
         if (mode < 2) return;
-        double l = vl * scale_l * dt_s, r = vr * scale_r * dt_s;
+        double tl = vl, tr = vr;
+        if (model == 2) { // Create 2 quantises commanded speeds
+            tl = std::round(tl / 28.5) * 28.5;
+            tr = std::round(tr / 28.5) * 28.5;
+        }
+        if (servo) {
+            wl = servo_step(wl, tl, dt_s);
+            wr = servo_step(wr, tr, dt_s);
+        } else {
+            wl = tl;
+            wr = tr;
+        }
+        double l = wl * scale_l * dt_s, r = wr * scale_r * dt_s;
         if (bumper() && (l + r) > 0) { l = 0; r = 0; } // pushing against the end stop
         double d = 0.5 * (l + r), dth = (r - l) / wheelbase;
         x += d * std::cos(th + dth / 2);
@@ -87,11 +104,30 @@ struct FakeCreate {
         th += dth;
         travelled += d;
         turned += dth;
-        acc_dist += d;
-        acc_angle_deg += dth * 180.0 / M_PI;
+        live_dist += d;
+        live_angle_deg += dth * 180.0 / M_PI;
         // Create 2 counts follow the commanded direction of each wheel.
-        cnt_l += (vl >= 0 ? 1 : -1) * std::fabs(l) / 0.44456729;
-        cnt_r += (vr >= 0 ? 1 : -1) * std::fabs(r) / 0.44456729;
+        live_cnt_l += (vl >= 0 ? 1 : -1) * std::fabs(l) / 0.44456729;
+        live_cnt_r += (vr >= 0 ? 1 : -1) * std::fabs(r) / 0.44456729;
+    }
+    // The Create refreshes what it reports every 15 ms (dt in 1 ms ticks).
+    void sensor_tick()
+    {
+        if (++tick_ms < 15) return;
+        tick_ms = 0;
+        acc_dist += live_dist;
+        acc_angle_deg += live_angle_deg;
+        cnt_l += live_cnt_l;
+        cnt_r += live_cnt_r;
+        live_dist = live_angle_deg = live_cnt_l = live_cnt_r = 0;
+    }
+    static double servo_step(double w, double target, double dt)
+    {
+        double err = target - w;
+        if (std::fabs(err) < 0.05) return target;
+        double dv = err * std::min(1.0, dt / 0.09);
+        double lim = ((w >= 0 && dv > 0) || (w <= 0 && dv < 0)) ? 350.0 * dt : 900.0 * dt;
+        return w + std::max(-lim, std::min(lim, dv));
     }
 
     static int16_t trunc_reset(double &acc)
@@ -215,6 +251,7 @@ struct Rig {
         now++;
         bot.now = now;
         bot.physics(0.001);
+        bot.sensor_tick();
         int b;
         while ((b = pl_core_oi_tx_pop(&core)) >= 0) bot.rx((uint8_t)b);
         while (!bot.out.empty()) {

@@ -20,19 +20,19 @@ TEST(OdomCounts, TotalsAreThirtyTwoBitAndExact)
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE2, 235.0f);
     uint16_t l = 65000, r = 64000;
-    ASSERT_TRUE(pl_odom_update_create2(&o, l, r)); // reference
+    ASSERT_TRUE(pl_odom_update_create2(&o, l, r, false, false)); // reference
     // 40 reads of +3000 counts forward (wraps twice), then 50 of -2500 backward.
     for (int i = 0; i < 40; i++) {
         l = (uint16_t)(l + 3000);
         r = (uint16_t)(r + 3000);
-        ASSERT_TRUE(pl_odom_update_create2(&o, l, r));
+        ASSERT_TRUE(pl_odom_update_create2(&o, l, r, false, false));
     }
     EXPECT_EQ(o.enc_left_total, 120000);
     EXPECT_EQ(o.enc_right_total, 120000);
     for (int i = 0; i < 50; i++) {
         l = (uint16_t)(l - 2500);
         r = (uint16_t)(r - 2500);
-        ASSERT_TRUE(pl_odom_update_create2(&o, l, r));
+        ASSERT_TRUE(pl_odom_update_create2(&o, l, r, false, false));
     }
     EXPECT_EQ(o.enc_left_total, -5000);
     EXPECT_EQ(o.enc_right_total, -5000);
@@ -44,10 +44,10 @@ TEST(OdomCounts, ImplausibleJumpIsRejected)
 {
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE2, 235.0f);
-    ASSERT_TRUE(pl_odom_update_create2(&o, 100, 100));
-    EXPECT_FALSE(pl_odom_update_create2(&o, 30000, 100));
+    ASSERT_TRUE(pl_odom_update_create2(&o, 100, 100, false, false));
+    EXPECT_FALSE(pl_odom_update_create2(&o, 30000, 100, false, false));
     EXPECT_EQ(o.enc_left_total, 0);
-    EXPECT_TRUE(pl_odom_update_create2(&o, 110, 100));
+    EXPECT_TRUE(pl_odom_update_create2(&o, 110, 100, false, false));
     EXPECT_EQ(o.enc_left_total, 10);
 }
 
@@ -55,9 +55,9 @@ TEST(OdomCounts, SpinTurnsByCountDifferenceOverWheelbase)
 {
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE2, 235.0f);
-    pl_odom_update_create2(&o, 0, 0);
+    pl_odom_update_create2(&o, 0, 0, false, false);
     // Left back 1000 counts, right forward 1000: angle = 2*1000*k / 235 rad CCW.
-    pl_odom_update_create2(&o, (uint16_t)-1000, 1000);
+    pl_odom_update_create2(&o, (uint16_t)-1000, 1000, false, false);
     double want = 2000.0 * PL_ODOM_MM_PER_COUNT / 235.0;
     EXPECT_NEAR(pl_accum_value(&o.angle_mrad) / 1000.0, want, 1e-4);
     EXPECT_NEAR(pl_accum_value(&o.distance_mm), 0.0, 1e-4);
@@ -112,10 +112,12 @@ TEST(OdomTruncation, RawSumsKeepEveryDeltaIncludingNegative)
 {
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE1, 258.0f);
-    for (int i = 0; i < 1000; i++) pl_odom_update_create1(&o, 30000, -300, 30000.f, -300.f);
+    for (int i = 0; i < 1000; i++) pl_odom_update_create1(&o, 30000, -300, 30000.3f, -300.4f);
     EXPECT_EQ(o.raw_distance_mm, 30000000);
     EXPECT_EQ(o.raw_angle_deg, -300000);
-    EXPECT_EQ(o.distance_mm.whole, 30000000);
+    // The fused total stays within one unit per read above the raw sum.
+    EXPECT_GE(o.distance_mm.whole, 30000000);
+    EXPECT_LE(o.distance_mm.whole, 30000000 + 1000);
 }
 
 TEST(OdomPose, ArcIntegrationIsExact)

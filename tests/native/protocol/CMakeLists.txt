@@ -41,3 +41,14 @@ gtest_discover_tests(test_protocol_since)
 
 add_test(NAME protocol_gen_not_stale
          COMMAND ${PL_PYTHON} ${REPO_ROOT}/protocol/gen_c.py --check)
+
+# The protocol code builds for the Mega with avr-gcc 5.4 (-pedantic -Werror) and uses no
+# static RAM. avr-gcc comes with the firmware toolchain (APT_PACKAGES gcc-avr avr-libc).
+find_program(AVR_GCC avr-gcc)
+if(AVR_GCC)
+  add_test(NAME protocol_avr_build_no_static_ram
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/avr_check.sh ${FW_SRC}
+                   ${CMAKE_CURRENT_BINARY_DIR}/avr_check)
+else()
+  message(WARNING "avr-gcc not found: protocol_avr_build_no_static_ram not run")
+endif()

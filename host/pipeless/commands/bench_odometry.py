@@ -1,0 +1,75 @@
+"""`pipeless bench odometry`: the seed's encoder experiments, repeated in simulation."""
+
+from __future__ import annotations
+
+import click
+
+from .bench import bench
+from .common import emit_json, fail
+
+
+def _table(rows: list[dict], unit: str, key: str, label: str) -> list[str]:
+    lines = [f"{label:>14s}  {'speed':>6s}  {'sim ' + unit:>10s}  {'sim err':>8s}  "
+             f"{'seed ' + unit:>10s}  {'seed err':>8s}  {'diff':>6s}"]
+    for r in rows:
+        lines.append(
+            f"{r.get('method', r.get('shape')):>14s}  {r['speed']:>6d}  {r[key]:>10.1f}  "
+            f"{r['error_pct']:>7.2f}%  {r['seed_' + key]:>10.1f}  {r['seed_error_pct']:>7.2f}%  "
+            f"{r['error_pct'] - r['seed_error_pct']:>+6.2f}")
+    return lines
+
+
+@bench.command("odometry")
+@click.option("--runs", type=click.IntRange(1, 100), default=10, show_default=True,
+              help="Runs per speed and method (the seed used 10 linear, 5 angular).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Simulation seed.")
+@click.option("--firmware", default="sil", show_default=True,
+              help="Firmware target in the loop: sil, avr, or a library path.")
+@click.option("--method", "methods", multiple=True, type=click.Choice(["host-stop", "firmware-stop"]),
+              help="Only these methods (default both).")
+@click.option("--no-profiles", is_flag=True, help="Skip the 10 s profile runs (Tables 3-4).")
+@click.option("--no-calibration", is_flag=True,
+              help="Run firmware-stop with the factory WHEELBASE_UM instead of calibrating it "
+                   "first with one measured 360 degree turn (as on a real robot).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+def odometry(runs: int, seed: int, firmware: str, methods: tuple[str, ...], no_profiles: bool,
+             no_calibration: bool, as_json: bool) -> None:
+    """Repeat the 2015 encoder experiments in the simulator (real firmware in the loop).
+
+    500 mm moves at +-50..200 mm/s and 360 degree clockwise turns at 50..200 mm/s, each
+    stopped by the host from TELEMETRY (host-stop, the 2015 method) and by the firmware's
+    closed-loop MOVE/TURN (firmware-stop); then 10 s open-loop moves with ramp and
+    rectangular profiles. Prints the mean really travelled (simulated ground truth) and
+    the error beside the seed report's Tables 1-4.
+    """
+    from ..sim import FirmwareError
+    from ..sim.odometry_bench import METHODS, BenchConfig, BenchError, run_odometry_bench, total_runs
+
+    cfg = BenchConfig(runs=runs, seed=seed, firmware=firmware)
+    methods = tuple(methods) or METHODS
+    n = total_runs(cfg, methods, not no_profiles, not no_calibration)
+    try:
+        with click.progressbar(length=n, label="odometry runs", file=click.get_text_stream("stderr"),
+                               item_show_func=lambda s: s) as bar:
+            result = run_odometry_bench(cfg, methods, not no_profiles,
+                                        progress=lambda label: bar.update(1, label),
+                                        calibrate=not no_calibration)
+    except (FirmwareError, BenchError) as exc:
+        fail(str(exc))
+    if as_json:
+        emit_json(result)
+        return
+    wb = result.get("firmware_stop_wheelbase_um")
+    if "firmware-stop" in methods:
+        click.echo("firmware-stop robot: WHEELBASE_UM " + (f"calibrated to {wb} by one measured 360 deg turn"
+                                                           if wb else "factory default"))
+    click.echo("Linear: 500 mm moves (mm really travelled, mean of %d runs)" % runs)
+    for line in _table(result["linear"], "mm", "mean_mm", "method"):
+        click.echo(line)
+    click.echo("\nAngular: 360 deg clockwise turns (deg really turned)")
+    for line in _table(result["angular"], "deg", "mean_deg", "method"):
+        click.echo(line)
+    if result["profile"]:
+        click.echo("\nProfiles: 10 s open-loop DRIVE every 100 ms (target = speed x 10 s)")
+        for line in _table(result["profile"], "mm", "mean_mm", "shape"):
+            click.echo(line)

@@ -1,0 +1,132 @@
+"""`pipeless plan` and `pipeless schedule`: thin click commands over pipeless.planning."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import emit_json, fail
+
+
+def _load(recipe: str, plant_path: str | None):
+    from ..planning.plant import PlantError, load_plant
+    from ..planning.recipe import RecipeError, load_recipe
+
+    try:
+        plant = load_plant(plant_path)
+    except PlantError as exc:
+        fail(str(exc))
+    try:
+        rec = load_recipe(recipe, plant)
+    except RecipeError as exc:
+        fail(str(exc))
+    return rec, plant
+
+
+def _agvs_option(value: str | None):
+    if value is None:
+        return None
+    return int(value) if value.isdigit() else [v.strip() for v in value.split(",") if v.strip()]
+
+
+def schedule_summary(sched) -> dict:
+    return {"makespan": sched.makespan, "lower_bound": sched.lower_bound, "gap": round(sched.gap, 5),
+            "proven_optimal": sched.proven_optimal, "status": sched.status, "solve_s": round(sched.solve_s, 3),
+            "agvs": sched.agvs, "warnings": sched.warnings}
+
+
+@click.command("schedule")
+@click.argument("recipe", type=click.Path(dir_okay=False))
+@click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
+              help="Plant file (default: examples/plants/default.yaml).")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Solver time limit, seconds.")
+@click.option("--agvs", default=None, help="How many AGVs (a number) or which (agv1,agv2). Default: all non-spare.")
+@click.option("--json", "as_json", is_flag=True, help="Print the schedule as JSON.")
+def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
+    """Schedule RECIPE on the plant (CP-SAT): makespan, bound, gap and every task."""
+    from ..planning.schedule import ScheduleError, schedule
+
+    rec, plant = _load(recipe, plant_path)
+    try:
+        sched = schedule(rec, plant, time_limit_s=time_limit, agvs=_agvs_option(agvs))
+    except (ScheduleError, KeyError) as exc:
+        fail(str(exc))
+    if as_json:
+        d = schedule_summary(sched)
+        d["tasks"] = sched.to_dict()["tasks"]
+        d["battery"] = sched.battery
+        emit_json(d)
+        return
+    s = schedule_summary(sched)
+    click.echo(f"makespan {s['makespan']:.1f} s   lower bound {s['lower_bound']:.1f} s   gap {100 * sched.gap:.2f} %   "
+               f"{'proven optimal' if sched.proven_optimal else 'not proven optimal'}   ({sched.solve_s:.1f} s, {len(sched.agvs)} AGVs)")
+    for w in sched.warnings:
+        click.echo(f"warning: {w}")
+    click.echo(f"{'start':>8} {'end':>8}  {'agv':<6} {'kind':<9} {'station':<9} task")
+    for t in sched.tasks:
+        click.echo(f"{t.start:8.1f} {t.end:8.1f}  {t.agv or '-':<6} {t.kind:<9} {t.station or '-':<9} {t.id}")
+
+
+@click.command("plan")
+@click.argument("recipe", type=click.Path(dir_okay=False))
+@click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
+              help="Plant file (default: examples/plants/default.yaml).")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Solver time limit, seconds.")
+@click.option("--agvs", default=None, help="How many AGVs (a number) or which (agv1,agv2). Default: all non-spare.")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Write the plan (schedule + routes) as JSON here.")
+@click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
+              help="Write gantt.png, paths.png and plan.json into this directory.")
+@click.option("--json", "as_json", is_flag=True, help="Print a summary as JSON.")
+def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
+    """Schedule RECIPE, route every AGV collision-free, check the result independently."""
+    from ..planning.check import check
+    from ..planning.plan import make_plan
+    from ..planning.schedule import ScheduleError
+
+    rec, plant = _load(recipe, plant_path)
+    with click.progressbar(length=3, label="planning", file=click.get_text_stream("stderr")) as bar:
+        try:
+            plan = make_plan(rec, plant, time_limit_s=time_limit, agvs=_agvs_option(agvs))
+        except (ScheduleError, KeyError) as exc:
+            fail(str(exc))
+        bar.update(2)
+        result = check(plan.routes, plant)
+        bar.update(1)
+    files = {}
+    if out:
+        Path(out).write_text(plan.to_json())
+        files["plan"] = out
+    if report_dir:
+        from ..planning.plot import write_report
+
+        files.update(write_report(plan, plant, Path(report_dir)))
+    summary = schedule_summary(plan.schedule)
+    summary.update({"router_ms": round(plan.routes.router_ms, 1), "router_ms_max_group": round(plan.routes.router_ms_max_group, 1),
+                    "groups": len(plan.routes.groups), "route_failures": plan.routes.failures,
+                    "check": {"ok": result.ok, "min_separation_mm": round(result.min_separation_mm, 1),
+                              "required_mm": result.required_mm, "acyclic": result.acyclic,
+                              "dependencies": result.dependencies, "robust_trials": result.robust_trials,
+                              "robust_min_separation_mm": round(result.robust_min_separation_mm, 1),
+                              "violations": result.violations[:20]},
+                    "files": files})
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"makespan {plan.schedule.makespan:.1f} s (bound {plan.schedule.lower_bound:.1f} s, gap {100 * plan.schedule.gap:.2f} %"
+                   f"{', optimal' if plan.schedule.proven_optimal else ''}); routed {len(plan.routes.groups)} groups in "
+                   f"{plan.routes.router_ms:.0f} ms (slowest group {plan.routes.router_ms_max_group:.0f} ms)")
+        click.echo(f"check: {'OK' if result.ok else 'FAILED'}; min separation {result.min_separation_mm:.0f} mm "
+                   f"(need {result.required_mm:.0f}); {result.dependencies} dependencies, acyclic: {result.acyclic}; "
+                   f"delay trials {result.robust_trials} (min {result.robust_min_separation_mm:.0f} mm)")
+        for w in plan.schedule.warnings:
+            click.echo(f"warning: {w}")
+        for v in result.violations[:20]:
+            click.echo(f"violation: {v}")
+        for k, v in files.items():
+            click.echo(f"{k}: {v}")
+    if not result.ok:
+        raise SystemExit(2)
+
+
+COMMANDS = [plan_cmd, schedule_cmd]

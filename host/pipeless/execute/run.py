@@ -1,0 +1,395 @@
+"""`pipeless run`: load, plan, build the (simulated or real) plant, execute, report.
+
+    result = run_recipe("examples/recipes/demo.yaml")             # default simulated plant
+    result = run_recipe(recipe, plant_path, strategy="classic", seed=3, faults="latency=100ms")
+    result = run_recipe(None, resume="build/runs/run.jsonl")      # continue an interrupted run
+
+On a simulated plant (every AGV URI sim://…) the loop is single-threaded and deterministic:
+each tick steps every AGV client, then the camera (rendered from the simulator's ground
+truth and localized by the real localizer), then the executor, then the simulator. On
+hardware the same loop runs on the wall clock (Session), with the plant's camera source and
+station driver.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable
+
+from ..planning.plant import Plant, PlantError, load_plant
+from ..planning.recipe import Layer, Piece, Recipe, RecipeError, load_recipe
+from ..stations import driver_positions, make_driver
+from .actions import PlanError, build_actions
+from .agv_runtime import AgvRuntime
+from .executor import ExecConfig, Executor
+from .faults import FaultSpec, parse_faults
+from .journal import Journal, JournalError, ResumeState, load_resume_state
+from .result import RunResult
+
+DT = 0.01
+CAMERA_RATE_HZ = 5.0
+CAMERA_LATENCY_S = 0.08
+
+
+class RunError(RuntimeError):
+    """The run could not be set up (bad files, planning failed, link failed)."""
+
+
+def _default_journal(recipe: Path) -> Path:
+    from .. import REPO_ROOT
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return REPO_ROOT / "build" / "runs" / f"{recipe.stem}-{stamp}.jsonl"
+
+
+def remaining_recipe(recipe: Recipe, done: set[tuple[str, int]]) -> tuple[Recipe, dict[str, int]]:
+    """The recipe minus finished layers, and per piece the index of its first remaining layer.
+
+    Layers keep their original numbers through `offsets` (the planner numbers from 0)."""
+    pieces, offsets = [], {}
+    for p in recipe.pieces:
+        left = [i for i in range(len(p.layers)) if (p.name, i) not in done]
+        if not left:
+            continue
+        first = left[0]
+        if left != list(range(first, len(p.layers))):
+            raise RunError(f"journal: piece {p.name} has finished layers after unfinished ones")
+        offsets[p.name] = first
+        pieces.append(Piece(p.name, tuple(p.layers[first:])))
+    return Recipe(recipe.name, pieces, recipe.source, {}), offsets
+
+
+def _plan(recipe: Recipe, plant: Plant, time_limit_s: float):
+    """Schedule + routes. Exchanges are decided at run time from telemetry, so the plan is
+    made as if every battery were full."""
+    from .planning_view import planning_plant as _view
+    planning_plant = _view(plant)
+    try:
+        from ..planning.plan import make_plan
+    except ModuleNotFoundError as exc:
+        if exc.name != "pipeless.planning.plan":
+            raise
+        # planning.plan not in this tree yet: the same two stages it documents.
+        from types import SimpleNamespace
+
+        from ..planning.route import route
+        from ..planning.schedule import schedule
+        sched = schedule(recipe, planning_plant, time_limit_s=time_limit_s)
+        return SimpleNamespace(recipe_name=recipe.name, plant_name=plant.name, schedule=sched,
+                               routes=route(sched, planning_plant))
+    return make_plan(recipe, planning_plant, time_limit_s=time_limit_s)
+
+
+def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = None, *,
+               strategy: str = "event", seed: int = 0, faults: str | FaultSpec | None = None,
+               report_dir: str | Path | None = None, resume: str | Path | None = None,
+               firmware: str = "sil", journal_path: str | Path | None = None,
+               time_limit_s: float = 10.0, vision: bool = True,
+               on_progress: Callable[[dict], None] | None = None,
+               max_plant_s: float | None = None, stop_after_plant_s: float | None = None,
+               camera_rate_hz: float = CAMERA_RATE_HZ) -> RunResult:
+    """Run a recipe end to end; see the module docstring. Raises RunError for setup problems."""
+    wall0 = time.perf_counter()
+    state: ResumeState | None = None
+    if resume is not None:
+        try:
+            state = load_resume_state(resume)
+        except JournalError as exc:
+            raise RunError(str(exc)) from None
+        if state.completed:
+            raise RunError(f"{resume}: that run already completed; nothing to resume")
+        cfg = state.run
+        recipe_path = recipe_path or cfg.get("recipe")
+        plant_path = plant_path if plant_path is not None else cfg.get("plant")
+        strategy = cfg.get("strategy", strategy)
+        seed = int(cfg.get("seed", seed))
+        firmware = cfg.get("firmware", firmware)
+        if faults is None:
+            faults = cfg.get("faults_spec")
+    if recipe_path is None:
+        raise RunError("no recipe given")
+    try:
+        plant = load_plant(plant_path)
+        recipe = load_recipe(recipe_path, plant)
+    except (PlantError, RecipeError) as exc:
+        raise RunError(str(exc)) from None
+    fs = faults if isinstance(faults, FaultSpec) else parse_faults(faults)
+    if strategy not in ("event", "classic"):
+        raise RunError(f"--strategy {strategy!r}: use event or classic")
+
+    all_layers = {(p.name, i): dict(layer.colours) for p in recipe.pieces for i, layer in enumerate(p.layers)}
+    done_layers = set(state.finished_layers) if state else set()
+    todo, offsets = remaining_recipe(recipe, done_layers)
+
+    # Journal: a new one, or the interrupted one continued.
+    if state is not None:
+        journal = Journal.append_to(resume)
+        journal.t_offset = state.t
+        journal.write("resume", 0.0, from_t=state.t, torn_tail=state.torn_tail,
+                      layers_done=len(done_layers))
+    else:
+        jp = Path(journal_path) if journal_path else (
+            Path(report_dir) / "journal.jsonl" if report_dir else _default_journal(Path(recipe_path)))
+        journal = Journal.create(jp)
+        journal.write("run", 0.0, recipe=str(recipe_path), plant=str(plant_path) if plant_path else None,
+                      strategy=strategy, seed=seed, firmware=firmware,
+                      faults_spec=faults if isinstance(faults, str) else None, faults=fs.as_dict(),
+                      pieces=[p.name for p in recipe.pieces],
+                      layers=[[p.name, i] for p in recipe.pieces for i in range(len(p.layers))])
+
+    # World state at the start (fresh, or where the journal left it).
+    plant_run = _plant_at_resume(plant, state) if state else plant
+    vessels, slots = _initial_vessels(recipe, plant, state)
+
+    if not todo.pieces:
+        journal.write("end", 0.0, status="completed", message="all pieces were already finished")
+        journal.close()
+        return _result(recipe_path, plant, strategy, seed, "completed", "all pieces were already finished",
+                       None, all_layers, done_layers, wall0, 0.0, journal, fs, state)
+
+    try:
+        plan = _plan(todo, plant_run, time_limit_s)
+    except Exception as exc:  # planning errors of any kind end setup with a message
+        journal.write("end", 0.0, status="failed", message=f"planning failed: {exc}")
+        journal.close()
+        raise RunError(f"planning failed: {exc}") from None
+    _renumber_layers(plan, offsets)
+    sched = plan.schedule
+    journal.write("plan", 0.0, makespan=sched.makespan, agvs=list(sched.agvs),
+                  tasks=[{"id": t.id, "kind": t.kind, "piece": t.piece, "layer": t.layer,
+                          "station": t.station, "agv": t.agv, "start": t.start, "end": t.end}
+                         for t in sched.tasks if t.kind != "travel"])
+    try:
+        actions = build_actions(plan, plant.hardening_s)
+    except PlanError as exc:
+        journal.write("end", 0.0, status="failed", message=f"plan not executable: {exc}")
+        journal.close()
+        raise RunError(f"plan not executable: {exc}") from None
+
+    if not plant.is_simulated:
+        raise RunError("hardware plants: `pipeless run` drives real robots through the same "
+                       "executor, but this build only wires the simulated plant's camera; "
+                       "use the default simulated plant")  # honest limit, see report
+    from ..session import Session
+    from ..sim import RadioParams, SimPlant
+
+    base = RadioParams()
+    radio = RadioParams(latency_s=base.latency_s + fs.latency_s, jitter_s=base.jitter_s + fs.jitter_s,
+                        loss=fs.radio_loss, baud=base.baud, packet_timeout_s=base.packet_timeout_s)
+    try:
+        sim = SimPlant(plant_run, seed=seed, firmware=firmware, radio=radio)
+    except Exception as exc:
+        raise RunError(f"simulator: {exc}") from None
+    for spec in plant_run.agvs:
+        pct = (state.battery.get(spec.name) if state else None) or spec.battery_pct
+        sim.robots[spec.name].battery_pct = max(0.0, min(100.0, pct))
+    session = Session([f"sim://{a.name}" for a in plant_run.agvs], sim=sim, dt=DT)
+    try:
+        session.connect()
+    except Exception as exc:
+        session.close()
+        raise RunError(f"connecting to the AGVs failed: {exc}") from None
+
+    def on_command(agv: str, name: str, fields: dict) -> None:
+        journal.write("cmd", session.now, agv=agv, cmd=name, **fields)
+
+    agvs: dict[str, AgvRuntime] = {}
+    for spec in plant_run.agvs:
+        start = plant_run.start_pose(spec)
+        rt = AgvRuntime(spec.name, spec.robot_id, spec.model, session.client(spec.name),
+                        plant.limits.speed_mm_s, plant.limits.accel_mm_s2, on_command,
+                        initial_pose=(start.x, start.y, start.theta))
+        robot = sim.robots[spec.name]
+        rt.truth_wheels = (lambda r=robot: r.wheel_speeds)
+        rt.docked_at = spec.start_docked
+        agvs[spec.name] = rt
+    roles = {role: (state.roles.get(role, role) if state else role) for role in actions}
+    missing = [r for r, phys in roles.items() if phys not in agvs]
+    if missing:
+        raise RunError(f"plan uses AGVs {missing} that the plant does not have")
+
+    def truth():
+        return {n: (p.x, p.y, p.theta) for n, p in sim.ground_truth().items()}
+
+    driver = make_driver(plant.stations_driver, faults=fs.station_faults)
+    ex_cfg = ExecConfig(exchange_below_pct=plant.exchange_below_pct)
+    store_done = {}
+    if state:
+        for rec_key in state.finished_layers:
+            pass
+    common = dict(truth=truth, vessels=vessels, slots=slots, layers_done=done_layers,
+                  recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
+                  on_progress=on_progress)
+    if strategy == "event":
+        ex = Executor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
+    else:
+        from .classic import ClassicExecutor
+        ex = ClassicExecutor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
+    if state:
+        # Hardening that was running when the run stopped continues on the new time line.
+        for (piece, layer), t_old in _store_times(state).items():
+            ex.store_done_at[(piece, layer)] = t_old - state.t
+
+    vision_loop = None
+    if vision:
+        from ..vision import CameraModel, Localizer
+        from ..vision.sources import open_source
+        from .vision_loop import VisionLoop
+
+        camera = CameraModel.default_sim()
+        id_of = {spec.name: spec.robot_id for spec in plant_run.agvs}
+
+        def poses(t):
+            return {id_of[n]: p for n, p in sim.ground_truth().items()}
+
+        source = open_source("sim", poses=poses, plant=plant_run, camera=camera, rate_hz=camera_rate_hz, seed=seed)
+        localizer = Localizer(camera, known_ids=set(id_of.values()))
+        vision_loop = VisionLoop(source, localizer, {v: k for k, v in id_of.items()},
+                                 latency_s=CAMERA_LATENCY_S, drop=fs.camera_drop,
+                                 rng=random.Random(seed * 7919 + 1))
+
+    kills = sorted(fs.kill_link, key=lambda k: k[1])
+    for name, _ in kills:
+        if name not in agvs:
+            raise RunError(f"--faults kill-link: no AGV named {name!r}")
+
+    def hook(now: float) -> None:
+        while kills and now >= kills[0][1]:
+            name, _t = kills.pop(0)
+            sim.faults.kill_link(name)
+            journal.write("event", now, agv=name, code="FAULT_KILL_LINK")
+        if vision_loop is not None:
+            for fix in vision_loop.step(now):
+                ex.on_camera(fix.agv, fix.t_capture, fix.pose)
+        ex.step(now)
+
+    session.add_hook(hook)
+    limit = max_plant_s if max_plant_s is not None else max(600.0, 4.0 * sched.makespan + 300.0)
+    t_start = session.now
+    loop_wall0 = time.perf_counter()
+    interrupted = False
+    try:
+        while not ex.done:
+            session.tick()
+            if stop_after_plant_s is not None and session.now - t_start >= stop_after_plant_s:
+                interrupted = True  # a simulated power cut (tests): no end record
+                break
+            if session.now - t_start > limit:
+                ex.stop(session.now, "failed", f"the run did not finish within {limit:.0f} s of plant time")
+    except KeyboardInterrupt:
+        interrupted = True
+        journal.write("end", session.now, status="interrupted",
+                      message=f"interrupted by the user; continue with `pipeless run --resume {journal.path}`")
+    finally:
+        link = session.stats()
+        session.close()
+    plant_s = session.now - t_start
+    loop_wall = time.perf_counter() - loop_wall0
+    status = "interrupted" if interrupted else ex.status
+    message = (f"interrupted at t={plant_s + (state.t if state else 0):.1f} s; resume with "
+               f"`pipeless run --resume {journal.path}`") if interrupted else ex.message
+    journal.close()
+    res = _result(recipe_path, plant, strategy, seed, status, message, ex, all_layers, ex.layers_done,
+                  wall0, plant_s, journal, fs, state, sched=sched, link=link, vision_loop=vision_loop,
+                  loop_wall=loop_wall)
+    if report_dir is not None and not interrupted:
+        from ..report import write_report
+        res.report = str(write_report(res, plant, Path(report_dir)))
+    return res
+
+
+def _store_times(state: ResumeState) -> dict:
+    # layer_done records carry their time in the journal; the state keeps only the set.
+    return dict(getattr(state, "layer_done_t", {}) or {})
+
+
+def _renumber_layers(plan, offsets: dict[str, int]) -> None:
+    """The plan numbers each piece's remaining layers from 0; restore the recipe's numbers."""
+    if not any(offsets.values()):
+        return
+    for t in plan.schedule.tasks:
+        if t.piece in offsets and t.layer is not None:
+            t.layer = t.layer + offsets[t.piece]
+
+
+def _plant_at_resume(plant: Plant, state: ResumeState) -> Plant:
+    """The plant with every AGV where the journal last saw it (docked ones at their station)."""
+    from ..planning.plant import Pose
+
+    agvs = []
+    for a in plant.agvs:
+        docked = state.docked_at.get(a.name, a.start_docked if a.name not in state.truth else None)
+        p = state.truth.get(a.name) or state.poses.get(a.name)
+        if docked:
+            agvs.append(replace(a, start_docked=docked))
+        elif p is not None:
+            agvs.append(replace(a, start=Pose(*p), start_docked=None))
+        else:
+            agvs.append(a)
+    return replace(plant, agvs=agvs)
+
+
+def _initial_vessels(recipe: Recipe, plant: Plant, state: ResumeState | None):
+    cap = max(1, max((s.capacity for s in plant.of_type("storage")), default=6))
+    slots = {p.name: (i % cap) + 1 for i, p in enumerate(recipe.pieces)}
+    vessels = {p.name: {"at": "storage", "slot": slots[p.name]} for p in recipe.pieces}
+    if state:
+        for piece, v in state.vessels.items():
+            if piece in vessels:
+                vessels[piece] = dict(v)
+    return vessels, slots
+
+
+def _result(recipe_path, plant, strategy, seed, status, message, ex, all_layers, done_layers, wall0,
+            plant_s, journal, fs, state, sched=None, link=None, vision_loop=None,
+            loop_wall=None) -> RunResult:
+    pieces = {}
+    for (p, layer) in all_layers:
+        pieces.setdefault(p, []).append(layer)
+    pieces_done = sum(1 for p, ls in pieces.items() if all((p, x) in done_layers for x in ls))
+    hos = [] if ex is None else ex.handovers
+    ho_dicts = [{"agv": h.agv, "role": h.role, "station": h.station, "t": round(h.t, 2),
+                 "pos_mm": None if h.pos_mm is None else round(h.pos_mm, 2),
+                 "head_deg": None if h.head_deg is None else round(h.head_deg, 3),
+                 "est_pos_mm": round(h.est_pos_mm, 2), "est_head_deg": round(h.est_head_deg, 3),
+                 "within": h.within, "attempt": h.attempt} for h in hos]
+    worst_p = max(((h.pos_mm if h.pos_mm is not None else h.est_pos_mm) for h in hos), default=0.0)
+    worst_h = max(((h.head_deg if h.head_deg is not None else h.est_head_deg) for h in hos), default=0.0)
+    wall = time.perf_counter() - wall0
+    t_offset = state.t if state else 0.0
+    ended = ex.ended_at if ex is not None and ex.ended_at is not None else plant_s
+    makespan = t_offset + (ended - (ex.started_at or 0.0) if ex is not None else 0.0)
+    res = RunResult(
+        recipe=str(recipe_path), plant=plant.name, strategy=strategy, seed=seed, status=status,
+        message=message, completed=status == "completed" and pieces_done == len(pieces),
+        makespan_s=round(makespan, 2), planned_makespan_s=float(sched.makespan) if sched else 0.0,
+        pieces_done=pieces_done, pieces_total=len(pieces), layers_done=len(done_layers),
+        layers_total=len(all_layers),
+        min_sep_mm=round(ex.min_sep, 1) if ex is not None and math.isfinite(ex.min_sep) else math.inf,
+        min_sep_pair=list(ex.min_sep_pair) if ex is not None and ex.min_sep_pair else None,
+        collisions=0 if ex is None else ex.collisions, handovers=ho_dicts,
+        worst_pos_mm=round(worst_p, 2), worst_heading_deg=round(worst_h, 3),
+        handovers_within=sum(1 for h in hos if h.within), wall_s=round(wall, 2),
+        # Plant seconds per wall second of the execution loop (planning and setup excluded;
+        # they are in wall_s).
+        realtime_factor=round(plant_s / (loop_wall or wall), 2) if (loop_wall or wall) > 0 else 0.0,
+        journal=str(journal.path) if journal.path else None, resumed=state is not None,
+        exchanges=[] if ex is None else list(ex.exchanges), link=link or {},
+        vision=vision_loop.stats() if vision_loop else {},
+        stop_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.stop_latency.items()},
+        faults=fs.as_dict())
+    if ex is not None:
+        errs: dict[str, list[float]] = {}
+        for _t, n, e in ex.pose_errors:
+            errs.setdefault(n, []).append(e)
+        res.pose_error_mm = {n: round(sum(v) / len(v), 2) for n, v in errs.items()}
+        res.series = {"trajectories": ex.trajectories, "tasks": ex.task_log,
+                      "planned": [] if sched is None else [
+                          {"id": t.id, "kind": t.kind, "station": t.station, "agv": t.agv,
+                           "start": t.start, "end": t.end} for t in sched.tasks],
+                      "battery": {n: rt.battery for n, rt in ex.agvs.items()},
+                      "pose_errors": ex.pose_errors, "t_offset": t_offset}
+    return res

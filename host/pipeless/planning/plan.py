@@ -1,0 +1,69 @@
+"""A plan = schedule + routes, as executed by `pipeless run` and written by `pipeless plan`."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+from .plant import Plant
+from .recipe import Recipe
+from .route import Routes, route
+from .schedule import Schedule, schedule
+from .travel import TravelModel
+
+PLAN_FORMAT = 1
+
+
+@dataclass
+class Plan:
+    recipe_name: str
+    plant_name: str
+    schedule: Schedule
+    routes: Routes
+
+    def to_dict(self) -> dict:
+        return {"format": PLAN_FORMAT, "recipe": self.recipe_name, "plant": self.plant_name,
+                "schedule": self.schedule.to_dict(), "routes": self.routes.to_dict()}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), separators=(",", ":"))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Plan":
+        if d.get("format") != PLAN_FORMAT:
+            raise ValueError(f"unsupported plan format {d.get('format')!r} (expected {PLAN_FORMAT})")
+        return cls(d["recipe"], d["plant"], Schedule.from_dict(d["schedule"]), Routes.from_dict(d["routes"]))
+
+    @classmethod
+    def from_json(cls, text: str) -> "Plan":
+        return cls.from_dict(json.loads(text))
+
+
+def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 2) -> Plan:
+    """Schedule the recipe, then route the schedule.
+
+    When the router cannot fit some transit into its scheduled window, the schedule is
+    solved again with more room (longer transit windows, longer station hand-over) and
+    routed again, up to `retries` times; the plan's schedule.warnings say so."""
+    from dataclasses import replace
+
+    from .travel import param
+
+    p = plant
+    notes = []
+    for attempt in range(retries + 1):
+        tm = TravelModel(p)
+        sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs)
+        routes = route(sched, p, tm)
+        if not routes.failures or attempt == retries:
+            break
+        notes.append(f"routing needed more room: {len(routes.failures)} transit(s) did not fit (attempt {attempt + 1})")
+        planning = dict(p.planning)
+        planning["travel_slack"] = param(p, "travel_slack") * 1.3
+        planning["travel_extra_s"] = param(p, "travel_extra_s") + 4.0
+        planning["clear_s"] = param(p, "clear_s") + 6.0
+        p = replace(p, planning=planning)
+    sched.warnings.extend(notes)
+    if routes.failures:
+        sched.warnings.append(f"{len(routes.failures)} transit(s) could not be routed collision-free; see routes.failures")
+    return Plan(recipe.name, plant.name, sched, routes)

@@ -1,0 +1,96 @@
+"""Plan report images: a Gantt chart of stations and AGVs, and a plot of the paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+from .plant import Plant  # noqa: E402
+from .schedule import Schedule  # noqa: E402
+from .route import Routes  # noqa: E402
+
+KIND_COLOURS = {"pickup": "#4c72b0", "fill": "#dd8452", "mix": "#55a868", "store": "#8172b3",
+                "harden": "#c4c4c4", "exchange": "#c44e52", "travel": "#bbbbbb"}
+
+
+def gantt(sched: Schedule, plant: Plant, path: Path) -> Path:
+    """Rows: every station, every AGV, and hardening; bars coloured by task kind."""
+    rows = [s.name for s in plant.stations.values() if any(t.station == s.name for t in sched.tasks)]
+    rows += sched.agvs + ["hardening"]
+    fig, ax = plt.subplots(figsize=(14, 0.45 * len(rows) + 1.8))
+    pieces = sorted({t.piece for t in sched.tasks if t.piece})
+    for t in sched.tasks:
+        targets = []
+        if t.kind == "harden":
+            targets = ["hardening"]
+        else:
+            if t.station:
+                targets.append(t.station)
+            if t.agv:
+                targets.append(t.agv)
+        for r in targets:
+            y = len(rows) - 1 - rows.index(r)
+            ax.barh(y, t.end - t.start, left=t.start, height=0.7 if t.kind != "travel" else 0.3,
+                    color=KIND_COLOURS.get(t.kind, "#999999"), edgecolor="black" if t.kind != "travel" else "none", linewidth=0.4)
+            if t.kind != "travel" and t.piece and t.end - t.start > 0.02 * sched.makespan:
+                ax.text((t.start + t.end) / 2, y, f"{t.piece}·{t.layer + 1}", ha="center", va="center", fontsize=6)
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels(rows[::-1])
+    ax.set_xlabel("time (s)")
+    ax.axvline(sched.makespan, color="red", linestyle="--", linewidth=1)
+    ax.set_title(f"schedule: makespan {sched.makespan:.1f} s, bound {sched.lower_bound:.1f} s, gap {100 * sched.gap:.1f} %"
+                 f"{' (optimal)' if sched.proven_optimal else ''} — {len(pieces)} pieces, {len(sched.agvs)} AGVs")
+    handles = [Rectangle((0, 0), 1, 1, color=c) for c in KIND_COLOURS.values()]
+    ax.legend(handles, list(KIND_COLOURS), loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(KIND_COLOURS), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def paths(routes: Routes, plant: Plant, path: Path) -> Path:
+    """Floor, stations with their lanes, obstacles, and every AGV's routed path."""
+    x0, x1, y0, y1 = plant.floor
+    fig, ax = plt.subplots(figsize=(7, 7 * (y1 - y0) / (x1 - x0)))
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, linewidth=1.5))
+    for (ox0, ox1, oy0, oy1) in plant.obstacles:
+        ax.add_patch(Rectangle((ox0, oy0), ox1 - ox0, oy1 - oy0, color="#444444"))
+    for st in plant.stations.values():
+        for (a, b) in st.tape_lines():
+            ax.plot([a[0], b[0]], [a[1], b[1]], color="black", linewidth=1)
+        ax.text(st.approach.x, st.approach.y, st.name, fontsize=7, ha="center", va="bottom")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, (name, r) in enumerate(routes.agvs.items()):
+        c = colours[n % len(colours)]
+        ax.add_patch(Circle((r.start[0], r.start[1]), plant.limits.footprint_mm / 2, fill=False, color=c, linestyle=":"))
+        for leg in r.legs:
+            xs = [w[0] for w in leg.waypoints]
+            ys = [w[1] for w in leg.waypoints]
+            ax.plot(xs, ys, color=c, linewidth=0.8 if leg.kind == "move" else 2.0, alpha=0.6,
+                    label=name if leg.index == 0 else None)
+    ax.set_aspect("equal")
+    ax.set_xlim(x0 - 50, x1 + 50)
+    ax.set_ylim(y0 - 50, y1 + 50)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title("routed paths (thick: firmware docking lanes)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(plan, plant: Plant, out_dir: Path, check_result=None) -> dict[str, str]:
+    """Write gantt.png, paths.png and plan.json into out_dir; return their paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = {"gantt": str(gantt(plan.schedule, plant, out_dir / "gantt.png")),
+             "paths": str(paths(plan.routes, plant, out_dir / "paths.png"))}
+    (out_dir / "plan.json").write_text(plan.to_json())
+    files["plan"] = str(out_dir / "plan.json")
+    return files
