@@ -1,3 +1,13 @@
-# make demo: one recipe on the default simulated plant, every AGV's firmware in the loop.
+# make demo: one recipe on the default simulated plant, every AGV's firmware and the camera
+# (rendered and localized) in the loop; writes the HTML report and says where it is.
+# make test-e2e: end-to-end runs (short run, kill-and-resume, faults), a few minutes.
+.PHONY: demo test-e2e
+
 demo: setup sil
 	$(PIPELESS) run examples/recipes/demo.yaml --report $(BUILD)/demo-report
+	@echo "report: $(BUILD)/demo-report/index.html"
+
+test: test-e2e
+
+test-e2e: venv sil
+	$(PY) -m pytest -c $(ROOT)/host/pyproject.toml --rootdir=$(ROOT) -q tests/e2e

@@ -31,7 +31,7 @@ SIL_SRCS     := $(wildcard firmware/sil/*.c)
 # ---------------------------------------------------------------- simulator library
 sil: $(SIL_LIB)
 
-$(SIL_LIB): $(SIL_SRCS) $(FW_SRCS) $(FW_HDRS) firmware/sil/pipeless_fw_abi.h
+$(SIL_LIB): $(SIL_SRCS) $(FW_SRCS) $(FW_HDRS) firmware/sil/pipeless_fw_abi.h | apt
 	@mkdir -p $(@D)
 	cc -std=c99 -O2 -g -Wall -Wextra -fPIC -shared -I$(FW_SRC_DIR) -Ifirmware/sil \
 	  -o $@ $(SIL_SRCS) $(FW_SRCS) -lm

@@ -54,8 +54,8 @@ hardening_s: 60
 # in bays beside storage and in the south-east corner, out of the main traffic.
 agvs:
   - {name: agv1, robot_id: 1, model: create1, uri: "sim://agv1", start: [-200, -500, 0], park: [1150, -1450, 90]}
-  - {name: agv2, robot_id: 2, model: create1, uri: "sim://agv2", start: [-200, 0, 0], park: [-1250, -650, 90]}
-  - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0], park: [-1250, 650, -90]}
+  - {name: agv2, robot_id: 2, model: create1, uri: "sim://agv2", start: [-200, 0, 0], park: [-1400, -650, 90]}
+  - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0], park: [-1400, 650, -90]}
   - {name: agv4, robot_id: 4, model: create1, uri: "sim://agv4", start_docked: charger1, spare: true}
 
 battery: {capacity_mah: 3500, exchange_below_pct: 30}

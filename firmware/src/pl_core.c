@@ -800,7 +800,10 @@ static uint8_t execute(pl_core *c, const pl_frame *f)
             end_motion(c, PL_EVENT_STOPPED, s, PL_FW_STATE_IDLE);
         } else {
             stop_wheels(c);
-            if (s == PL_FW_STATE_FAULT) c->state = c->oi_ready ? PL_FW_STATE_IDLE : PL_FW_STATE_INIT;
+            if (s == PL_FW_STATE_FAULT) {
+                leave_full_mode(c); /* a fault during docking left Full mode on */
+                c->state = c->oi_ready ? PL_FW_STATE_IDLE : PL_FW_STATE_INIT;
+            }
         }
         return 0;
     }

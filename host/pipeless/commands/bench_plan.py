@@ -42,6 +42,7 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
     """The benchmark as a plain function (used by the command and by tests)."""
     from ..planning.check import check
     from ..planning.plan import make_plan
+    from ..planning.schedule import ScheduleError
 
     rng = random.Random(seed)
     colours = sorted({c for s in plant.of_type("filling") for c in s.colours})
@@ -50,7 +51,13 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
         rec = random_recipe(rng, pieces, layers, colours)
         n_agvs = rng.randint(*agvs)
         t0 = time.perf_counter()
-        plan = make_plan(rec, plant, time_limit_s=time_limit_s, agvs=n_agvs)
+        try:
+            plan = make_plan(rec, plant, time_limit_s=time_limit_s, agvs=n_agvs)
+        except ScheduleError as exc:
+            rows.append({"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs, "error": str(exc)})
+            if progress:
+                progress(1)
+            continue
         total = time.perf_counter() - t0
         res = check(plan.routes, plant, trials=trials, seed=seed + i)
         s = plan.schedule
@@ -63,17 +70,20 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
                      "first_violation": res.violations[0] if res.violations else None})
         if progress:
             progress(1)
-    fin = [r["min_sep_mm"] for r in rows if math.isfinite(r["min_sep_mm"])]
+    errors = [r for r in rows if "error" in r]
+    rows_ok = [r for r in rows if "error" not in r]
+    fin = [r["min_sep_mm"] for r in rows_ok if math.isfinite(r["min_sep_mm"])]
     return {"instances": len(rows),
-            "proven_optimal": sum(r["proven_optimal"] for r in rows),
-            "max_gap_pct": max((r["gap_pct"] for r in rows), default=0.0),
-            "max_solve_s": max((r["solve_s"] for r in rows), default=0.0),
-            "router_ms_max": max((r["router_ms_max_group"] for r in rows), default=0.0),
-            "checker_violations": sum(r["violations"] for r in rows),
+            "proven_optimal": sum(r["proven_optimal"] for r in rows_ok),
+            "max_gap_pct": max((r["gap_pct"] for r in rows_ok), default=0.0),
+            "max_solve_s": max((r["solve_s"] for r in rows_ok), default=0.0),
+            "router_ms_max": max((r["router_ms_max_group"] for r in rows_ok), default=0.0),
+            "checker_violations": sum(r["violations"] for r in rows_ok),
+            "unsolved": len(errors),
             "min_sep_mm": min(fin) if fin else None,
             "required_sep_mm": plant.limits.footprint_mm + plant.limits.safety_margin_mm,
-            "instances_with_violations": sum(1 for r in rows if r["violations"]),
-            "route_failures": sum(r["route_failures"] for r in rows),
+            "instances_with_violations": sum(1 for r in rows_ok if r["violations"]),
+            "route_failures": sum(r["route_failures"] for r in rows_ok),
             "settings": {"pieces": list(pieces), "layers": list(layers), "agvs": list(agvs),
                          "time_limit_s": time_limit_s, "seed": seed},
             "rows": rows}
@@ -108,10 +118,13 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
     click.echo(f"{'#':>3} {'pcs':>3} {'lay':>3} {'agv':>3} {'makespan':>9} {'gap%':>6} {'opt':>3} {'solve s':>7} "
                f"{'group ms':>8} {'viol':>4} {'min sep':>7}")
     for i, r in enumerate(out["rows"]):
+        if "error" in r:
+            click.echo(f"{i + 1:>3} {r['pieces']:>3} {r['layers']:>3} {r['agvs']:>3}  unsolved: {r['error']}")
+            continue
         click.echo(f"{i + 1:>3} {r['pieces']:>3} {r['layers']:>3} {r['agvs']:>3} {r['makespan']:>9.1f} {r['gap_pct']:>6.2f} "
                    f"{'yes' if r['proven_optimal'] else 'no':>3} {r['solve_s']:>7.2f} {r['router_ms_max_group']:>8.0f} "
                    f"{r['violations']:>4} {r['min_sep_mm']:>7.0f}")
     click.echo(f"instances {out['instances']}, proven optimal {out['proven_optimal']}, max gap {out['max_gap_pct']:.2f} %, "
                f"max solve {out['max_solve_s']:.2f} s, slowest group {out['router_ms_max']:.0f} ms, "
-               f"checker violations {out['checker_violations']}, min separation {out['min_sep_mm']} mm "
+               f"checker violations {out['checker_violations']}, unsolved {out['unsolved']}, min separation {out['min_sep_mm']} mm "
                f"(need {out['required_sep_mm']:.0f})")

@@ -103,12 +103,15 @@ class TimedPath:
         f = 0.0 if ds <= 0 else (s - self.s[i]) / ds
         return self.t[i] + (self.t[i + 1] - self.t[i]) * f
 
-    def nearest_s(self, p, s_hint: float = 0.0, window_mm: float = 400.0) -> float:
+    def nearest_s(self, p, s_hint: float = 0.0, window_mm: float = 250.0) -> float:
         """Arc length of the path point nearest to p, searched near s_hint."""
         best, best_s = float("inf"), s_hint
-        for i in range(len(self.poses) - 1):
-            if self.s[i + 1] < s_hint - window_mm or self.s[i] > s_hint + window_mm:
-                continue
+        i0 = max(0, bisect.bisect_left(self.s, s_hint - window_mm) - 1)
+        for i in range(i0, len(self.poses) - 1):
+            if self.s[i] > s_hint + window_mm:
+                break
+            if self.s[i + 1] - self.s[i] < 1e-9 and i > i0:
+                continue  # a planned wait or a turn in place: same point as the segment before
             a, b = self.poses[i], self.poses[i + 1]
             dx, dy = b[0] - a[0], b[1] - a[1]
             L2 = dx * dx + dy * dy

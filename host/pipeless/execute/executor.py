@@ -78,6 +78,9 @@ class Agent:
     held: bool = False                # a move is held at a dependency
     vessel: str | None = None         # piece whose vessel is aboard
 
+    def __post_init__(self) -> None:
+        self.by_leg = {a.leg_index: a for a in self.actions if a.leg_index is not None}
+
     @property
     def current(self) -> Action | None:
         return self.actions[self.idx] if self.idx < len(self.actions) else None
@@ -149,6 +152,7 @@ class Executor:
         self.task_log: list[dict] = []        # actual task start/end for the Gantt
         self.min_sep: float = math.inf
         self.min_sep_pair: tuple[str, str] | None = None
+        self.min_sep_t: float | None = None
         self.collisions = 0
         self._in_contact: set[tuple[str, str]] = set()
         self.trajectories: dict[str, list[tuple[float, float, float]]] = {n: [] for n in agvs}
@@ -232,10 +236,8 @@ class Executor:
         agent = self.agents.get(role)
         if agent is None:
             return True  # an AGV not in this run cannot hold anyone
-        for a in agent.actions:
-            if a.leg_index == leg_index:
-                break
-        else:
+        a = agent.by_leg.get(leg_index)
+        if a is None:
             return True
         if a.state == "done":
             return True
@@ -614,9 +616,9 @@ class Executor:
                 pb = poses[b]
                 d = math.hypot(pa[0] - pb[0], pa[1] - pb[1])
                 if d < self.min_sep:
-                    self.min_sep, self.min_sep_pair = d, (a, b)
+                    self.min_sep, self.min_sep_pair, self.min_sep_t = d, (a, b), now
                 pair = (a, b)
-                if d < footprint:
+                if d <= footprint + 0.5:  # the simulator stops two bodies at contact
                     if pair not in self._in_contact:
                         self._in_contact.add(pair)
                         self.collisions += 1

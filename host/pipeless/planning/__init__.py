@@ -33,7 +33,8 @@ Schedule
     agvs (names used), battery (per AGV: [(t, pct)] estimate), warnings.
 
 Routes   (route.py; what `pipeless run` executes)
-    agvs: {name: AgvRoute(name, legs: [Leg])}
+    agvs: {name: AgvRoute(name, start [x, y, heading], legs: [Leg])} — every AGV of the
+        plant; one the schedule does not use has no legs and stays where it starts.
     Leg(index, kind, task, station, waypoints, deps)
         kind ∈ move | dock | undock.  A `move` starts at a station's undock-end pose (the
         approach pose) or at the AGV's start pose, and ends at a station's approach pose
@@ -46,13 +47,18 @@ Routes   (route.py; what `pipeless run` executes)
         turn rate (rad/s).  Consecutive equal poses are a planned wait.
         deps: [Dependency(waypoint=j, agv=b, leg=m, reached=k)]: this AGV must not leave its
         waypoint j (j = 0: must not start the leg) until AGV b has reached waypoint k of its
-        leg m.  Following these instead of the clock keeps every pair of footprints at
-        least footprint + safety margin apart under any delay (this is an action dependency
-        graph; `check` verifies that it is acyclic and delay-robust).
-    dt, separation_mm, router_ms (total and per group), groups (each: the legs that move
-    at overlapping times, with the time it took to route them).
+        leg m ("reached" = b's progress along that leg is at or past waypoint k).  Following
+        these instead of the clock keeps every pair of footprints at least footprint +
+        safety margin apart under any delay (an action dependency graph; `check` verifies
+        that it is acyclic and delay-robust).  Positions repeat while an AGV waits, so the
+        executor should track progress as the furthest waypoint whose position it has
+        passed; a gate on a dock/undock leg's waypoint 0 means "do not send the firmware
+        dock/undock command yet".
+    dt, separation_mm, router_ms (total), router_ms_max_group, groups (transits whose
+    windows overlap in time, chained, with the time it took to route them), failures
+    (transits that could not be fitted collision-free; make_plan retries with more room).
 
-Plan(recipe_name, plant_name, schedule, routes) with to_json()/from_json().
+Plan(recipe_name, plant_name, schedule, routes) with to_json()/from_json() (format 1).
 CheckResult(ok, min_separation_mm, violations: [str], acyclic, robust_trials, ...)
 """
 

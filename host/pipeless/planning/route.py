@@ -38,6 +38,7 @@ from .schedule import Schedule
 from .travel import DT, TravelModel, dock_s, param, ticks, transit_pieces
 
 STOP_MM = 250.0
+MAX_EXPANSIONS = 400  # SIPP states per search before giving up
 STAND_S = 3.0  # an AGV standing this long in a transit window is routed around
 
 
@@ -214,7 +215,9 @@ def _moves(pieces: list[Piece], plant: Plant):
             f = marks[q] / L
             stops.append((p.x0 + (p.x1 - p.x0) * f, p.y0 + (p.y1 - p.y0) * f, p.th))
         for q0 in range(k):
-            for q1 in range(q0 + 1, k + 1):
+            # Short hops to stop and wait, longer ones to drive through at speed.
+            targets = sorted({q for q in (q0 + 1, q0 + 2, q0 + 4, k) if q0 < q <= k})
+            for q1 in targets:
                 f0, f1 = marks[q0] / L, marks[q1] / L
                 sub = line(p.x0 + (p.x1 - p.x0) * f0, p.y0 + (p.y1 - p.y0) * f0, p.x0 + (p.x1 - p.x0) * f1,
                            p.y0 + (p.y1 - p.y0) * f1, lim.speed_mm_s, lim.accel_mm_s2, heading=p.th)
@@ -294,7 +297,11 @@ def _sipp(stops, moves, ox, oy, ostep, sep, deadline):
     best = {start: 0}
     parent = {start: None}
     heap = [(0, start)]
+    expansions = 0
     while heap:
+        expansions += 1
+        if expansions > MAX_EXPANSIONS:
+            return None
         arr, state = heapq.heappop(heap)
         if arr > best.get(state, 1 << 30):
             continue
@@ -382,14 +389,23 @@ def route(sched: Schedule, plant: Plant, tm: TravelModel | None = None) -> Route
         tr.static(k, K, pose)
     # Priority: by start, except that a transit into a station waits for the transit out
     # of it that hands the station over (the leaving AGV must get out of the way first).
-    leaving: dict[str, list[int]] = {}
-    for k0, a, seg in transits:
-        if seg.a in plant.stations:
-            leaving.setdefault(seg.a, []).append(k0)
+    leaving: dict[str, list] = {}
+    for item in transits:
+        if item[2].a in plant.stations:
+            leaving.setdefault(item[2].a, []).append(item)
+    key = {id(seg): float(k0) for k0, _, seg in transits}
+    for _ in range(6):  # relax along chains of hand-overs (cycles simply stop growing)
+        changed = False
+        for k0, a, seg in transits:
+            for _, b, dep in leaving.get(seg.b, ()):
+                if b != a and k0 <= dep.k0 <= seg.k1 and key[id(dep)] + 0.5 > key[id(seg)] and key[id(dep)] < seg.k1:
+                    key[id(seg)] = key[id(dep)] + 0.5
+                    changed = True
+        if not changed:
+            break
+
     def prio(item):
-        k0, a, seg = item
-        deps = [k for k in leaving.get(seg.b, ()) if k <= seg.k1]
-        return (max([k0] + [k + 0.5 for k in deps if k >= k0]), a)
+        return (key[id(item[2])], item[1])
     transits.sort(key=prio)
     # Nominal trajectories go around the AGVs standing where the transit begins.
     origin = {id(seg): {b: (float(tracks[b].x[seg.k0]), float(tracks[b].y[seg.k0])) for b in names} for k0, a, seg in transits}
@@ -572,13 +588,12 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
     table = {"all": (True, ox), "firm": (True, ox_firm), "free": (False, ox_firm)}
     for use_blockers, oxx in (table[m] for m in modes):
         try:
-            pieces = transit_pieces(plant, tm.rm, seg.a, seg.b, blockers if use_blockers else ())
+            pieces, stops, moves = _path_moves(plant, tm, seg.a, seg.b, blockers if use_blockers else ())
         except NoPath:
             continue
         if not pieces:
             me.static(k0, k1 + 1, place_pose(plant, seg.b))
             return True
-        stops, moves = _moves(pieces, plant)
         plan = _sipp(stops, moves, oxx, oy, ostep, sep, k1 - k0)
         if plan is None:
             continue
@@ -586,6 +601,26 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
         return True
     # Keep the nominal move (the checker will report the conflict) rather than a jump.
     return False
+
+
+def _path_moves(plant, tm, a, b, blockers):
+    """Pieces, stops and moves of the transit a → b. The path that ignores other AGVs is
+    computed once per pair of places and reused whenever the blockers leave it clear."""
+    cache = tm.__dict__.setdefault("_route_cache", {})
+    key = (a, b)
+    if key not in cache:
+        pieces = transit_pieces(plant, tm.rm, a, b)
+        cache[key] = (pieces,) + (_moves(pieces, plant) if pieces else ([], []))
+    pieces, stops, moves = cache[key]
+    if blockers and pieces:
+        pts = [(p.x0, p.y0) for p in pieces] + [(pieces[-1].x1, pieces[-1].y1)]
+        s0, g0 = pts[0], pts[-1]
+        shrunk = [(bx, by, br, math.hypot(s0[0] - bx, s0[1] - by) - 1.0, math.hypot(g0[0] - bx, g0[1] - by) - 1.0, s0, g0)
+                  for bx, by, br in blockers]
+        if not all(tm.rm.segment_ok(p, q, shrunk) for p, q in zip(pts, pts[1:]) if p != q):
+            pieces = transit_pieces(plant, tm.rm, a, b, blockers)
+            stops, moves = _moves(pieces, plant) if pieces else ([], [])
+    return pieces, stops, moves
 
 
 def _render_plan(me: _Track, k0, k1, stops, plan, start_pose):
@@ -653,15 +688,14 @@ def _dependencies(routes: Routes, tracks, names, sep, K):
     chains = {a: _chain(routes.agvs[a]) for a in names}
     dt = routes.dt
     cell = sep + 100.0
+    cells = {a: _cells(chains[a][0], cell) for a in names}
     for a in names:
         pa, ta, fa, _ = chains[a]
         if len(pa) < 2:
             continue
         la = _adjacent_len(pa)
         reach_next = np.append(ta[1:], np.inf)  # when a stops holding point i
-        ca = {}
-        for i, c in enumerate(map(tuple, np.floor(pa / cell).astype(int))):
-            ca.setdefault(c, []).append(i)
+        ca = cells[a]
         for b in names:
             if a == b:
                 continue
@@ -670,15 +704,16 @@ def _dependencies(routes: Routes, tracks, names, sep, K):
                 continue
             lb = _adjacent_len(pb)
             hold_start = tb - dt  # b starts holding j when it leaves j-1
-            cb = {}
-            for j, c in enumerate(map(tuple, np.floor(pb / cell).astype(int))):
-                cb.setdefault(c, []).append(j)
+            cb = cells[b]
             best_arr = np.full(len(pb), -1, dtype=np.int64)
-            for c, ii in ca.items():
-                jj = [j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in cb.get((c[0] + dx, c[1] + dy), ())]
-                if not jj:
+            for c, ii_ in ca.items():
+                parts = [cb[k] for k in ((c[0] + dx, c[1] + dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)) if k in cb]
+                if not parts:
                     continue
-                ii_, jj_ = np.array(ii), np.array(jj)
+                jj_ = np.concatenate(parts) if len(parts) > 1 else parts[0]
+                # Only pairs where a lets go of i before b takes j can be ordered edges.
+                if reach_next[ii_].min() > hold_start[jj_].max() + 1e-6:
+                    continue
                 d = np.hypot(pa[ii_, 0][:, None] - pb[jj_, 0][None, :], pa[ii_, 1][:, None] - pb[jj_, 1][None, :])
                 near = d < sep + la[ii_][:, None] + lb[jj_][None, :]
                 before = reach_next[ii_][:, None] <= hold_start[jj_][None, :] + 1e-6
@@ -701,6 +736,18 @@ def _dependencies(routes: Routes, tracks, names, sep, K):
                         continue
                     leg_b, wp_b = leg_b + 1, 0
                 legs_b[leg_b].deps.append(Dependency(wp_b, a, reached[0], reached[1]))
+
+
+def _cells(p: np.ndarray, size: float) -> dict:
+    """Point indices bucketed by square cells of `size`."""
+    keys = np.floor(p / size).astype(np.int64)
+    order = np.lexsort((keys[:, 1], keys[:, 0]))
+    k = keys[order]
+    brk = np.flatnonzero(np.any(np.diff(k, axis=0) != 0, axis=1)) + 1
+    out = {}
+    for grp in np.split(order, brk):
+        out[(int(keys[grp[0], 0]), int(keys[grp[0], 1]))] = grp
+    return out
 
 
 def _adjacent_len(p: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The scheduler: the plant as a flexible job shop with transport, solved with CP-SAT.
 
-Model (all times in grid steps of travel.DT):
+Model (all times in whole steps of SDT = 1 s; the route grid travel.DT divides it):
 * one *job* per layer: storage pick-up → filling at one station, or at both in either order
   (an order literal) → mixing → storage drop-off → hardening (no station, no AGV);
   layers of a piece run in order, the next one after the previous has hardened;
@@ -31,7 +31,20 @@ from ortools.sat.python import cp_model
 from .plant import Plant
 from .recipe import Recipe
 from .roadmap import park_place
-from .travel import DT, TravelModel, dock_s, param, ticks
+from .travel import DT, TravelModel, dock_s, param
+
+SDT = 1.0  # the scheduler's time unit, s (coarser than the route grid: smaller domains)
+_PER = int(round(SDT / DT))
+
+
+def ticks(seconds: float) -> int:
+    """Seconds → whole scheduler steps, rounded up."""
+    return int(math.ceil(seconds / SDT - 1e-9))
+
+
+def _windows(tm: TravelModel):
+    """Transit windows in scheduler steps (the router's windows, rounded up)."""
+    return lambda a, b: -(-tm.window(a, b) // _PER)
 
 
 class ScheduleError(RuntimeError):
@@ -154,9 +167,120 @@ class _Sol:
     bound: int
     values: dict
     order: dict  # agv -> [job idx]
+    raw: list = field(default_factory=list)  # every model variable, for a full hint
 
 
 def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) -> _Sol:
+    """Warm start: the dispatching heuristic's assignment and order (or the previous
+    round's) are turned into a complete feasible schedule by list scheduling, which is
+    given to CP-SAT as its hint and kept if the solver finds nothing better in time."""
+    cap = plant.of_type("storage")[0].capacity or len(jobs)
+    seq = hint.order if hint else _dispatch(jobs, names, cap)
+    greedy = _greedy(jobs, plant, names, tm, seq, exchanges, cap)
+    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log)
+    if full.values and (greedy is None or full.makespan <= greedy.makespan):
+        return full
+    if greedy is not None:
+        greedy.bound = full.bound  # the full model's bound is valid for any schedule
+        greedy.status = "FEASIBLE"
+        return greedy
+    raise ScheduleError(f"no schedule found within {time_limit_s:.1f} s (solver status {full.status}); "
+                        "give more --time-limit")
+
+
+def _greedy(jobs, plant, names, tm, seq, exchanges, cap) -> "_Sol | None":
+    """List scheduling with blocking: each AGV does its jobs in `seq` order; a job starts
+    as early as its AGV, its piece (hardened) and the storage capacity allow; at every
+    visit the AGV waits docked until the next station is free."""
+    storage = plant.of_type("storage")[0].name
+    mixer = plant.of_type("mixing")[0].name
+    st_t = plant.stations[storage].times
+    H = ticks(plant.hardening_s)
+    clear = ticks(param(plant, "clear_s"))
+    d = {x: ticks(dock_s(plant, x)) for x in plant.stations}
+    W = _windows(tm)
+    pick, drop = ticks(st_t["pickup"]), ticks(st_t["dropoff"])
+    mix_op = ticks(sum(plant.stations[mixer].times.values()))
+    stagger = _stagger(plant, names)
+    exch_after = dict(exchanges)
+    avail, home, first = {}, {}, {}
+    for a in names:
+        agv = plant.agv(a)
+        pk = park_place(plant, agv)
+        start = agv.start_docked or f"start:{a}"
+        init = 0
+        if start != pk:
+            init = stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
+        first[a] = init + W(pk, storage) + (d[pk] if pk in plant.stations else 0)
+        home[a] = W(storage, pk) + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage)
+        avail[a] = None
+    free = {x: 0 for x in plant.stations}
+    ready: dict[str, int] = {}
+    in_progress: dict[str, int | None] = {}  # piece -> end (None while unknown)
+    last_layer = {}
+    for j in jobs:
+        last_layer[j.piece] = max(last_layer.get(j.piece, 0), j.layer)
+    vals, order = {}, {a: [] for a in names}
+    todo = {a: list(js) for a, js in seq.items()}
+    makespan = 0
+    while any(todo.values()):
+        best = None
+        for a in names:
+            if not todo[a]:
+                continue
+            job = jobs[todo[a][0]]
+            t = first[a] if avail[a] is None else avail[a]
+            t = max(t, ready.get(job.piece, 0))
+            if job.layer == 0:
+                busy = [e for p_, e in in_progress.items() if e is None or e > t]
+                if len(busy) >= cap:
+                    ends = sorted(e for e in busy if e is not None)
+                    if len(busy) - len(ends) >= cap or not ends:
+                        continue
+                    t = max(t, ends[len(busy) - cap])
+            if best is None or t < best[0]:
+                best = (t, a)
+        if best is None:
+            return None  # the given order cannot be completed
+        t, a = best
+        j = todo[a].pop(0)
+        job = jobs[j]
+        if job.layer == 0:
+            in_progress[job.piece] = None
+        visits = [("P", storage, 2 * d[storage] + pick)]
+        visits += [(f"F{k}", f, 2 * d[f] + ticks(op)) for k, (f, op, _) in enumerate(job.fills)]
+        visits += [("M", mixer, 2 * d[mixer] + mix_op), ("D", storage, 2 * d[storage] + drop)]
+        arr = max(t, free[storage])
+        for n, (key, st, dur) in enumerate(visits):
+            leave = arr + dur
+            if n + 1 < len(visits):
+                nxt = visits[n + 1][1]
+                w = W(st, nxt)
+                if nxt != st:
+                    leave = max(leave, free[nxt] - w)
+            vals[(j, key)] = (arr, leave)
+            free[st] = leave + clear
+            if n + 1 < len(visits):
+                arr = leave + W(st, visits[n + 1][1])
+        aD, lD = vals[(j, "D")]
+        h = aD + d[storage] + drop
+        vals[("h", j)], vals[("stay_in", j)], vals[("stay_out", j)], vals[("order", j)] = h, 0, 0, 1
+        ready[job.piece] = h + H
+        if job.layer == last_layer[job.piece]:
+            in_progress[job.piece] = h + H
+        makespan = max(makespan, h + H)
+        extra = home[a]
+        if j in exch_after:
+            ch = exchange_charger(plant, names)
+            pk = park_place(plant, plant.agv(a))
+            extra = (W(storage, ch) + 2 * d[ch] + ticks(param(plant, "exchange_s")) + W(ch, pk)
+                     + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage))
+        avail[a] = lD + extra
+        order[a].append(j)
+    return _Sol("GREEDY", makespan, 0, vals, order)
+
+
+def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log) -> _Sol:
     storage = plant.of_type("storage")[0].name
     mixer = plant.of_type("mixing")[0].name
     st_t = plant.stations[storage].times
@@ -165,14 +289,15 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
     clear = ticks(param(plant, "clear_s"))
     d = {s: ticks(dock_s(plant, s)) for s in plant.stations}
     pick, pick_docked, drop = ticks(st_t["pickup"]), ticks(st_t.get("pickup_docked", st_t["pickup"])), ticks(st_t["dropoff"])
-    W = tm.window
+    W = _windows(tm)
     n = len(jobs)
     m = cp_model.CpModel()
 
     # Horizon: everything one after the other.
     per_job = 2 * (d[storage] * 2 + pick + drop) + sum(2 * d[f] + ticks(op) for j in jobs for f, op, _ in j.fills) // max(1, n) \
         + 2 * d[mixer] + ticks(mix_op) + 4 * max(W(storage, mixer), 1) + 4 * max((W(storage, park_place(plant, plant.agv(a))) for a in names), default=0) + H
-    horizon = per_job * n + 10 * ticks(param(plant, "exchange_s")) + 1000
+    # Generous: every job alone, one after the other, with every hand-over margin.
+    horizon = (per_job + 6 * clear) * n + 10 * ticks(param(plant, "exchange_s")) + 1000
     NV = lambda nm: m.NewIntVar(0, horizon, nm)  # noqa: E731
 
     station_ivs: dict[str, list] = {s: [] for s in plant.stations}
@@ -182,6 +307,8 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
     order = {}
     harden = {}
     busy_ivs = []
+    busy = {}
+    min_busies = []
 
     def iv(a, e, nm):
         sz = NV(f"sz_{nm}")
@@ -222,7 +349,23 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
         h = NV(f"h{j}")
         m.Add(h == aD + d[storage] + drop)
         harden[j] = h
-        busy_ivs.append(iv(aP, lD, f"busy{j}"))
+        # The AGV is busy with the job from pick-up arrival to drop-off departure; its
+        # shortest possible length (fastest fill order, docked pick-up, staying docked)
+        # makes the per-AGV no-overlap below give a real bound.
+        if len(job.fills) == 1:
+            f = job.fills[0][0]
+            legs = W(storage, f) + W(f, mixer)
+        else:
+            (f1, _, _), (f2, _, _) = job.fills
+            legs = min(W(storage, f1) + W(f1, f2) + W(f2, mixer), W(storage, f2) + W(f2, f1) + W(f1, mixer))
+        min_busy = (pick_docked + d[storage]) + legs + sum(2 * d[f] + ticks(op) for f, op, _ in job.fills) \
+            + 2 * d[mixer] + ticks(mix_op) + W(mixer, storage) + d[storage] + drop
+        min_busies.append(min_busy)
+        bsz = NV(f"bsz{j}")
+        m.Add(bsz == lD - aP)
+        m.Add(bsz >= min_busy)
+        busy[j] = (aP, bsz, lD)
+        busy_ivs.append(m.NewIntervalVar(aP, bsz, lD, f"busy{j}"))
 
     for s, ivs in station_ivs.items():
         if len(ivs) > 1:
@@ -303,6 +446,23 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
                 m.Add(aP == lD).OnlyEnforceIf(s)
                 m.Add(aP >= lD + home).OnlyEnforceIf([lit, s.Not()])
         m.AddCircuit(arcs)
+    # A bound of our own: the AGV that finishes last did at least its share of all the
+    # busy time, after its start-up, and its last layer still has to harden.
+    inits = []
+    for a in names:
+        agv = plant.agv(a)
+        pk = park_place(plant, agv)
+        start = agv.start_docked or f"start:{a}"
+        i0 = W(pk, storage) + (d[pk] if pk in plant.stations else 0)
+        if start != pk:
+            i0 += stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
+        inits.append(i0)
+    total_busy = sum(min_busies)
+    own_bound = min(inits) + -(-total_busy // len(names)) - d[storage] + H
+    m.Add(makespan >= own_bound)
+    # Alternatives: each job's busy interval is present on exactly the AGV that does it.
+    for a in names:
+        m.AddNoOverlap([m.NewOptionalIntervalVar(*busy[j.idx], x[(j.idx, a)], f"busy{j.idx}_{a}") for j in jobs])
     for job in jobs:
         j = job.idx
         m.AddExactlyOne(x[(j, a)] for a in names)
@@ -310,25 +470,47 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
         m.Add(stay_out[j] == sum(stay_lits_out[j]))
     m.Minimize(makespan)
 
-    # Warm start from the dispatching heuristic (or the previous round's solution).
-    seq = hint.order if hint else _dispatch(jobs, names)
-    for a, js in seq.items():
-        for j in range(n):
-            m.AddHint(x[(j, a)], int(j in js))
-        for i, k in zip(js, js[1:]):
-            if (a, i, k) in arcs_all:
-                m.AddHint(arcs_all[(a, i, k)], 1)
-    for o in order.values():
-        m.AddHint(o, 1)
+    if fix is not None:
+        for a, js in fix.items():
+            for j in range(n):
+                m.Add(x[(j, a)] == int(j in js))
+            for i, k in zip(js, js[1:]):
+                if (a, i, k) in arcs_all:
+                    m.Add(arcs_all[(a, i, k)] == 1)
+        for lits in stay_lits_in.values():
+            for lit in lits:
+                m.Add(lit == 0)
+    if full_hint is not None:  # a _Sol from list scheduling
+        hv = full_hint.values
+        for (j, key), (a_, l_) in V.items():
+            m.AddHint(a_, hv[(j, key)][0])
+            m.AddHint(l_, hv[(j, key)][1])
+        for j in harden:
+            m.AddHint(harden[j], hv[("h", j)])
+            m.AddHint(stay_in[j], 0)
+            m.AddHint(stay_out[j], 0)
+        for j, o in order.items():
+            m.AddHint(o, hv[("order", j)])
+        for a in names:
+            js = full_hint.order[a]
+            for j in range(n):
+                m.AddHint(x[(j, a)], int(j in js))
+            for i, k in zip(js, js[1:]):
+                if (a, i, k) in arcs_all:
+                    m.AddHint(arcs_all[(a, i, k)], 1)
+        m.AddHint(makespan, full_hint.makespan)
+    else:
+        for o in order.values():
+            m.AddHint(o, 1)
 
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = float(time_limit_s)
     solver.parameters.num_workers = workers
     solver.parameters.log_search_progress = log
     st = solver.Solve(m)
+    bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
     if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        raise ScheduleError(f"no schedule found within {time_limit_s:.1f} s (solver status {solver.StatusName(st)}); "
-                            "give more --time-limit")
+        return _Sol(solver.StatusName(st), 0, bound, {}, {})
     vals = {}
     for (j, key), (a, l) in V.items():
         vals[(j, key)] = (solver.Value(a), solver.Value(l))
@@ -339,7 +521,9 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) 
         vals[("order", j)] = solver.Value(order[j]) if j in order else 1
     agv_of = {j.idx: next(a for a in names if solver.Value(x[(j.idx, a)])) for j in jobs}
     seqs = {a: sorted((j for j, b in agv_of.items() if b == a), key=lambda j: vals[(j, "P")][0]) for a in names}
-    return _Sol(solver.StatusName(st), solver.Value(makespan), int(math.floor(solver.BestObjectiveBound() + 1e-6)), vals, seqs)
+    sol = _Sol(solver.StatusName(st), solver.Value(makespan), bound, vals, seqs)
+    sol.raw = list(solver.ResponseProto().solution)
+    return sol
 
 
 def _stagger(plant: Plant, names: list[str]) -> dict[str, int]:
@@ -349,12 +533,16 @@ def _stagger(plant: Plant, names: list[str]) -> dict[str, int]:
     return {a: (movers.index(a) * ticks(5.0) if a in movers else 0) for a in names}
 
 
-def _dispatch(jobs: list[_Job], names: list[str]) -> dict[str, list[int]]:
-    """List scheduling: layer by layer, each job to the AGV that becomes free first."""
+def _dispatch(jobs: list[_Job], names: list[str], capacity: int) -> dict[str, list[int]]:
+    """List scheduling: pieces in batches that fit the storage, layer by layer within a
+    batch, each job to the AGV that becomes free first."""
     free = {a: 0.0 for a in names}
     ready: dict[str, float] = {}
     out = {a: [] for a in names}
-    for job in sorted(jobs, key=lambda j: (j.layer, j.idx)):
+    piece_no = {}
+    for j in jobs:
+        piece_no.setdefault(j.piece, len(piece_no))
+    for job in sorted(jobs, key=lambda j: (piece_no[j.piece] // max(1, capacity), j.layer, j.idx)):
         a = min(names, key=lambda b: max(free[b], ready.get(job.piece, 0.0)))
         start = max(free[a], ready.get(job.piece, 0.0))
         dur = 60.0 + sum(op for _, op, _ in job.fills)
@@ -379,10 +567,10 @@ def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -
     st_t = plant.stations[storage].times
     H = ticks(plant.hardening_s)
     d = {s: ticks(dock_s(plant, s)) for s in plant.stations}
-    W = tm.window
+    W = _windows(tm)
     v = sol.values
     tasks: list[Task] = []
-    S = lambda k: round(k * DT, 3)  # noqa: E731
+    S = lambda k: round(k * SDT, 3)  # noqa: E731
     exch_after = dict(exchanges)
 
     def station_task(tid, job, kind, station, agv, a, l, dock, op, undock, extra=None):

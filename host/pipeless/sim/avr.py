@@ -262,7 +262,8 @@ class AvrFirmware:
         self.now_us = max(self.now_us, int(until_us))
         if self._logging:
             self._drain_log()
-        if self._lib.pl_fw_avr_stats_get(self._h, ctypes.byref(st := _Stats())) == 0 and st.state:
+        st = _Stats()
+        if self._lib.pl_fw_avr_stats_get(self._h, ctypes.byref(st)) == 0 and st.state:
             raise AvrSimError(self.last_error())
 
     # -- measurements -------------------------------------------------------------
@@ -600,6 +601,8 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     view.drain()
     st = view.stats()
+    view.close()
+    sim.close()
 
     window = [e for e in view.log if t_start * AVR_HZ <= e.cycle <= t_end * AVR_HZ]
     periods = poll_periods_ms(window)

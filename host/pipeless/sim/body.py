@@ -61,7 +61,8 @@ class Body:
         self.wheel_drops = 0      # bit2 right, bit3 left, bit4 caster (packet 7 layout)
         self.cliff_base = [params.cliff_floor_signal] * 4
         self._cliff_pose: tuple[float, float, float] | None = None
-        self.next_tick = params.sensor_period_s
+        # The Create's 15 ms sensor clock runs free of the Mega's: a random phase per robot.
+        self.next_tick = params.sensor_period_s * (0.05 + 0.95 * rng.random())
         # Battery.
         self.capacity_mah = params.capacity_mah
         self.charge_mah = params.capacity_mah * params.initial_pct / 100.0
@@ -76,6 +77,7 @@ class Body:
         self._bump_key: object = None
         self._floor_clear = (0.0, 0.0, -1.0)   # (x, y, clearance to end stops there)
         self._docked: str | None = None
+        self._docked_key: object = None
 
     # -- world -------------------------------------------------------------------------
     @property
@@ -125,6 +127,10 @@ class Body:
         h = dt_total / n
         gl_k = self.scale_l * p.ground_scale * (1.0 + self.noise_l)
         gr_k = self.scale_r * p.ground_scale * (1.0 + self.noise_r)
+        if self.wheel_drops & 0x08:  # a dropped wheel spins in the air: no traction
+            gl_k = 0.0
+        if self.wheel_drops & 0x04:
+            gr_k = 0.0
         k = min(1.0, h / p.tau_s)
         up, down = p.accel_up_mm_s2 * h, p.accel_down_mm_s2 * h
         slip_k, onset = p.slip_k, p.slip_onset_mm_s
@@ -139,6 +145,10 @@ class Body:
         # Collision checks only when an obstacle is within reach during this call.
         reach = (max(abs(wl), abs(wr), abs(cmd_l), abs(cmd_r)) * 1.2 + 5.0) * dt_total + 1.0
         check = self._near_obstacle(x, y, r, reach)
+        if not check and wl == cmd_l and wr == cmd_r and n > 1:
+            # Steady wheels and nothing near: one midpoint-heading arc step is exact
+            # to well below a micrometre over a 5 ms step, no need for substeps.
+            n, h = 1, dt_total
         cos, sin = math.cos, math.sin
         gl = gr = 0.0
         for _ in range(n):
@@ -228,7 +238,7 @@ class Body:
             self.bumps = bumper_bits(self.floor, self.x, self.y, self.theta, p.radius_mm, self._others)
         if key != self._cliff_pose:
             self._cliff_pose = key
-            self._docked = self.floor.docked_station(self.pose)
+            self._docked_key = None
             c, s = math.cos(self.theta), math.sin(self.theta)
             lo, hi = p.cliff_tape_signal, p.cliff_floor_signal
             for i, (f, l) in enumerate(p.cliff_positions):
@@ -241,7 +251,12 @@ class Body:
 
     def _battery(self, dt: float) -> None:
         p = self.p
-        docked = self._docked if self.charging_possible() else None
+        docked = None
+        if self.charging_possible():
+            if self._docked_key is None:   # only while standing, once per pose
+                self._docked_key = True
+                self._docked = self.floor.docked_station(self.pose)
+            docked = self._docked
         at_charger = docked in self.floor.chargers
         self.charging_sources = 0x02 if at_charger else 0
         acc = (self._acc_l + self._acc_r) / dt

@@ -7,7 +7,10 @@ driven through sim.transport() with the protocol codec exactly as a host would:
   the 2015 host did, which also feeds the link watchdog); on every TELEMETRY (one per 200
   ms OI poll) compare the accumulated distance/angle with the target; STOP when reached.
 * firmware-stop: one MOVE / TURN command; the firmware stops on its own odometry and
-  reports MOVE_DONE / TURN_DONE (the host only PINGs to feed the watchdog).
+  reports MOVE_DONE / TURN_DONE (the host only PINGs to feed the watchdog). The robot is
+  first calibrated as a real one would be: one 360 degree firmware turn at 100 mm/s is
+  measured against ground truth and WHEELBASE_UM set from it (calibrate_wheelbase; the
+  firmware scales Create 1 angles by 258 mm / WHEELBASE_UM). --no-calibration skips it.
 * profiles: DRIVE every 100 ms following a rectangular or a ramp (trapezoid) profile for
   10 s, then STOP. The ramp keeps the rectangle's area: peak v_max = min(200, 1.5 v)
   mm/s, ramp time T (v_max - v) / v_max at each end (the seed's §3.6.1 procedure with
@@ -15,9 +18,10 @@ driven through sim.transport() with the protocol codec exactly as a host would:
 
 Ground truth = what the robot really travelled: the straight-line displacement of the
 simulated body (the seed used a tape measure) or its unwrapped heading change.
-The start of each run is offset by (i + 0.5) / runs of the 200 ms poll period so that
-the ten runs sample the poll phase evenly (in 2015 it was random); everything else
-random comes from the run's seed.
+The start of each run is offset by (i + 0.5) / runs of three 200 ms poll periods (40
+of the Create's 15 ms ticks, after which poll and tick timing repeat) so that the ten
+runs sample that phase evenly (in 2015 it was random); everything else random,
+including the Create's tick phase, comes from the run's seed.
 
 How the simulator was fitted (Tables 1-2 only, host-stop only)
 ----------------------------------------------------------------
@@ -52,17 +56,28 @@ the firmware's model-within-truncation-window fusion; slip only bites above the 
 the wheelbase ratio shifts every angular figure), an analytic first estimate from
 those, then a few manual/coordinate steps (odometry_fit.py automates them), always 10
 runs per figure, seed 0, minimising the largest |sim error % - seed error %| over the
-12 host-stop figures. Result: latency 37 ms per direction, deficit 1.25 mm/s,
-ground_scale 1.0, reverse 1.003, slip 3.5e-5 * (v - 160)^2, wheelbase ratio 0.951.
-Residuals (pp, sim - seed): +50 -0.2, -50 -0.5, +100 +0.9, -100 -1.2, +150 +0.3,
--150 +1.7, +200 +0.9, -200 +0.6; turns 50 -0.3, 100 +1.1, 150 +6.3, 200 -1.3.
-The 150 mm/s turn cannot be fitted by any of these knobs: with ideal physics (every
-parameter above neutral) host-stop already gives 7.2 % there against 1.5 % at 50,
-1.7 % at 100 and 5.9 % at 200 mm/s; the TELEMETRY angle trails the true heading by
-~65 ms during that turn against ~45 ms at 100 mm/s. Not yet explained (firmware
-poll/fusion timing is the suspect; the simulated Create's delays do not depend on speed).
-Tables 3-4 were never used; they test the servo's
-acceleration and the slip law (and they disagree with the servo deficit at 50 mm/s).
+12 host-stop figures. Result: latency 35 ms per direction, deficit 1.25 mm/s,
+ground_scale 1.0, reverse 1.005, slip 3.5e-5 * (v - 160)^2, wheelbase ratio 0.956.
+Residuals (pp, sim - seed, seed 0, firmware of 2026-12-14 ~21:00): +50 -0.1, -50 -0.3,
++100 +0.4, -100 -0.9, +150 +1.1, -150 +1.3, +200 -0.4, -200 -0.7; turns 50 -0.7,
+100 +1.2, 150 +4.7, 200 -1.1. A constant reverse factor cannot give both the seed's
+-100 (6.5 %) and -150 (7.7 %); the seed's own standard error is ~1 pp per figure.
+The 150 mm/s turn cannot be fitted by any of these knobs. Measured at the crossing
+poll (10 runs): true heading - TELEMETRY angle = 292 mrad at 130 mm/s (= the wheelbase
+ratio alone), 430 at 150, 341 at 170. The extra ~100 mrad at 150 comes from the
+firmware's Create 1 fusion: its model predicts 200 ms of motion per reading, but a
+reading covers 13 or 14 of the Create's 15 ms sensor ticks (195 or 210 ms); at ~13.3
+deg per poll the 210 ms readings truncate to 13 and the model's 13.3 is accepted inside
+[13, 14) while the truth was 13.9, so the firmware under-reads about 0.3 deg per three
+polls at this speed (other speeds land the error on the other side of the window).
+Tables 3-4 were never used for fitting; they test the physics. Result (seed 0): ramp
+2.4 / 1.3 / 4.6 / 5.8 % at 50 / 100 / 150 / 190 mm/s (seed 0.2 / 0.3 / 1.3 / 3.0),
+rectangular 2.6 / 2.0 / 2.0 / 4.8 % (seed 0.8 / 2.0 / 4.0 / 6.3). So: the simulated
+servo accelerates too fast (350 mm/s^2) to lose what the seed's rectangles lost at
+150-190; the slip law above 160 mm/s costs the ramp (peak 200 mm/s) too much; and the
+servo deficit that the 50 mm/s host-stop figure asked for costs 2.5 % open loop at 50
+mm/s that the real robot did not lose. Table 1 at 50 mm/s and Tables 3-4 at 50 mm/s are
+not both reproducible with this firmware's odometry.
 """
 
 from __future__ import annotations
@@ -193,7 +208,7 @@ class BenchHost:
 
 # The 2015 link as the host-stop method saw it (fitted, see the module docstring): the
 # XBee hop plus what the 2015 Arduino loop and PC added before a STOP took effect.
-BENCH_RADIO = RadioParams(latency_s=0.037, jitter_s=0.004)
+BENCH_RADIO = RadioParams(latency_s=0.035, jitter_s=0.004)
 
 
 @dataclass
@@ -220,7 +235,9 @@ def _start(cfg: BenchConfig, i: int, *key) -> tuple[SimPlant, BenchHost]:
     host.ready()
     if cfg.wheelbase_um is not None and "firmware-stop" in key:
         _set_wheelbase(host, cfg.wheelbase_um)
-    host.idle_for(POLL_S * (i + 0.5) / cfg.runs)
+    # Spread the starts evenly over three polls: 3 x 200 ms = 40 of the Create's 15 ms
+    # sensor ticks, the period after which poll and tick timing repeat.
+    host.idle_for(3 * POLL_S * (i + 0.5) / cfg.runs)
     return sim, host
 
 

@@ -54,7 +54,7 @@ class CreateParams:
     #  ground travel of a wheel = encoder travel * ground_scale
     #      * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)   (traction slip at speed)
     ground_scale: float = 1.0                # fitted
-    ground_scale_reverse: float = 1.003      # fitted: extra factor while a wheel turns backwards
+    ground_scale_reverse: float = 1.005      # fitted: extra factor while a wheel turns backwards
     slip_onset_mm_s: float = 160.0           # fitted
     slip_k: float = 3.5e-5                   # fitted, per (mm/s)^2
     wheelbase_ratio: float = 0.956           # fitted: real effective wheelbase / wheelbase_mm

@@ -95,15 +95,20 @@ class SimRobot:
             self.oi.out.clear()
 
     def step_io(self, t1: float) -> None:
-        data = self.to_create.receive(t1)
-        if data:
-            self.oi.feed(data)
-            if self.oi.out:
-                self.to_fw.send(bytes(self.oi.out), t1)
-                self.oi.out.clear()
+        # (The emptiness checks skip calls in the common idle case: this is the hot loop.)
+        if self.to_create._q:
+            data = self.to_create.receive(t1)
+            if data:
+                self.oi.feed(data)
+                if self.oi.out:
+                    self.to_fw.send(bytes(self.oi.out), t1)
+                    self.oi.out.clear()
         fw = self.fw
-        fw.radio_rx(self.down.receive(t1))
-        fw.oi_rx(self.to_fw.receive(t1))
+        down = self.down
+        if down._q or down._partial:
+            fw.radio_rx(down.receive(t1))
+        if self.to_fw._q:
+            fw.oi_rx(self.to_fw.receive(t1))
         fw.advance(t1)
         out = fw.oi_tx()
         if out:

@@ -19,7 +19,9 @@ Synthetic camera (render.py)
         FrameTruth.robots[id] = RobotTruth(robot_id, x_mm, y_mm, heading_rad, leds_px)
         The static background is cached, so this is cheap in a loop (SceneRenderer is the
         explicit form: SceneRenderer(plant, camera, realism, seed).render(robots, rng, t)).
-    Realism(...) / Realism.off()
+    Realism(noise_sigma, blur_sigma_px, exposure_s, led_peak, bloom, exposure_drift,
+            reflections, station_lamps, xbee_uncovered, extra_led_dropout, ...) / Realism.off()
+    Motion blur needs `motion` (id → (vx, vy, omega)); the truth is the mid-exposure pose.
 
 Sources (sources.py)
     open_source("sim", poses=callable(t)->{id: Pose}, plant=..., camera=..., rate_hz=5)
@@ -30,7 +32,8 @@ Localizer (localize.py)
     Localizer(camera, known_ids={1, 2, 3, 4})
     loc.locate(image, t) -> list[Detection(robot_id, x_mm, y_mm, heading_rad, confidence)]
         tracks between calls: windows around predicted positions, full-frame search when a
-        robot is lost (and every few calls while a known id is missing)
+        robot is lost (and every few calls while a known id is missing); no identity switch
+        on a tracked robot (dark identity LEDs → same id, half confidence)
     loc.locate_full(image) -> list[Detection]   one-off full-frame search, no tracking
 
 Calibration (calibrate.py, floor.py)

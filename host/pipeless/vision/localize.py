@@ -16,7 +16,9 @@ Pipeline (seed §5.2, made faster and stricter):
    product, and fit the robot pose to every matched LED (least squares). A cluster without a
    triangle, with extras at no known place, or an id not in `known_ids` is no robot.
 5. Track: with every known robot tracked, the next call looks only at windows around the
-   predicted positions; a robot lost (or never seen) triggers a full-frame search.
+   predicted positions; a robot lost (or never seen) triggers a full-frame search. A tracked
+   robot keeps its identity when identity LEDs go dark (seen as a pattern with fewer extras,
+   reported at half confidence); a contradicting pattern at its place is dropped.
 """
 
 from __future__ import annotations

@@ -114,10 +114,8 @@ def _plant_error(tmp_path, text):
 
 
 def _line_of(text, needle):
-    for n, line in enumerate(text.splitlines(), 1):
-        if needle in line:
-            return n, line.index(needle) + 1
-    raise AssertionError(needle)
+    i = text.index(needle)
+    return text.count("\n", 0, i) + 1, i - (text.rfind("\n", 0, i) + 1) + 1
 
 
 PLANT_CASES = [
@@ -136,7 +134,7 @@ PLANT_CASES = [
     ("floor inverted", {"x_min: -1600, x_max: 1600": "x_min: 1600, x_max: -1600"}, "-1600, y_min", ("must be greater than x_min",)),
     ("bad uri", {'uri: "sim://agv3"': 'uri: "agv3"'}, '"agv3"', ("uri must look like",)),
     ("unknown top key", {"hardening_s: 60": "hardenning_s: 60"}, "hardenning_s", ("unknown key 'hardenning_s'",)),
-    ("park off floor", {"park: [-1250, 650, -90]": "park: [-1250, 6500, -90]"}, "[-1250, 6500", ("outside the floor",)),
+    ("park off floor", {"park: [-1400, 650, -90]": "park: [-1400, 6500, -90]"}, "[-1400, 6500", ("outside the floor",)),
 ]
 
 

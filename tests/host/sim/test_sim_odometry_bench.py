@@ -48,3 +48,17 @@ def test_cli_bad_firmware_is_a_clear_error():
     assert r.exit_code != 0
     assert "does not exist" in r.stderr and "build it with" not in r.stderr
     assert isinstance(r.exception, SystemExit)  # a clean exit, not a traceback
+
+
+def test_wheelbase_calibration_reaches_the_firmware_and_corrects_turns():
+    from dataclasses import replace as _replace
+
+    from pipeless.sim.odometry_bench import calibrate_wheelbase
+
+    cfg = BenchConfig(runs=2)
+    wb = calibrate_wheelbase(cfg)
+    assert 230000 < wb < 258000  # the fitted Create under-reports its rotation
+    raw = turn_run(cfg, 150, "firmware-stop", 0)
+    cal = turn_run(_replace(cfg, wheelbase_um=wb), 150, "firmware-stop", 0)
+    assert abs(cal - 360) < abs(raw - 360)
+    assert abs(cal - 360) < 3.6

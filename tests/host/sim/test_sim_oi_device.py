@@ -256,3 +256,36 @@ def test_unknown_opcodes_and_baud_change():
     assert oi.mode == PASSIVE and oi.ignored_bytes == 5
     ask(oi, 129, 11)  # 115200 on a 57600 line: the robot stops understanding us
     assert ask(oi, 142, 35) == b""
+
+
+@pytest.mark.parametrize("model,group,ids", [
+    ("create1", 6, range(7, 43)), ("create1", 3, range(21, 27)), ("create2", 101, range(43, 59)),
+    ("create2", 100, range(7, 59)),
+])
+def test_group_packet_is_its_singles_in_order(model, group, ids):
+    body, oi = make(model, slip_noise_sigma=0.0, cliff_noise=0)
+    ask(oi, 128, 132, *drive_direct(120, 80))
+    run(body, oi, 1.0)
+    body.dist_acc, body.angle_acc_deg = 12.7, -3.2
+    whole = ask(oi, 142, group)
+    body.dist_acc, body.angle_acc_deg = 12.7, -3.2
+    singles = ask(oi, 149, len(ids), *ids)
+    assert whole == singles
+    assert len(whole) == packet_size(body.p.model, group)
+
+
+def test_reading_distance_twice_gives_zero_the_second_time():
+    body, oi = make()
+    ask(oi, 128)
+    body.dist_acc = 7.9
+    assert struct.unpack(">hh", ask(oi, 149, 2, 19, 19)) == (7, 0)
+
+
+def test_dropped_wheels_have_no_traction_in_full_mode():
+    body, oi = make(slip_noise_sigma=0.0)
+    ask(oi, 128, 132, *drive_direct(100, 100))
+    body.wheel_drops = 0x0C
+    run(body, oi, 1.0)
+    assert oi.mode == FULL                  # Full mode: no reflex, the wheels turn...
+    assert body.w_l > 90 and abs(body.x) < 1e-9  # ...but the robot goes nowhere
+    assert ask(oi, 142, 7)[0] == 0x0C

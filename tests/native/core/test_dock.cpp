@@ -120,6 +120,13 @@ TEST(Dock, WheelDropFailsAndFaults)
     EXPECT_EQ(pl_core_state(&rig.core), PL_FW_STATE_FAULT);
     rig.run(5);
     EXPECT_EQ(rig.bot.vl, 0);
+    // Wheel back on the floor, STOP clears the fault and Safe mode returns.
+    rig.bot.drops = 0;
+    rig.run(300);
+    rig.stop();
+    rig.run(300);
+    EXPECT_EQ(pl_core_state(&rig.core), PL_FW_STATE_IDLE);
+    EXPECT_EQ(rig.bot.mode, 2);
 }
 
 TEST(Dock, StopCommandFailsTheDock)

@@ -1,0 +1,110 @@
+"""`pipeless run RECIPE`: execute a recipe on the (default: simulated) plant.
+
+Exit codes: 0 completed · 1 the run stopped or failed (message says why; the journal can be
+resumed) · 2 bad input (recipe, plant, faults, journal) · 130 interrupted (resumable).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .common import emit_json, fail
+
+
+class _Progress:
+    """Progress display: pieces, layers, AGV states, plant time (rich on a terminal)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.live = None
+        self.last = -1e9
+        if not quiet and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.live import Live
+            self.live = Live(console=Console(stderr=True), refresh_per_second=4, transient=True)
+            self.live.start()
+
+    def __call__(self, p: dict) -> None:
+        if self.quiet:
+            return
+        if self.live is not None:
+            from rich.table import Table
+            t = Table(title=f"plant time {p['t']:7.1f} s · pieces {p['pieces_done']}/{p['pieces_total']} · "
+                            f"layers {p['layers_done']}/{p['layers_total']}"
+                            + (f" · paused: exchange {p['paused']}" if p.get("paused") else ""))
+            for col in ("role", "AGV", "battery", "vessel", "state"):
+                t.add_column(col)
+            for role, a in p["agvs"].items():
+                bat = "" if a["battery"] is None else f"{a['battery']:.0f}%"
+                t.add_row(role, a["agv"], bat, a["vessel"] or "", a["status"])
+            self.live.update(t)
+        elif p["t"] - self.last >= 30.0:
+            self.last = p["t"]
+            states = "; ".join(f"{r}={a['status']}" for r, a in p["agvs"].items())
+            click.echo(f"[t={p['t']:6.0f} s] pieces {p['pieces_done']}/{p['pieces_total']} layers "
+                       f"{p['layers_done']}/{p['layers_total']} | {states}", err=True)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+
+
+@click.command("run")
+@click.argument("recipe", required=False, type=click.Path(dir_okay=False))
+@click.option("--plant", type=click.Path(dir_okay=False), default=None,
+              help="Plant file (default: examples/plants/default.yaml, simulated).")
+@click.option("--strategy", type=click.Choice(["event", "classic"]), default="event", show_default=True,
+              help="event: follow the dependency graph and station events; classic: the 2015 way.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Random seed of the simulated plant.")
+@click.option("--faults", default=None, metavar="SPEC",
+              help="e.g. radio-loss=0.05,latency=100ms,jitter=50ms,camera-drop=0.02 (also kill-link=AGV@T, "
+                   "station-fail=DEV, station-stuck=DEV).")
+@click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
+              help="Write the HTML/PNG report (and the journal) into this directory.")
+@click.option("--resume", type=click.Path(dir_okay=False), default=None,
+              help="Continue the run recorded in this journal (after Ctrl-C, a crash or a power cut).")
+@click.option("--journal", "journal_path", type=click.Path(dir_okay=False), default=None,
+              help="Journal file (default: REPORT/journal.jsonl or build/runs/RECIPE-TIME.jsonl).")
+@click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil", show_default=True,
+              help="Firmware in the loop: the portable core (sil) or the AVR image under simavr (avr).")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Scheduler time limit, s.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("--quiet", is_flag=True, help="No progress display.")
+def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_path, firmware,
+            time_limit, as_json, quiet) -> None:
+    """Run RECIPE on the plant: plan, then execute it event by event with every AGV's
+    firmware, the camera and the stations in the loop. Without --plant the default
+    simulated plant is used."""
+    from ..execute.faults import FaultSpecError, parse_faults
+    from ..execute.run import RunError, run_recipe
+
+    if recipe is None and resume is None:
+        fail("give a RECIPE, or --resume JOURNAL", 2)
+    try:
+        fs = parse_faults(faults)
+    except FaultSpecError as exc:
+        fail(str(exc), 2)
+    progress = _Progress(quiet or as_json)
+    try:
+        res = run_recipe(recipe, plant, strategy=strategy, seed=seed, faults=faults if faults else None,
+                         report_dir=report_dir, resume=resume, firmware=firmware,
+                         journal_path=journal_path, time_limit_s=time_limit, on_progress=progress)
+    except RunError as exc:
+        progress.close()
+        fail(str(exc), 2)
+    finally:
+        progress.close()
+    del fs
+    if as_json:
+        emit_json(res.summary())
+    else:
+        click.echo(res.text())
+    if res.status == "interrupted":
+        sys.exit(130)
+    if not res.completed:
+        sys.exit(1)
+
+
+COMMANDS = [run_cmd]

@@ -1,0 +1,63 @@
+"""`pipeless plan`, `pipeless schedule`, `pipeless bench plan` from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from pipeless.cli import main
+
+ROOT = Path(__file__).resolve().parents[3]
+SMALL = str(ROOT / "examples/recipes/small.yaml")
+
+
+def _run(*args):
+    return CliRunner(mix_stderr=False).invoke(main, list(args))
+
+
+def test_schedule_json():
+    r = _run("schedule", SMALL, "--time-limit", "3", "--json")
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert {"makespan", "lower_bound", "gap", "proven_optimal", "tasks"} <= set(d)
+    assert d["proven_optimal"] and d["tasks"]
+    assert {"id", "piece", "layer", "kind", "station", "agv", "start", "end"} <= set(d["tasks"][0])
+
+
+def test_plan_writes_report_and_plan(tmp_path):
+    out = tmp_path / "plan.json"
+    r = _run("plan", SMALL, "--time-limit", "3", "--agvs", "2", "--out", str(out), "--report", str(tmp_path / "rep"), "--json")
+    assert r.exit_code == 0, r.stderr + r.stdout
+    d = json.loads(r.stdout)
+    assert d["check"]["ok"] and d["check"]["acyclic"]
+    assert (tmp_path / "rep" / "gantt.png").stat().st_size > 10000
+    assert (tmp_path / "rep" / "paths.png").stat().st_size > 10000
+    plan = json.loads(out.read_text())
+    assert plan["format"] == 1 and set(plan["routes"]["agvs"]) >= {"agv1", "agv2"}
+
+
+def test_invalid_recipe_is_a_located_error_not_a_traceback(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("pieces:\n  - name: a\n    layers:\n      - {colours: [purple], volume_ml: 10}\n")
+    r = _run("plan", str(bad))
+    assert r.exit_code != 0
+    assert f"{bad}:4:20:" in r.stderr and "purple" in r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+
+
+def test_invalid_plant_is_a_located_error(tmp_path):
+    bad = tmp_path / "plant.yaml"
+    bad.write_text((ROOT / "examples/plants/default.yaml").read_text().replace("capacity: 6", "capacity: -1"))
+    r = _run("schedule", SMALL, "--plant", str(bad))
+    assert r.exit_code != 0 and f"{bad}:" in r.stderr and "capacity" in r.stderr
+
+
+def test_bench_plan_json_keys():
+    r = _run("bench", "plan", "--instances", "2", "--pieces", "1-2", "--layers", "1-2", "--time-limit", "2", "--json")
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    for k in ("instances", "proven_optimal", "max_gap_pct", "max_solve_s", "router_ms_max", "checker_violations", "min_sep_mm"):
+        assert k in d
+    assert d["instances"] == 2
