@@ -103,6 +103,8 @@ enums:
     10: {name: DOCK_POLL_MS, default: 30, min: 15, max: 200}
     11: {name: UNDOCK_MM, default: 500, min: 50, max: 2000}
     12: {name: ACCEL_MM_S2, default: 200, min: 10, max: 2000, doc: "default acceleration limit"}
+    13: {name: ODOM_SCALE_PPM, default: 1000000, min: 800000, max: 1200000, doc: "ground mm per wheel (encoder) mm, parts per million; calibrate with one slow measured move"}
+    14: {name: ODOM_SLIP_PPM, default: 0, min: 0, max: 200000, doc: "traction slip at 200 mm/s wheel speed, ppm of the distance; grows as (v - onset)^2 above the firmware's onset (pl_wheel.h); calibrate with one fast measured move"}
 
 messages:
   - name: HELLO

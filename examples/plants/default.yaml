@@ -58,7 +58,9 @@ agvs:
   - {name: agv3, robot_id: 3, model: create1, uri: "sim://agv3", start: [-200, 500, 0], park: [-1400, 650, -90]}
   - {name: agv4, robot_id: 4, model: create1, uri: "sim://agv4", start_docked: charger1, spare: true}
 
-battery: {capacity_mah: 3500, exchange_below_pct: 30}
+# Planning estimate of the drain: moving (transits, docking) and standing currents, mA;
+# an AGV may also give its charge at the start of a plan as agvs[].battery_pct.
+battery: {capacity_mah: 3500, exchange_below_pct: 30, moving_ma: 1500, idle_ma: 400}
 
 # Planning parameters (all optional; defaults shown). A scheduled transit lasts
 # travel_slack × its drive time + travel_extra_s, so the router can wait for others; a

@@ -179,9 +179,8 @@ static void send_telemetry(pl_core *c)
     t.distance_mm = pl_accum_round(&c->odom.distance_mm);
     t.angle_mrad = pl_accum_round(&c->odom.angle_mrad);
     if (c1_sparse_odometry(c)) { /* add the prediction since the last 19/20 read */
-        t.distance_mm += (int32_t)lroundf(c->model_d_mm * pl_scale_value(&c->odom.scale_d));
-        t.angle_mrad += (int32_t)lroundf(model_angle_rad(c, c->model_a_deg) * 1000.0f *
-                                         pl_scale_value(&c->odom.scale_a));
+        t.distance_mm += (int32_t)lroundf(c->model_d_mm);
+        t.angle_mrad += (int32_t)lroundf(model_angle_rad(c, c->model_a_deg) * 1000.0f);
     }
     t.x_mm = clamp_i16(c->odom.x_mm);
     t.y_mm = clamp_i16(c->odom.y_mm);
@@ -219,6 +218,11 @@ static float wheelbase_mm(const pl_core *c)
     return (float)c->params[PL_PARAM_WHEELBASE_UM] * 0.001f;
 }
 
+static void set_ground(pl_core *c)
+{
+    pl_odom_set_ground(&c->odom, c->params[PL_PARAM_ODOM_SCALE_PPM], c->params[PL_PARAM_ODOM_SLIP_PPM]);
+}
+
 uint8_t pl_core_set_param(pl_core *c, uint8_t id, int32_t value)
 {
     pl_param_info info;
@@ -226,6 +230,7 @@ uint8_t pl_core_set_param(pl_core *c, uint8_t id, int32_t value)
     if (value < info.min || value > info.max) return PL_ERROR_OUT_OF_RANGE;
     c->params[id] = value;
     if (id == PL_PARAM_WHEELBASE_UM) c->odom.wheelbase_mm = wheelbase_mm(c);
+    set_ground(c);
     return 0;
 }
 
@@ -251,6 +256,7 @@ static void advance_model(pl_core *c, uint32_t now_ms)
         c->wr = pl_wheel_step(c->wr, tr, 0.001f);
         c->model_d_mm += 0.5f * (c->wl + c->wr) * 0.001f;
         c->model_a_deg += (c->wr - c->wl) / wb * 0.001f * PL_RAD2DEG;
+        pl_odom_ground_step(&c->odom, c->wl, c->wr, 0.001f);
     }
 }
 
@@ -462,6 +468,8 @@ static bool send_query(pl_core *c, uint8_t kind)
     c->q_model_a_deg = c->model_a_deg;
     c->model_d_mm = 0;
     c->model_a_deg = 0;
+    pl_odom_ground_query(&c->odom);
+    if (c->oi_model == PL_OI_MODEL_CREATE1) pl_odom_c1_query(&c->odom, c->now_ms);
     if (is_motion_state(c->state)) pl_motion_query_sent(&c->motion, c->now_ms, motion_speed(c));
     return true;
 }
@@ -495,6 +503,7 @@ static void reply_failed(pl_core *c, uint8_t kind, uint8_t got)
              * counters still hold this interval; the next read will carry it. */
             c->model_d_mm += c->q_model_d_mm;
             c->model_a_deg += c->q_model_a_deg;
+            pl_odom_c1_query_lost(&c->odom);
             if (is_motion_state(c->state)) pl_motion_query_lost(&c->motion);
         } else {
             /* A garbled reply: the robot has cleared its counters, the interval's
@@ -592,7 +601,7 @@ static void reply_ok(pl_core *c, uint8_t kind)
         }
     } else if (c->query_odometry) {
         pl_odom_update_create1(&c->odom, s->distance_mm, s->angle_deg, c->q_model_d_mm,
-                               c->q_model_a_deg);
+                               c->q_model_a_deg, c->odom.q_ticks);
     } else {
         odom_ok = false; /* telemetry poll without 19/20 */
     }
@@ -975,12 +984,8 @@ void pl_core_step(pl_core *c, uint32_t now_ms)
     poll_oi(c);
 
     if (is_motion_state(c->state)) {
-        const pl_motion *m = &c->motion;
         float v_eff = motion_speed(c);
         float v;
-        if (c->oi_model == PL_OI_MODEL_CREATE1)
-            c->motion.model_scale = pl_scale_value(m->kind == PL_MOTION_TURN ? &c->odom.scale_a
-                                                                             : &c->odom.scale_d);
         bool was_running = c->motion.phase == PL_MOTION_RUN;
         v = pl_motion_step(&c->motion, now_ms, v_eff);
         /* A read right at the stop splits the odometry interval there: before it the
@@ -1050,6 +1055,7 @@ void pl_core_init(pl_core *c, const pl_core_config *cfg, uint32_t now_ms)
     pl_oi_parser_init(&c->parser);
     c->parser.last_rx_ms = now_ms;
     pl_odom_init(&c->odom, c->oi_model, wheelbase_mm(c));
+    set_ground(c);
     pl_motion_init(&c->motion);
     c->state = PL_FW_STATE_INIT;
     c->battery_low_armed = true;

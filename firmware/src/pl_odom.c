@@ -1,6 +1,8 @@
 /* pl_odom — accumulation and pose integration (see pl_odom.h). */
 #include "pl_odom.h"
 
+#include "pl_wheel.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -35,42 +37,13 @@ float pl_wrap_pi(float a)
     return a;
 }
 
-void pl_scale_init(pl_scale *s)
-{
-    s->sum_r = 0;
-    s->sum_m = 0;
-}
-
-void pl_scale_update(pl_scale *s, int16_t reading, float model)
-{
-    float m = fabsf(model), r = (float)(reading < 0 ? -reading : reading);
-    if (m < PL_SCALE_MIN_MODEL) return;
-    if ((reading > 0 && model < 0) || (reading < 0 && model > 0)) return;
-    s->sum_r += r + 0.5f;
-    s->sum_m += m;
-    if (s->sum_m > PL_SCALE_MEMORY) {
-        s->sum_r *= 0.5f;
-        s->sum_m *= 0.5f;
-    }
-}
-
-float pl_scale_value(const pl_scale *s)
-{
-    float k;
-    if (s->sum_m < PL_SCALE_MIN_SUM) return 1.0f;
-    k = s->sum_r / s->sum_m;
-    if (k < 0.8f) k = 0.8f; /* beyond this the model, not the scale, is wrong */
-    if (k > 1.2f) k = 1.2f;
-    return k;
-}
-
 void pl_odom_init(pl_odom *o, uint8_t model, float wheelbase_mm)
 {
     memset(o, 0, sizeof *o);
     o->model = model;
     o->wheelbase_mm = wheelbase_mm;
-    pl_scale_init(&o->scale_d);
-    pl_scale_init(&o->scale_a);
+    o->ground_scale = 1.0f;
+    o->q_factor = 1.0f;
 }
 
 void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad)
@@ -78,6 +51,36 @@ void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad)
     o->x_mm = x_mm;
     o->y_mm = y_mm;
     o->heading_rad = pl_wrap_pi(heading_rad);
+}
+
+void pl_odom_set_ground(pl_odom *o, int32_t scale_ppm, int32_t slip_ppm)
+{
+    float e = 200.0f - PL_WHEEL_SLIP_ONSET_MM_S;
+    o->ground_scale = (float)scale_ppm * 1e-6f;
+    o->slip_k = (float)slip_ppm * 1e-6f / (e * e);
+}
+
+static float slip_loss(const pl_odom *o, float v)
+{
+    float e = v - PL_WHEEL_SLIP_ONSET_MM_S;
+    return e > 0.0f ? v * o->slip_k * e * e : 0.0f;
+}
+
+void pl_odom_ground_step(pl_odom *o, float wl, float wr, float dt)
+{
+    wl = fabsf(wl);
+    wr = fabsf(wr);
+    o->wheel_acc += (wl + wr) * dt;
+    if (o->slip_k > 0.0f) o->loss_acc += (slip_loss(o, wl) + slip_loss(o, wr)) * dt;
+}
+
+void pl_odom_ground_query(pl_odom *o)
+{
+    float f = 1.0f;
+    if (o->wheel_acc > 0.0f) f -= o->loss_acc / o->wheel_acc;
+    o->q_factor = o->ground_scale * f;
+    o->wheel_acc = 0.0f;
+    o->loss_acc = 0.0f;
 }
 
 float pl_odom_fuse_truncated(int16_t reading, float model)
@@ -100,6 +103,39 @@ float pl_odom_fuse_truncated(int16_t reading, float model)
     return model;
 }
 
+static bool in_window(int16_t reading, float v)
+{
+    return pl_odom_fuse_truncated(reading, v) == v;
+}
+
+float pl_odom_fuse_ticks(int16_t reading, float model, float ticks)
+{
+    float n, u, lo, hi;
+    bool in_lo, in_hi;
+    if (ticks <= 0.0f) return pl_odom_fuse_truncated(reading, model);
+    n = floorf(ticks);
+    u = model / ticks; /* travel per tick */
+    lo = u * n;
+    hi = lo + u;
+    in_lo = n >= 1.0f && in_window(reading, lo);
+    in_hi = in_window(reading, hi);
+    if (in_lo && !in_hi) return lo;
+    if (in_hi && !in_lo) return hi;
+    return pl_odom_fuse_truncated(reading, model);
+}
+
+void pl_odom_c1_query(pl_odom *o, uint32_t now_ms)
+{
+    o->q_ticks = o->read_valid ? (float)(now_ms - o->read_ms) / (float)PL_ODOM_TICK_MS : 0.0f;
+    o->read_ms = now_ms;
+    o->read_valid = true;
+}
+
+void pl_odom_c1_query_lost(pl_odom *o)
+{
+    o->read_valid = false;
+}
+
 void pl_odom_integrate(pl_odom *o, float d_mm, float dth_rad)
 {
     /* Along an arc of length d turning by dth the chord is 2 (d/dth) sin(dth/2), pointing
@@ -114,6 +150,8 @@ void pl_odom_integrate(pl_odom *o, float d_mm, float dth_rad)
 
 static void apply(pl_odom *o, float d_mm, float a_rad)
 {
+    d_mm *= o->q_factor;
+    a_rad *= o->q_factor;
     o->last_d_mm = d_mm;
     o->last_a_rad = a_rad;
     pl_accum_add(&o->distance_mm, d_mm);
@@ -127,13 +165,11 @@ void pl_odom_credit(pl_odom *o, float d_mm, float a_rad)
 }
 
 void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
-                            float model_distance_mm, float model_angle_deg)
+                            float model_distance_mm, float model_angle_deg, float ticks)
 {
     float d, a;
-    d = pl_odom_fuse_truncated(distance_mm, model_distance_mm * pl_scale_value(&o->scale_d));
-    a = pl_odom_fuse_truncated(angle_deg, model_angle_deg * pl_scale_value(&o->scale_a));
-    pl_scale_update(&o->scale_d, distance_mm, model_distance_mm);
-    pl_scale_update(&o->scale_a, angle_deg, model_angle_deg);
+    d = pl_odom_fuse_ticks(distance_mm, model_distance_mm, ticks);
+    a = pl_odom_fuse_ticks(angle_deg, model_angle_deg, ticks);
     o->raw_distance_mm += distance_mm;
     o->raw_angle_deg += angle_deg;
     apply(o, d, a * (PL_PI / 180.0f) * (PL_ODOM_CREATE1_OI_WHEELBASE_MM / o->wheelbase_mm));

@@ -49,26 +49,21 @@ void pl_accum_add(pl_accum *a, float delta);
 float pl_accum_value(const pl_accum *a); /* for telemetry; loses precision past 2^24 */
 int32_t pl_accum_round(const pl_accum *a);
 
-/* Create 1 scale estimate: real distance per modelled mm (or degree), from the reads
- * themselves. Each read r of a modelled interval m lost a fraction in [0, 1) to
- * truncation, on average 0.5, so over many long reads k = sum(|r| + 0.5) / sum(|m|).
- * Only reads of at least PL_SCALE_MIN_MODEL units count (short ones are mostly
- * truncation); the sums are halved past PL_SCALE_MEMORY units, so the estimate follows
- * slow changes (battery, floor). It is 1 until PL_SCALE_MIN_SUM units have been seen. */
-#define PL_SCALE_MIN_MODEL 20.0f
-#define PL_SCALE_MIN_SUM 60.0f
-#define PL_SCALE_MEMORY 3000.0f
-typedef struct {
-    float sum_r, sum_m;
-} pl_scale;
-
-void pl_scale_init(pl_scale *s);
-void pl_scale_update(pl_scale *s, int16_t reading, float model);
-float pl_scale_value(const pl_scale *s);
+/* The Create refreshes its sensors every 15 ms: a reading covers a whole number of those
+ * ticks, not the time between the firmware's queries. */
+#define PL_ODOM_TICK_MS 15u
 
 typedef struct {
     uint8_t model;        /* PL_ODOM_CREATE1 / CREATE2 */
-    pl_scale scale_d, scale_a; /* Create 1 distance / angle model scale */
+    uint32_t read_ms;     /* Create 1: when the query of the last 19/20 read went out */
+    float q_ticks;        /* Create 1: sensor ticks covered by the outstanding query */
+    bool read_valid;
+    /* Ground calibration (params ODOM_SCALE_PPM, ODOM_SLIP_PPM): what the encoders cannot
+     * see. ground = wheel * scale * (1 - slip_k * max(0, |v| - PL_WHEEL_SLIP_ONSET)^2)
+     * per wheel, weighted over each read interval by the modelled wheel speeds. */
+    float ground_scale, slip_k;
+    float wheel_acc, loss_acc; /* since the last odometry query */
+    float q_factor;            /* ground per wheel mm over the outstanding query */
     float wheelbase_mm;   /* used for heading from wheel distances and the Create 1 model */
 
     /* Create 1: exact sums of what the robot reported. */
@@ -93,15 +88,37 @@ typedef struct {
 void pl_odom_init(pl_odom *o, uint8_t model, float wheelbase_mm);
 void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad);
 
+/* Ground calibration from the two params (1e6 = 1; slip in ppm at 200 mm/s). */
+void pl_odom_set_ground(pl_odom *o, int32_t scale_ppm, int32_t slip_ppm);
+/* The modelled wheel speeds over dt (called with the wheel model's steps). */
+void pl_odom_ground_step(pl_odom *o, float wl, float wr, float dt);
+/* An odometry query goes out: the interval it closes gets its ground factor. */
+void pl_odom_ground_query(pl_odom *o);
+
 /* The window rule for one truncated reading r and a model prediction m (same unit). */
 float pl_odom_fuse_truncated(int16_t reading, float model);
 
+/* The window rule with the Create's sensor tick: m is the model over `ticks` = (time
+ * between the two queries) / 15 ms, but the robot's reading covers floor(ticks) or
+ * floor(ticks) + 1 whole ticks (the latter with probability frac(ticks) when the query
+ * phase is random). Of the two candidates m * n / ticks, the ones inside the reading's
+ * window are consistent with it: one -> that one, both -> their expectation (= m),
+ * none -> m clamped into the window. Without this a 200 ms model (13.33 ticks) accepted
+ * inside the window of a 14-tick reading under-reads by 2/3 of a tick every time. */
+float pl_odom_fuse_ticks(int16_t reading, float model, float ticks);
+
 /* Create 1 reading (packets 19, 20) with the model prediction of the same interval
  * (mm along the centre, degrees CCW as the robot reports them), from the modelled wheel
- * speeds: the delta used is the scaled model clamped into the reading's window.
+ * speeds over `ticks` sensor ticks (see pl_odom_fuse_ticks; <= 0: plain window rule).
  * Updates totals and pose; any int16 is possible. */
 void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
-                            float model_distance_mm, float model_angle_deg);
+                            float model_distance_mm, float model_angle_deg, float ticks);
+/* A Create 1 odometry query goes out at now_ms: q_ticks = sensor ticks since the previous
+ * one (0 = unknown, after a start or a lost query); now_ms becomes the reference. */
+void pl_odom_c1_query(pl_odom *o, uint32_t now_ms);
+/* The query got no reply: the robot's counters still run from the previous reference,
+ * which is no longer known exactly, so the next read uses the plain window rule. */
+void pl_odom_c1_query_lost(pl_odom *o);
 
 /* Credit a modelled delta when a Create 1 reply was lost after the robot had already
  * cleared its counters (garbage reply): better than losing the interval. */

@@ -5,8 +5,11 @@
 
 float pl_wheel_effective_cmd(float cmd_mm_s, uint8_t oi_model)
 {
-    if (oi_model != 2u) return cmd_mm_s;
-    return roundf(cmd_mm_s / PL_WHEEL_STEP_CREATE2) * PL_WHEEL_STEP_CREATE2;
+    float v;
+    if (oi_model == 2u) cmd_mm_s = roundf(cmd_mm_s / PL_WHEEL_STEP_CREATE2) * PL_WHEEL_STEP_CREATE2;
+    v = fabsf(cmd_mm_s) - PL_WHEEL_DEFICIT_MM_S;
+    if (v <= 0.0f) return 0.0f;
+    return cmd_mm_s < 0.0f ? -v : v;
 }
 
 /* Called for both wheels every millisecond: keep one copy (flash on the AVR). */

@@ -26,8 +26,15 @@ extern "C" {
 #define PL_WHEEL_ACCEL_UP 350.0f   /* mm/s^2 */
 #define PL_WHEEL_ACCEL_DOWN 900.0f /* mm/s^2 */
 #define PL_WHEEL_STEP_CREATE2 28.5f
+/* The servo settles this far below a (nonzero) command: its steady-state P error. The
+ * encoders see it, so the odometry model must too, or it over-reads at low speed. */
+#define PL_WHEEL_DEFICIT_MM_S 0.0f
+/* Traction slip (the encoders do not see it) starts at this wheel speed; its size is the
+ * calibration param ODOM_SLIP_PPM (pl_odom). The simulator's slip_onset_mm_s. */
+#define PL_WHEEL_SLIP_ONSET_MM_S 160.0f
 
-/* The speed the robot really targets for a command (Create 2 quantisation). */
+/* The speed the wheel really settles at for a command (Create 2 quantisation, servo
+ * deficit). */
 float pl_wheel_effective_cmd(float cmd_mm_s, uint8_t oi_model);
 /* Advance a modelled wheel speed w toward cmd by dt seconds (dt <= 10 ms for accuracy). */
 float pl_wheel_step(float w, float cmd, float dt);

@@ -90,12 +90,24 @@ bool pl_param_info_get(uint8_t id, pl_param_info *out)
         out->min = PL_PARAM_ACCEL_MM_S2_MIN;
         out->max = PL_PARAM_ACCEL_MM_S2_MAX;
         return true;
+    case PL_PARAM_ODOM_SCALE_PPM:
+        out->id = id;
+        out->def = PL_PARAM_ODOM_SCALE_PPM_DEFAULT;
+        out->min = PL_PARAM_ODOM_SCALE_PPM_MIN;
+        out->max = PL_PARAM_ODOM_SCALE_PPM_MAX;
+        return true;
+    case PL_PARAM_ODOM_SLIP_PPM:
+        out->id = id;
+        out->def = PL_PARAM_ODOM_SLIP_PPM_DEFAULT;
+        out->min = PL_PARAM_ODOM_SLIP_PPM_MIN;
+        out->max = PL_PARAM_ODOM_SLIP_PPM_MAX;
+        return true;
     default:
         return false;
     }
 }
 
-static const uint8_t param_ids[PL_PARAM_COUNT + 1] PL_ROM = {PL_PARAM_POLL_PERIOD_MS, PL_PARAM_WATCHDOG_MS, PL_PARAM_CLIFF_THRESHOLD, PL_PARAM_DOCK_SPEED_MM_S, PL_PARAM_BATTERY_LOW_PCT, PL_PARAM_WHEELBASE_UM, PL_PARAM_SPEED_CAP_MM_S, PL_PARAM_DOCK_TIMEOUT_MS, PL_PARAM_DOCK_MAX_MM, PL_PARAM_DOCK_POLL_MS, PL_PARAM_UNDOCK_MM, PL_PARAM_ACCEL_MM_S2, 0};
+static const uint8_t param_ids[PL_PARAM_COUNT + 1] PL_ROM = {PL_PARAM_POLL_PERIOD_MS, PL_PARAM_WATCHDOG_MS, PL_PARAM_CLIFF_THRESHOLD, PL_PARAM_DOCK_SPEED_MM_S, PL_PARAM_BATTERY_LOW_PCT, PL_PARAM_WHEELBASE_UM, PL_PARAM_SPEED_CAP_MM_S, PL_PARAM_DOCK_TIMEOUT_MS, PL_PARAM_DOCK_MAX_MM, PL_PARAM_DOCK_POLL_MS, PL_PARAM_UNDOCK_MM, PL_PARAM_ACCEL_MM_S2, PL_PARAM_ODOM_SCALE_PPM, PL_PARAM_ODOM_SLIP_PPM, 0};
 
 uint8_t pl_param_id_at(uint8_t index)
 {

@@ -76,7 +76,7 @@ class ClassicExecutor(Executor):
     def _rotating(self) -> bool:
         for a in self.agents.values():
             c = a.follower
-            if isinstance(c, ClassicController) and c.rotating and not c.done:
+            if isinstance(c, ClassicController) and c.rotating and not c.done and not a.held:
                 return True
         return False
 
@@ -88,8 +88,8 @@ class ClassicExecutor(Executor):
         c = agent.follower
         if c.done:
             return True
-        passed = agent.corner_wps[c.index - 1] if c.index > 0 else 0
-        return passed >= k
+        k = min(k, len(a.waypoint_s) - 1)
+        return getattr(agent, "classic_s", 0.0) >= a.waypoint_s[k] - self.cfg.reached_tol_mm
 
     def _can_start(self, agent: Agent, a: Action, now: float) -> str:
         why = ""
@@ -126,6 +126,7 @@ class ClassicExecutor(Executor):
             final = st.approach.theta
         agent.follower = ClassicController(pts, final, phys.limiter, self.plant.limits.speed_mm_s)
         agent.corner_wps = wps
+        agent.classic_s = 0.0
         self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
                            agv=phys.name, role=agent.role, station=a.station, strategy="classic")
 
@@ -137,15 +138,25 @@ class ClassicExecutor(Executor):
             phys.halt(now)
             return
         # The seed synchronised its groups of moves; here the same role is played by the
-        # dependency graph, at the granularity of the corner points: do not head for a
-        # corner beyond a waypoint that may not be left yet.
+        # dependency graph: a translation stops short of a waypoint that may not be left yet
+        # (turning on the spot is always allowed).
+        agent.classic_s = max(agent.classic_s, a.path.nearest_s(pose, agent.classic_s))
         unmet = self._unmet(a)
-        if unmet and not c.done:
+        if unmet and not c.done and c.phase == "translate":
             j = min(d.waypoint for d in unmet)
-            if agent.corner_wps[min(c.index, len(agent.corner_wps) - 1)] > j:
-                phys.halt(now)
-                agent.held = True
-                return
+            i = min(c.index, len(agent.corner_wps) - 1)
+            if agent.corner_wps[i] > j:
+                wp = a.path.sample(a.waypoint_t[j]).pose
+                prev = c.waypoints[i - 1] if i > 0 else (a.path.start[0], a.path.start[1])
+                tgt = c.waypoints[i]
+                dx, dy = tgt[0] - prev[0], tgt[1] - prev[1]
+                L = math.hypot(dx, dy) or 1.0
+                along_robot = ((pose[0] - prev[0]) * dx + (pose[1] - prev[1]) * dy) / L
+                along_hold = ((wp[0] - prev[0]) * dx + (wp[1] - prev[1]) * dy) / L
+                if along_robot >= along_hold - 40.0:
+                    phys.halt(now)
+                    agent.held = True
+                    return
         # Plant-wide pause: a translating AGV stands still while any AGV rotates.
         if not c.rotating and self._rotating():
             phys.halt(now)
@@ -153,6 +164,7 @@ class ClassicExecutor(Executor):
             return
         agent.held = False
         left, right = c.step(now, pose)
+        agent.classic_s = max(getattr(agent, "classic_s", 0.0), a.path.nearest_s(pose, getattr(agent, "classic_s", 0.0)))
         phys.drive(now, left, right)
         if c.done:
             phys.halt(now)

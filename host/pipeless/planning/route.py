@@ -5,21 +5,30 @@ Method: prioritized planning with safe-interval path planning (SIPP) in continuo
 on one global time grid (travel.DT).
 * The schedule fixes everything but the transits: where each AGV is docked, docking,
   undocking or parked, and when.  Those fixed parts are known for every AGV up front.
-* Transits are planned one at a time in order of their scheduled start (priority).  A
-  transit's geometric path comes from the roadmap (A*, shortcut, straight lane entry),
-  around AGVs that stand still for the whole window.  Its *timing* is found by SIPP over
-  stop points along that path (piece ends and points every STOP_MM on long lines): from a
-  stop, the AGV may wait while the stop is safe and then drive to any later stop on the
-  same straight (one ramp profile) or through one turn in place.  Each candidate is
-  checked on the grid against every other AGV's known positions: fixed parts, already
-  planned transits and — for not-yet-planned transits — its origin for `clear_s`.
-* Separation on the grid: |p - q| ≥ footprint + margin + (both AGVs' per-step motion), so
-  the segments swept between two grid times are never closer than footprint + margin.
+  AGVs the schedule does not use stand still at their start poses.
+* Transits are planned one at a time.  Priority: by scheduled start, except that a
+  transit into a station comes after the transit that leaves it (hand-over, relaxed along
+  chains).  A transit not planned yet is assumed to follow its *nominal* trajectory (leave
+  at once, wait half-way, arrive at the end of its window).
+* A transit's geometric path comes from the roadmap (A*, shortcut, straight lane entry),
+  around AGVs that stand still for STAND_S or more in the window.  Its *timing* is found by
+  SIPP over stop points along that path (piece ends and points every STOP_MM): from a
+  stop, the AGV may wait while the stop is safe and then drive to a later stop on the same
+  straight (one ramp profile) or through one turn in place.  Turning takes time (turn-rate
+  and angular-acceleration limited); the 2015 plant-wide pause is gone.
+* If no timing exists: let an overlapping lower-priority transit go first (priority swap),
+  then ignore the nominal guesses, then detour around every place other AGVs visit, then
+  ignore standing AGVs.  What still fails is reported in Routes.failures (and
+  plan.make_plan re-schedules with more room).
+* Separation on the grid: |p - q| ≥ footprint + margin + 2·(both AGVs' per-step motion),
+  so that points the AGVs hold at the same time are never closer than footprint + margin.
   That is what makes the dependency graph below delay-robust.
 Dependency graph: every AGV's whole timeline as a chain of grid positions (equal
-consecutive positions merged).  For every pair of swept segments of two AGVs closer than
-footprint + margin, which by construction never overlap in time, the later one may not
-start before the earlier one is finished.  Transitively implied edges are dropped.
+consecutive positions merged).  An AGV holds chain point i from leaving point i-1 until
+reaching point i+1; for every pair of conflicting holds of two AGVs (closer than
+footprint + margin + step lengths), which by construction never overlap in plan time, the
+later AGV may not leave the point before its hold until the earlier has moved on.
+Transitively implied edges are dropped.
 """
 
 from __future__ import annotations
@@ -31,11 +40,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .motion import Piece, Ramp, line, wrap
+from .motion import Piece, line, wrap
 from .plant import Plant, Pose
 from .roadmap import NoPath, place_pose
 from .schedule import Schedule
-from .travel import DT, TravelModel, dock_s, param, ticks, transit_pieces
+from .travel import DT, TravelModel, param, ticks, transit_pieces
 
 STOP_MM = 250.0
 MAX_EXPANSIONS = 400  # SIPP states per search before giving up
@@ -190,11 +199,6 @@ class _Move:
 
     def __post_init__(self):
         self.step = _steps(self.rel[:, 0], self.rel[:, 1])
-
-
-def _sample(piece_fn, dur: float) -> np.ndarray:
-    n = max(1, int(math.ceil(dur / DT - 1e-9)))
-    return np.array([piece_fn(min(r * DT, dur)) for r in range(n + 1)])
 
 
 def _moves(pieces: list[Piece], plant: Plant):
@@ -447,7 +451,7 @@ def route(sched: Schedule, plant: Plant, tm: TravelModel | None = None) -> Route
                         ok = True
                         break
         if not ok:
-            ok = plan(a, seg, ("firm", "free"))
+            ok = plan(a, seg, ("firm", "detour", "free"))
         ms = (time.perf_counter() - t0) * 1000
         total_ms += ms
         group_ms[gidx[id(seg)]] += ms
@@ -585,10 +589,19 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
     # 1: around everything known, including the nominal moves of later transits;
     # 2: only around what is firm (later transits will plan around this one);
     # 3: the same on the path that ignores standing AGVs.
-    table = {"all": (True, ox), "firm": (True, ox_firm), "free": (False, ox_firm)}
-    for use_blockers, oxx in (table[m] for m in modes):
+    table = {"all": ("stand", ox), "firm": ("stand", ox_firm), "free": ("none", ox_firm), "detour": ("every", ox_firm)}
+    for kind, oxx in (table[m] for m in modes):
+        if kind == "every":
+            # Around every place another AGV is at (sampled each second) in the window.
+            blk = list(blockers)
+            for n in range(len(others)):
+                for k in range(0, k1 - k0 + 1, 10):
+                    if np.isfinite(ox_firm[n, k]):
+                        blk.append((float(ox[n, k]), float(oy[n, k]), sep + 45.0))
+        else:
+            blk = blockers if kind == "stand" else ()
         try:
-            pieces, stops, moves = _path_moves(plant, tm, seg.a, seg.b, blockers if use_blockers else ())
+            pieces, stops, moves = _path_moves(plant, tm, seg.a, seg.b, blk)
         except NoPath:
             continue
         if not pieces:

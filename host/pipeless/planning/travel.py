@@ -10,7 +10,6 @@ the router has room to wait for other AGVs without delaying the schedule.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 from .motion import Piece, line, pieces_duration, polyline_pieces
 from .plant import Plant

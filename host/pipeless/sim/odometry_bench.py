@@ -218,9 +218,11 @@ class BenchConfig:
     firmware: str = "sil"
     params: CreateParams = field(default_factory=lambda: create_params_for("create1"))
     radio: RadioParams = field(default_factory=lambda: BENCH_RADIO)
-    # firmware-stop runs on a robot calibrated as a user would do it (calibrate_wheelbase);
-    # None = uncalibrated (the firmware's default WHEELBASE_UM).
+    # firmware-stop runs on a robot calibrated as a user would do it (calibrate_ground,
+    # calibrate_wheelbase); None = uncalibrated (the firmware's default).
     wheelbase_um: int | None = None
+    odom_scale_ppm: int | None = None
+    odom_slip_ppm: int | None = None
 
 
 def _sim(cfg: BenchConfig, *key) -> SimPlant:
@@ -233,19 +235,72 @@ def _start(cfg: BenchConfig, i: int, *key) -> tuple[SimPlant, BenchHost]:
     sim = _sim(cfg, *key, i)
     host = BenchHost(sim)
     host.ready()
-    if cfg.wheelbase_um is not None and "firmware-stop" in key:
-        _set_wheelbase(host, cfg.wheelbase_um)
+    if "firmware-stop" in key or "calibration" in key:
+        _apply_calibration(host, cfg)
     # Spread the starts evenly over three polls: 3 x 200 ms = 40 of the Create's 15 ms
     # sensor ticks, the period after which poll and tick timing repeat.
     host.idle_for(3 * POLL_S * (i + 0.5) / cfg.runs)
     return sim, host
 
 
-def _set_wheelbase(host: BenchHost, um: int) -> None:
-    pid = enum_value("param", "WHEELBASE_UM")
+def _set_param(host: BenchHost, name: str, value: int) -> None:
+    pid = enum_value("param", name)
     host.params.pop(pid, None)
-    host.send("SET_PARAM", param=pid, value=int(um))
-    host.wait(lambda: host.params.get(pid) == int(um), 2.0, f"PARAM WHEELBASE_UM = {um}")
+    host.send("SET_PARAM", param=pid, value=int(value))
+    host.wait(lambda: host.params.get(pid) == int(value), 2.0, f"PARAM {name} = {value}")
+
+
+def _apply_calibration(host: BenchHost, cfg: BenchConfig) -> None:
+    for name, value in (("ODOM_SCALE_PPM", cfg.odom_scale_ppm), ("ODOM_SLIP_PPM", cfg.odom_slip_ppm),
+                        ("WHEELBASE_UM", cfg.wheelbase_um)):
+        if value is not None:
+            _set_param(host, name, value)
+
+
+# Ground calibration runs (calibrate_ground): a straight DRIVE, long enough that the
+# speed-up and the stop are a small part of it.
+CAL_SLOW_MM_S, CAL_FAST_MM_S, CAL_DRIVE_S = 50, 200, 10.0
+
+
+def drive_run(cfg: BenchConfig, speed: int, seconds: float, tag: str) -> tuple[float, float]:
+    """One open-loop straight DRIVE at `speed` for `seconds` on the calibrated robot
+    (cfg's calibration params); returns (real distance, the firmware's odometry distance)
+    once the robot stands, both in mm."""
+    sim, h = _start(cfg, 0, "calibration", tag, speed)
+    try:
+        b = h.robot.body
+        x0, y0 = b.x, b.y
+        d0 = h.telemetry["distance_mm"]
+        t_end = sim.now + seconds
+        h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
+        while sim.now < t_end:
+            if h.step():
+                h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
+        h.send("STOP")
+        h.settle()
+        n = h.tel_count
+        h.wait(lambda: h.tel_count >= n + 2, 2.0, "TELEMETRY after the stop")
+        return math.hypot(b.x - x0, b.y - y0), abs(h.telemetry["distance_mm"] - d0)
+    finally:
+        sim.close()
+
+
+def calibrate_ground(cfg: BenchConfig) -> tuple[int, int]:
+    """(ODOM_SCALE_PPM, ODOM_SLIP_PPM) from two measured straight drives, as in a lab.
+
+    The wheel encoders cannot see how far the ground really moved per wheel turn (rolling
+    radius) nor the traction slip at speed. First a slow drive (50 mm/s for 10 s, below
+    the slip onset): scale = real / odometry. Then, with that scale set, a fast one (200
+    mm/s for 10 s): slip = 1 - real / odometry. The fast drive's speed-up and stop are
+    slower than 200 mm/s, so its slip is a few per cent low (the firmware weights the
+    slip by the modelled wheel speed; the law is pl_wheel.h's).
+    """
+    base = replace(cfg, odom_scale_ppm=None, odom_slip_ppm=None, wheelbase_um=None)
+    real, odo = drive_run(base, CAL_SLOW_MM_S, CAL_DRIVE_S, "scale")
+    scale = int(round(1e6 * real / odo))
+    real, odo = drive_run(replace(base, odom_scale_ppm=scale), CAL_FAST_MM_S, CAL_DRIVE_S, "slip")
+    slip = max(0, int(round(1e6 * (1.0 - real / odo))))
+    return scale, slip
 
 
 def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
@@ -257,7 +312,7 @@ def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
     when the firmware believed 360 needs WHEELBASE_UM * 360 / theta.
     """
     base = replace(cfg, wheelbase_um=None)
-    theta = turn_run(base, speed, "calibration", 0)
+    theta = turn_run(base, speed, "calibration", 0)   # with cfg's ground calibration
     default = int(create_params_for("create1").wheelbase_mm * 1000)
     return int(round(default * TURN_DEG / theta))
 
@@ -372,9 +427,16 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
     out: dict = {"linear": [], "angular": [], "profile": [],
                  "runs": cfg.runs, "seed": cfg.seed, "firmware": cfg.firmware}
     if calibrate and "firmware-stop" in methods:
+        scale, slip = calibrate_ground(cfg)
+        tick("calibration drives")
+        tick("calibration drives")
+        cfg = replace(cfg, odom_scale_ppm=scale, odom_slip_ppm=slip)
         cfg = replace(cfg, wheelbase_um=calibrate_wheelbase(cfg))
         tick("calibration turn")
     out["firmware_stop_wheelbase_um"] = cfg.wheelbase_um
+    out["firmware_stop_calibration"] = {"WHEELBASE_UM": cfg.wheelbase_um,
+                                        "ODOM_SCALE_PPM": cfg.odom_scale_ppm,
+                                        "ODOM_SLIP_PPM": cfg.odom_slip_ppm}
     for method in methods:
         for speed in SEED_LINEAR:
             samples = []
@@ -415,5 +477,5 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
 
 
 def total_runs(cfg: BenchConfig, methods=METHODS, profiles: bool = True, calibrate: bool = True) -> int:
-    cal = 1 if calibrate and "firmware-stop" in methods else 0
+    cal = 3 if calibrate and "firmware-stop" in methods else 0
     return cal + cfg.runs * (len(methods) * (len(SEED_LINEAR) + len(SEED_ANGULAR)) + (8 if profiles else 0))

@@ -19,7 +19,7 @@ from .params import create_params_for
 
 # The wheel-servo dynamics (tau_s, accel_up/down) are not fitted: the firmware's wheel
 # model (firmware/src/pl_wheel.h) uses the same values.
-FITTED = ("radio_latency_s", "servo_deficit_mm_s", "ground_scale", "ground_scale_reverse",
+FITTED = ("radio_latency_s", "ground_scale", "ground_scale_reverse",
           "slip_onset_mm_s", "slip_k", "wheelbase_ratio")
 STEPS = {"radio_latency_s": 0.015, "servo_deficit_mm_s": 0.4, "ground_scale": 0.004, "ground_scale_reverse": 0.006, "slip_onset_mm_s": 20.0,
          "slip_k": 4e-6, "wheelbase_ratio": 0.01, "accel_down_mm_s2": 300.0, "tau_s": 0.02}
@@ -100,8 +100,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--firmware", default="sil")
+    ap.add_argument("--start", action="append", default=[], metavar="NAME=VALUE",
+                    help="start value of a fitted parameter instead of the current default")
     a = ap.parse_args(argv)
-    best, errs = fit(current_values(), a.runs, a.seed, a.firmware, a.rounds)
+    start = current_values()
+    for item in a.start:
+        name, _, value = item.partition("=")
+        if name not in FITTED:
+            ap.error(f"--start: unknown parameter {name!r} (fitted: {', '.join(FITTED)})")
+        start[name] = float(value)
+    best, errs = fit(start, a.runs, a.seed, a.firmware, a.rounds)
     target = seed_errors()
     for name in FITTED:
         print(f"{name} = {best[name]!r}")

@@ -49,7 +49,7 @@ class CreateParams:
     # Create 2 quantises commanded wheel speeds to steps of about 28.5 mm/s.
     speed_step_mm_s: float = 0.0
     # The servo settles this much below the commanded wheel speed (P-control error).
-    servo_deficit_mm_s: float = 1.25         # fitted
+    servo_deficit_mm_s: float = 0.0          # not fitted (firmware pl_wheel.h uses it)
     # Odometry/ground mismatch (fitted to Tables 1-2, see odometry_bench):
     #  ground travel of a wheel = encoder travel * ground_scale
     #      * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)   (traction slip at speed)

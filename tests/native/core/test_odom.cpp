@@ -85,7 +85,7 @@ TEST(OdomTruncation, FastReadsAtLowSpeedRawZeroFusedRight)
     for (int i = 0; i < 200; i++) { // 3 s of 15 ms reads at 50 mm/s
         double d = 50.0 * 0.015;
         truth += d;
-        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)d, 0.0f);
+        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)d, 0.0f, 0.0f);
     }
     EXPECT_EQ(o.raw_distance_mm, 0);
     EXPECT_NEAR(pl_accum_value(&o.distance_mm), truth, 0.5);
@@ -101,7 +101,7 @@ TEST(OdomTruncation, ModelErrorIsBoundedByTheReading)
     for (int i = 0; i < 25; i++) {
         double d = 40.3;
         truth += d;
-        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)(d * 1.1), 0.0f);
+        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)(d * 1.1), 0.0f, 0.0f);
     }
     EXPECT_EQ(o.raw_distance_mm, 25 * 40);
     EXPECT_LE(std::fabs(pl_accum_value(&o.distance_mm) - truth), 25 * 1.0);
@@ -112,7 +112,7 @@ TEST(OdomTruncation, RawSumsKeepEveryDeltaIncludingNegative)
 {
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE1, 258.0f);
-    for (int i = 0; i < 1000; i++) pl_odom_update_create1(&o, 30000, -300, 30000.3f, -300.4f);
+    for (int i = 0; i < 1000; i++) pl_odom_update_create1(&o, 30000, -300, 30000.3f, -300.4f, 0.0f);
     EXPECT_EQ(o.raw_distance_mm, 30000000);
     EXPECT_EQ(o.raw_angle_deg, -300000);
     // The fused total stays within one unit per read above the raw sum.
@@ -170,4 +170,69 @@ TEST(OdomInLoop, Create2BackwardAcrossWrap)
     EXPECT_NEAR(t.distance_mm, rig.bot.travelled, 1.0);
     EXPECT_LT(rig.bot.cnt_l, 0); // really wrapped
     EXPECT_NEAR(t.x_mm, rig.bot.x, 1.5);
+}
+
+// The Create's 15 ms sensor tick: a reading covers 13 or 14 whole ticks when the firmware
+// queries every 200 ms (13.33 ticks). At 0.9993 deg per tick (a 150 mm/s spin) the 14-tick
+// reading is 13 and its truth 13.99, while the 200 ms model is 13.32.
+TEST(OdomTicks, PicksTheTickCountTheReadingAllows)
+{
+    const float ticks = 200.0f / 15.0f, per_tick = 0.9993f, model = per_tick * ticks;
+    EXPECT_NEAR(pl_odom_fuse_ticks(13, model, ticks), 14 * per_tick, 1e-3); // 14 ticks
+    EXPECT_NEAR(pl_odom_fuse_ticks(12, model, ticks), 13 * per_tick, 1e-3); // 13 ticks
+    // The plain window rule accepts the 200 ms model inside the 14-tick window: low.
+    EXPECT_NEAR(pl_odom_fuse_truncated(13, model), model, 1e-6);
+    // Both tick counts fit the window (slow): their expectation, the model itself.
+    EXPECT_NEAR(pl_odom_fuse_ticks(4, 4.44f, ticks), 4.44f, 1e-5);
+    // Neither fits (the model is off): the window rule.
+    EXPECT_NEAR(pl_odom_fuse_ticks(20, model, ticks), 20.0f, 1e-5);
+    EXPECT_NEAR(pl_odom_fuse_ticks(-13, -model, ticks), -14 * per_tick, 1e-3);
+    EXPECT_NEAR(pl_odom_fuse_ticks(5, 5.5f, 0.0f), 5.5f, 1e-6); // unknown interval
+}
+
+// Many 200 ms reads at random phase against the Create's tick grid: the tick-aware
+// fusion's total stays unbiased at every speed; the 200 ms window rule does not.
+TEST(OdomTicks, RandomPhaseReadsAreUnbiased)
+{
+    uint32_t seed = 12345;
+    auto rnd = [&seed]() { seed = seed * 1103515245u + 12345u; return (seed >> 8) / 16777216.0; };
+    for (double per_tick : {0.333, 0.75, 0.9993, 1.333, 3.0}) {
+        double t_query = rnd() * 0.015, truth = 0, fused = 0, plain = 0;
+        double last_tick_total = std::floor(t_query / 0.015) * per_tick;
+        for (int i = 0; i < 300; i++) {
+            double t_next = t_query + 0.2;
+            double tick_total = std::floor(t_next / 0.015) * per_tick;
+            double d = tick_total - last_tick_total; // what the robot accumulated
+            int16_t r = (int16_t)std::trunc(d);
+            float model = (float)(per_tick * 0.2 / 0.015);
+            truth += d;
+            fused += pl_odom_fuse_ticks(r, model, 0.2f / 0.015f);
+            plain += pl_odom_fuse_truncated(r, model);
+            last_tick_total = tick_total;
+            t_query = t_next;
+        }
+        EXPECT_NEAR(fused, truth, 300 * 0.05) << "per tick " << per_tick;
+        if (per_tick == 0.9993) EXPECT_LT(plain, truth - 300 * 0.15); // the old bias
+    }
+}
+
+TEST(OdomGround, ScaleAndSlipCalibrationApplyToEveryRead)
+{
+    pl_odom o;
+    pl_odom_init(&o, PL_ODOM_CREATE1, 258.0f);
+    pl_odom_set_ground(&o, 980000, 50000); // 2 % short wheel travel, 5 % slip at 200 mm/s
+    for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, 200.0f, 200.0f, 0.001f);
+    pl_odom_ground_query(&o);
+    EXPECT_NEAR(o.q_factor, 0.98 * 0.95, 1e-4);
+    pl_odom_update_create1(&o, 40, 0, 40.5f, 0.0f, 0.0f);
+    EXPECT_NEAR(pl_accum_value(&o.distance_mm), 40.5 * 0.98 * 0.95, 1e-3);
+    // Below the slip onset only the scale acts; a turn's angle is scaled the same way.
+    for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, -100.0f, 100.0f, 0.001f);
+    pl_odom_ground_query(&o);
+    EXPECT_NEAR(o.q_factor, 0.98, 1e-5);
+    // Default params: nothing changes.
+    pl_odom_set_ground(&o, 1000000, 0);
+    for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, 200.0f, 200.0f, 0.001f);
+    pl_odom_ground_query(&o);
+    EXPECT_FLOAT_EQ(o.q_factor, 1.0f);
 }
