@@ -105,6 +105,7 @@ enums:
     12: {name: ACCEL_MM_S2, default: 200, min: 10, max: 2000, doc: "default acceleration limit"}
     13: {name: ODOM_SCALE_PPM, default: 1000000, min: 800000, max: 1200000, doc: "ground mm per wheel (encoder) mm, parts per million; calibrate with one slow measured move"}
     14: {name: ODOM_SLIP_PPM, default: 0, min: 0, max: 200000, doc: "traction slip at 200 mm/s wheel speed, ppm of the distance; grows as (v - onset)^2 above the firmware's onset (pl_wheel.h); calibrate with one fast measured move"}
+    15: {name: ODOM_REVERSE_PPM, default: 1000000, min: 800000, max: 1200000, doc: "extra ground factor of a wheel turning backwards, ppm; calibrate with one slow measured backward move"}
 
 messages:
   - name: HELLO

@@ -220,7 +220,8 @@ static float wheelbase_mm(const pl_core *c)
 
 static void set_ground(pl_core *c)
 {
-    pl_odom_set_ground(&c->odom, c->params[PL_PARAM_ODOM_SCALE_PPM], c->params[PL_PARAM_ODOM_SLIP_PPM]);
+    pl_odom_set_ground(&c->odom, c->params[PL_PARAM_ODOM_SCALE_PPM],
+                       c->params[PL_PARAM_ODOM_REVERSE_PPM], c->params[PL_PARAM_ODOM_SLIP_PPM]);
 }
 
 uint8_t pl_core_set_param(pl_core *c, uint8_t id, int32_t value)
@@ -986,6 +987,8 @@ void pl_core_step(pl_core *c, uint32_t now_ms)
     if (is_motion_state(c->state)) {
         float v_eff = motion_speed(c);
         float v;
+        /* Predictions from the wheel model are wheel mm; progress is ground mm. */
+        c->motion.model_scale = pl_odom_ground_factor(&c->odom, c->wl, c->wr);
         bool was_running = c->motion.phase == PL_MOTION_RUN;
         v = pl_motion_step(&c->motion, now_ms, v_eff);
         /* A read right at the stop splits the odometry interval there: before it the

@@ -43,6 +43,7 @@ void pl_odom_init(pl_odom *o, uint8_t model, float wheelbase_mm)
     o->model = model;
     o->wheelbase_mm = wheelbase_mm;
     o->ground_scale = 1.0f;
+    o->ground_reverse = 1.0f;
     o->q_factor = 1.0f;
 }
 
@@ -53,34 +54,43 @@ void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad)
     o->heading_rad = pl_wrap_pi(heading_rad);
 }
 
-void pl_odom_set_ground(pl_odom *o, int32_t scale_ppm, int32_t slip_ppm)
+void pl_odom_set_ground(pl_odom *o, int32_t scale_ppm, int32_t reverse_ppm, int32_t slip_ppm)
 {
     float e = 200.0f - PL_WHEEL_SLIP_ONSET_MM_S;
     o->ground_scale = (float)scale_ppm * 1e-6f;
+    o->ground_reverse = (float)reverse_ppm * 1e-6f;
     o->slip_k = (float)slip_ppm * 1e-6f / (e * e);
 }
 
-static float slip_loss(const pl_odom *o, float v)
+/* Ground travel rate of one wheel turning at w (relative to the scale). */
+static float ground_rate(const pl_odom *o, float w)
 {
-    float e = v - PL_WHEEL_SLIP_ONSET_MM_S;
-    return e > 0.0f ? v * o->slip_k * e * e : 0.0f;
+    float v = fabsf(w), e = v - PL_WHEEL_SLIP_ONSET_MM_S, g = v;
+    if (w < 0.0f) g *= o->ground_reverse;
+    if (e > 0.0f) g -= g * o->slip_k * e * e;
+    return g;
+}
+
+float pl_odom_ground_factor(const pl_odom *o, float wl, float wr)
+{
+    float w = fabsf(wl) + fabsf(wr);
+    if (w <= 0.0f) return o->ground_scale;
+    return o->ground_scale * (ground_rate(o, wl) + ground_rate(o, wr)) / w;
 }
 
 void pl_odom_ground_step(pl_odom *o, float wl, float wr, float dt)
 {
-    wl = fabsf(wl);
-    wr = fabsf(wr);
-    o->wheel_acc += (wl + wr) * dt;
-    if (o->slip_k > 0.0f) o->loss_acc += (slip_loss(o, wl) + slip_loss(o, wr)) * dt;
+    o->wheel_acc += (fabsf(wl) + fabsf(wr)) * dt;
+    o->ground_acc += (ground_rate(o, wl) + ground_rate(o, wr)) * dt;
 }
 
 void pl_odom_ground_query(pl_odom *o)
 {
     float f = 1.0f;
-    if (o->wheel_acc > 0.0f) f -= o->loss_acc / o->wheel_acc;
+    if (o->wheel_acc > 0.0f) f = o->ground_acc / o->wheel_acc;
     o->q_factor = o->ground_scale * f;
     o->wheel_acc = 0.0f;
-    o->loss_acc = 0.0f;
+    o->ground_acc = 0.0f;
 }
 
 float pl_odom_fuse_truncated(int16_t reading, float model)
@@ -103,24 +113,25 @@ float pl_odom_fuse_truncated(int16_t reading, float model)
     return model;
 }
 
-static bool in_window(int16_t reading, float v)
+/* How far v lies outside the reading's window (0 inside). */
+static float off_window(int16_t reading, float v)
 {
-    return pl_odom_fuse_truncated(reading, v) == v;
+    return fabsf(pl_odom_fuse_truncated(reading, v) - v);
 }
 
 float pl_odom_fuse_ticks(int16_t reading, float model, float ticks)
 {
-    float n, u, lo, hi;
-    bool in_lo, in_hi;
+    float n, u, lo, hi, off_lo, off_hi;
     if (ticks <= 0.0f) return pl_odom_fuse_truncated(reading, model);
     n = floorf(ticks);
     u = model / ticks; /* travel per tick */
     lo = u * n;
     hi = lo + u;
-    in_lo = n >= 1.0f && in_window(reading, lo);
-    in_hi = in_window(reading, hi);
-    if (in_lo && !in_hi) return lo;
-    if (in_hi && !in_lo) return hi;
+    off_lo = n >= 1.0f ? off_window(reading, lo) : 1e9f;
+    off_hi = off_window(reading, hi);
+    /* Both consistent: their expectation, the model. Otherwise the tick count nearer to
+     * the reading (encoder counts and speed changes put the truth a little off either). */
+    if (off_lo > 1e-3f || off_hi > 1e-3f) model = off_lo < off_hi ? lo : hi;
     return pl_odom_fuse_truncated(reading, model);
 }
 

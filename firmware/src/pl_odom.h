@@ -59,10 +59,11 @@ typedef struct {
     float q_ticks;        /* Create 1: sensor ticks covered by the outstanding query */
     bool read_valid;
     /* Ground calibration (params ODOM_SCALE_PPM, ODOM_SLIP_PPM): what the encoders cannot
-     * see. ground = wheel * scale * (1 - slip_k * max(0, |v| - PL_WHEEL_SLIP_ONSET)^2)
+     * see. ground = wheel * scale * (reverse if v < 0)
+     *                * (1 - slip_k * max(0, |v| - PL_WHEEL_SLIP_ONSET)^2)
      * per wheel, weighted over each read interval by the modelled wheel speeds. */
-    float ground_scale, slip_k;
-    float wheel_acc, loss_acc; /* since the last odometry query */
+    float ground_scale, ground_reverse, slip_k;
+    float wheel_acc, ground_acc; /* since the last odometry query */
     float q_factor;            /* ground per wheel mm over the outstanding query */
     float wheelbase_mm;   /* used for heading from wheel distances and the Create 1 model */
 
@@ -88,10 +89,13 @@ typedef struct {
 void pl_odom_init(pl_odom *o, uint8_t model, float wheelbase_mm);
 void pl_odom_set_pose(pl_odom *o, float x_mm, float y_mm, float heading_rad);
 
-/* Ground calibration from the two params (1e6 = 1; slip in ppm at 200 mm/s). */
-void pl_odom_set_ground(pl_odom *o, int32_t scale_ppm, int32_t slip_ppm);
+/* Ground calibration from the params (1e6 = 1; slip in ppm at 200 mm/s). */
+void pl_odom_set_ground(pl_odom *o, int32_t scale_ppm, int32_t reverse_ppm, int32_t slip_ppm);
 /* The modelled wheel speeds over dt (called with the wheel model's steps). */
 void pl_odom_ground_step(pl_odom *o, float wl, float wr, float dt);
+/* Ground mm per wheel mm at these (modelled) wheel speeds: the calibrated scale of a
+ * prediction from the wheel model (pl_motion's model_scale). */
+float pl_odom_ground_factor(const pl_odom *o, float wl, float wr);
 /* An odometry query goes out: the interval it closes gets its ground factor. */
 void pl_odom_ground_query(pl_odom *o);
 

@@ -31,7 +31,7 @@ extern "C" {
 #define PL_WHEEL_DEFICIT_MM_S 0.0f
 /* Traction slip (the encoders do not see it) starts at this wheel speed; its size is the
  * calibration param ODOM_SLIP_PPM (pl_odom). The simulator's slip_onset_mm_s. */
-#define PL_WHEEL_SLIP_ONSET_MM_S 160.0f
+#define PL_WHEEL_SLIP_ONSET_MM_S 120.0f
 
 /* The speed the wheel really settles at for a command (Create 2 quantisation, servo
  * deficit). */

@@ -136,6 +136,7 @@ class Executor:
         self.recipe_layers = recipe_layers or {}  # (piece, layer) -> {colour: ml}
         self.store_done_at: dict[tuple[str, int], float] = {}
         self.on_progress = on_progress
+        self.skip_steps: dict = {}            # (piece, layer) -> {(op, station)} done before a resume
         self.handovers: list[Handover] = []
         self.status = "running"               # running | completed | stopped | failed
         self.message = ""
@@ -158,6 +159,7 @@ class Executor:
         self.trajectories: dict[str, list[tuple[float, float, float]]] = {n: [] for n in agvs}
         self.pose_errors: list[tuple[float, str, float]] = []  # (t, agv, |est - truth| mm)
         self.stop_latency: dict[str, float] = {}  # link death -> wheels stopped (truth), s
+        self.killed: dict[str, float] = {}        # AGV -> plant time its link was killed (faults)
         for agent in self.agents.values():
             agent.vessel = next((p for p, v in self.vessels.items() if v.get("at") == f"agv:{agent.phys.name}"), None)
 
@@ -316,7 +318,7 @@ class Executor:
                 a.path = with_entry(a.path, self.plant.stations[a.station], self.plant.limits.accel_mm_s2)
                 a._entry = True
             cfg = self.cfg.follower if a.station in self.plant.stations else self.cfg.park_follower
-            agent.follower = MoveFollower(a.path, phys.limiter, cfg)
+            agent.follower = MoveFollower(a.path, phys.limiter, self._for_link(cfg, phys))
             self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
                                agv=phys.name, role=agent.role, station=a.station)
         elif a.kind == "dock":
@@ -329,6 +331,18 @@ class Executor:
             agent.cmd = phys.command("UNDOCK", distance_mm=undock_distance(st))
         elif a.kind == "op":
             self._start_op(agent, a, now)
+
+    def _for_link(self, cfg: FollowerConfig, phys: AgvRuntime) -> FollowerConfig:
+        """A slow radio (commands arriving 0.1 s and more late) makes the same gains
+        overshoot: soften them and slow the final approach in proportion."""
+        rtt = phys.client.stats.rtt_mean if phys.client.stats.rtt_samples else 0.0
+        if not rtt or rtt < 0.12:
+            return cfg
+        from dataclasses import replace as _r
+        k = min(1.0, 0.12 / rtt)
+        return _r(cfg, k_theta=cfg.k_theta * k, k_x=cfg.k_x * k, align_gain=cfg.align_gain * k,
+                  final_speed_mm_s=max(25.0, cfg.final_speed_mm_s * k), final_turn_rad_s=cfg.final_turn_rad_s * k,
+                  settle_s=cfg.settle_s + 2 * rtt, final_timeout_s=cfg.final_timeout_s * 2)
 
     def _send_dock(self, agent: Agent, a: Action, now: float) -> None:
         st = self.plant.stations[a.station]
@@ -364,9 +378,24 @@ class Executor:
             cmd = agent.cmd
             if cmd is not None and cmd.finished:
                 if not cmd.ok:
+                    agent.dock_attempts += 1
+                    st = self.plant.stations[a.station]
+                    pose = phys.pose(now)
+                    if agent.dock_attempts <= self.cfg.max_dock_attempts and pose is not None \
+                            and cmd.event in ("WATCHDOG_STOP", "MODE_CHANGE", "STOPPED", None):
+                        # Stopped on the way out (e.g. the watchdog during a radio gap): finish
+                        # the reverse from where it stands.
+                        mouth = st.approach.offset(-(undock_distance(st) - st.lane_mm))
+                        left = max(0.0, (pose[0] - mouth.x) * math.cos(st.approach.theta)
+                                   + (pose[1] - mouth.y) * math.sin(st.approach.theta))
+                        self.journal.write("event", now, agv=phys.name, code="UNDOCK_RETRY",
+                                           why=str(cmd.error or cmd.event), remaining_mm=round(left))
+                        agent.cmd = phys.command("UNDOCK", distance_mm=max(50.0, left))
+                        return
                     self._fail(now, f"{phys.name} ({agent.role}): undocking from {a.station} failed: "
                                     f"{cmd.error or cmd.event}")
                     return
+                agent.dock_attempts = 0
                 phys.docked_at = None
                 self.journal.write("event", now, agv=phys.name, code="UNDOCKED", station=a.station)
                 self._finish(agent, a, now)
@@ -490,6 +519,11 @@ class Executor:
                 kw["docked_before"] = bool(prev is not None and prev.kind == "op")
         else:  # a planned exchange slot: the executor decides from telemetry (see _end_op)
             a.state, a.ended_at = "done", now
+            return
+        if (a.op, a.station) in self.skip_steps.get((a.piece, a.layer), set()):
+            # Done before the interruption (journal); do not pour the paint twice.
+            self.journal.write("task_end", now, **self._task_fields(agent, a), ok=True, skipped=True)
+            self._finish(agent, a, now)
             return
         steps = build_steps(st, kind, **kw)
         agent.station_run = StationRun(st.name, kind, steps, self.stations)
@@ -625,15 +659,14 @@ class Executor:
                         self.journal.write("event", now, code="COLLISION", agvs=[a, b], dist_mm=round(d, 1))
                 else:
                     self._in_contact.discard(pair)
-        for n, t0 in self.lost.items():
+        for n, t_kill in self.killed.items():
             if n in self.stop_latency or self.truth is None:
                 continue
-            rt = self.agvs[n]
-            speeds = getattr(rt, "truth_wheels", None)
+            speeds = getattr(self.agvs[n], "truth_wheels", None)
             if speeds is not None:
                 wl, wr = speeds()
                 if abs(wl) < 1.0 and abs(wr) < 1.0:
-                    self.stop_latency[n] = now - (rt.dead_since or t0)
+                    self.stop_latency[n] = now - t_kill  # link death -> wheels at rest (truth)
         if now >= self._next_pose:
             self._next_pose = now + self.cfg.pose_sample_s
             for n, rt in self.agvs.items():

@@ -154,6 +154,7 @@ def parse_journal(text: str, where: str = "journal") -> JournalRead:
 @dataclass
 class LayerProgress:
     ops_done: list[str] = field(default_factory=list)  # task ids of this layer that ended ok
+    steps_done: set = field(default_factory=set)      # (op, station) that ended ok
     agv: str | None = None                               # AGV carrying the vessel, if any
 
 
@@ -198,6 +199,8 @@ def resume_state(read: JournalRead) -> ResumeState:
         if kind == "resume":
             st.resumes += 1
             st.ended = None
+        elif kind in ("task_start", "task_end") and (rec.get("piece") is None or rec.get("layer") is None):
+            continue  # moves: not a layer step
         elif kind == "task_start":
             key = (str(rec["piece"]), int(rec["layer"]))
             prog = st.in_progress.setdefault(key, LayerProgress())
@@ -208,6 +211,7 @@ def resume_state(read: JournalRead) -> ResumeState:
             prog = st.in_progress.setdefault(key, LayerProgress())
             if rec["task"] not in prog.ops_done:
                 prog.ops_done.append(str(rec["task"]))
+            prog.steps_done.add((str(rec.get("op")), str(rec.get("station"))))
         elif kind == "layer_done":
             key = (str(rec["piece"]), int(rec["layer"]))
             st.finished_layers.add(key)

@@ -149,26 +149,6 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         journal.close()
         return _result(recipe_path, plant, strategy, seed, "completed", "all pieces were already finished",
                        None, all_layers, done_layers, wall0, 0.0, journal, fs, state)
-
-    try:
-        plan = _plan(todo, plant_run, time_limit_s)
-    except Exception as exc:  # planning errors of any kind end setup with a message
-        journal.write("end", 0.0, status="failed", message=f"planning failed: {exc}")
-        journal.close()
-        raise RunError(f"planning failed: {exc}") from None
-    _renumber_layers(plan, offsets)
-    sched = plan.schedule
-    journal.write("plan", 0.0, makespan=sched.makespan, agvs=list(sched.agvs),
-                  tasks=[{"id": t.id, "kind": t.kind, "piece": t.piece, "layer": t.layer,
-                          "station": t.station, "agv": t.agv, "start": t.start, "end": t.end}
-                         for t in sched.tasks if t.kind != "travel"])
-    try:
-        actions = build_actions(plan, plant.hardening_s)
-    except PlanError as exc:
-        journal.write("end", 0.0, status="failed", message=f"plan not executable: {exc}")
-        journal.close()
-        raise RunError(f"plan not executable: {exc}") from None
-
     if not plant.is_simulated:
         raise RunError("hardware plants: `pipeless run` drives real robots through the same "
                        "executor, but this build only wires the simulated plant's camera; "
@@ -206,33 +186,12 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         rt.truth_wheels = (lambda r=robot: r.wheel_speeds)
         rt.docked_at = spec.start_docked
         agvs[spec.name] = rt
-    roles = {role: (state.roles.get(role, role) if state else role) for role in actions}
-    missing = [r for r, phys in roles.items() if phys not in agvs]
-    if missing:
-        raise RunError(f"plan uses AGVs {missing} that the plant does not have")
 
     def truth():
         return {n: (p.x, p.y, p.theta) for n, p in sim.ground_truth().items()}
 
     driver = make_driver(plant.stations_driver, faults=fs.station_faults)
     ex_cfg = ExecConfig(exchange_below_pct=plant.exchange_below_pct)
-    store_done = {}
-    if state:
-        for rec_key in state.finished_layers:
-            pass
-    common = dict(truth=truth, vessels=vessels, slots=slots, layers_done=done_layers,
-                  recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
-                  on_progress=on_progress)
-    if strategy == "event":
-        ex = Executor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
-    else:
-        from .classic import ClassicExecutor
-        ex = ClassicExecutor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
-    if state:
-        # Hardening that was running when the run stopped continues on the new time line.
-        for (piece, layer), t_old in _store_times(state).items():
-            ex.store_done_at[(piece, layer)] = t_old - state.t
-
     vision_loop = None
     if vision:
         from ..vision import CameraModel, Localizer
@@ -251,6 +210,70 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                                  latency_s=CAMERA_LATENCY_S, drop=fs.camera_drop,
                                  rng=random.Random(seed * 7919 + 1))
 
+    ex_box: list = []
+
+    def feed_camera(now: float) -> None:
+        if vision_loop is not None:
+            for fix in vision_loop.step(now):
+                if ex_box:
+                    ex_box[0].on_camera(fix.agv, fix.t_capture, fix.pose)
+                else:
+                    rt_ = agvs.get(fix.agv)
+                    if rt_ is not None:
+                        rt_.est.on_camera(fix.t_capture, fix.pose)
+
+    # Resume: vessels that were on AGVs go back into storage first (recovery.py).
+    skip_steps: dict = {}
+    if state:
+        skip_steps = _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera,
+                              vessels, done_layers, all_layers)
+        todo, offsets = remaining_recipe(recipe, done_layers)
+        plant_run = _plant_now(plant_run, agvs)
+        if not todo.pieces:
+            journal.write("end", session.now, status="completed", message="all pieces finished")
+            journal.close()
+            session.close()
+            return _result(recipe_path, plant, strategy, seed, "completed", "all pieces finished",
+                           None, all_layers, done_layers, wall0, 0.0, journal, fs, state)
+
+    try:
+        plan = _plan(todo, plant_run, time_limit_s)
+    except Exception as exc:  # planning errors of any kind end setup with a message
+        journal.write("end", session.now, status="failed", message=f"planning failed: {exc}")
+        journal.close()
+        session.close()
+        raise RunError(f"planning failed: {exc}") from None
+    _renumber_layers(plan, offsets)
+    sched = plan.schedule
+    journal.write("plan", session.now, makespan=sched.makespan, agvs=list(sched.agvs),
+                  route_failures=list(getattr(plan.routes, "failures", []) or []),
+                  tasks=[{"id": t.id, "kind": t.kind, "piece": t.piece, "layer": t.layer,
+                          "station": t.station, "agv": t.agv, "start": t.start, "end": t.end}
+                         for t in sched.tasks if t.kind != "travel"])
+    try:
+        actions = build_actions(plan, plant.hardening_s)
+    except PlanError as exc:
+        journal.write("end", session.now, status="failed", message=f"plan not executable: {exc}")
+        journal.close()
+        session.close()
+        raise RunError(f"plan not executable: {exc}") from None
+    roles = {role: (state.roles.get(role, role) if state else role) for role in actions}
+    roles = {r: p for r, p in roles.items() if p in agvs}
+    common = dict(truth=truth, vessels=vessels, slots=slots, layers_done=done_layers,
+                  recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
+                  on_progress=on_progress)
+    if strategy == "event":
+        ex = Executor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
+    else:
+        from .classic import ClassicExecutor
+        ex = ClassicExecutor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
+    ex.skip_steps = skip_steps
+    ex_box.append(ex)
+    if state:
+        # Hardening that was running when the run stopped continues on the new time line.
+        for key, t_old in state.layer_done_t.items():
+            ex.store_done_at[key] = t_old - state.t
+
     kills = sorted(fs.kill_link, key=lambda k: k[1])
     for name, _ in kills:
         if name not in agvs:
@@ -260,10 +283,9 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         while kills and now >= kills[0][1]:
             name, _t = kills.pop(0)
             sim.faults.kill_link(name)
+            ex.killed[name] = now
             journal.write("event", now, agv=name, code="FAULT_KILL_LINK")
-        if vision_loop is not None:
-            for fix in vision_loop.step(now):
-                ex.on_camera(fix.agv, fix.t_capture, fix.pose)
+        feed_camera(now)
         ex.step(now)
 
     session.add_hook(hook)
@@ -301,9 +323,64 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     return res
 
 
-def _store_times(state: ResumeState) -> dict:
-    # layer_done records carry their time in the journal; the state keeps only the set.
-    return dict(getattr(state, "layer_done_t", {}) or {})
+def _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera, vessels,
+             done_layers, all_layers) -> dict:
+    """Run the recovery (vessels on AGVs back to storage); returns the steps to skip per layer."""
+    from .recovery import Recovery
+
+    carried = {}
+    for piece, v in state.vessels.items():
+        at = str(v.get("at", ""))
+        if at.startswith("agv:") and at[4:] in agvs:
+            carried[at[4:]] = piece
+    rec = Recovery(plant, agvs, carried, slots, driver, journal, ex_cfg.follower,
+                   driver_positions(plant.stations_driver))
+
+    def hook(now):
+        for rt in agvs.values():
+            rt.ingest(now)
+            rt.service(now)
+        feed_camera(now)
+        rec.step(now)
+
+    session.add_hook(hook)
+    t0 = session.now
+    while not rec.done:
+        session.tick()
+        if session.now - t0 > 900:
+            rec.error = "recovery did not finish within 900 s"
+            break
+    session._hooks.remove(hook)
+    if rec.error:
+        raise RunError(rec.error)
+    skip: dict = {}
+    for (piece, layer), prog in state.in_progress.items():
+        if (piece, layer) in done_layers:
+            continue
+        ops = {op for op, _st in prog.steps_done}
+        if piece in rec.stored and "mix" in ops:
+            done_layers.add((piece, layer))  # mixed and now back in storage: the layer is complete
+            journal.write("layer_done", session.now, piece=piece, layer=layer, recovered=True)
+            continue
+        skip[(piece, layer)] = {(op, st) for op, st in prog.steps_done if op == "fill"}
+    for piece in rec.stored:
+        vessels[piece] = {"at": "storage", "slot": slots.get(piece, 1)}
+    return skip
+
+
+def _plant_now(plant: Plant, agvs: dict) -> Plant:
+    """The plant with its AGVs where they stand now (docked ones at their station)."""
+    from ..planning.plant import Pose
+
+    out = []
+    for a in plant.agvs:
+        rt = agvs[a.name]
+        if rt.docked_at:
+            out.append(replace(a, start_docked=rt.docked_at))
+        else:
+            p = rt.est.pose(rt.client.now) if rt.est.ready else None
+            out.append(replace(a, start=Pose(*p), start_docked=None) if p else a)
+    return replace(plant, agvs=out)
 
 
 def _renumber_layers(plan, offsets: dict[str, int]) -> None:

@@ -208,7 +208,7 @@ class BenchHost:
 
 # The 2015 link as the host-stop method saw it (fitted, see the module docstring): the
 # XBee hop plus what the 2015 Arduino loop and PC added before a STOP took effect.
-BENCH_RADIO = RadioParams(latency_s=0.035, jitter_s=0.004)
+BENCH_RADIO = RadioParams(latency_s=0.068, jitter_s=0.004)
 
 
 @dataclass
@@ -222,6 +222,7 @@ class BenchConfig:
     # calibrate_wheelbase); None = uncalibrated (the firmware's default).
     wheelbase_um: int | None = None
     odom_scale_ppm: int | None = None
+    odom_reverse_ppm: int | None = None
     odom_slip_ppm: int | None = None
 
 
@@ -251,22 +252,27 @@ def _set_param(host: BenchHost, name: str, value: int) -> None:
 
 
 def _apply_calibration(host: BenchHost, cfg: BenchConfig) -> None:
-    for name, value in (("ODOM_SCALE_PPM", cfg.odom_scale_ppm), ("ODOM_SLIP_PPM", cfg.odom_slip_ppm),
-                        ("WHEELBASE_UM", cfg.wheelbase_um)):
+    for name, value in (("ODOM_SCALE_PPM", cfg.odom_scale_ppm),
+                        ("ODOM_REVERSE_PPM", cfg.odom_reverse_ppm),
+                        ("ODOM_SLIP_PPM", cfg.odom_slip_ppm), ("WHEELBASE_UM", cfg.wheelbase_um)):
         if value is not None:
             _set_param(host, name, value)
 
 
 # Ground calibration runs (calibrate_ground): a straight DRIVE, long enough that the
 # speed-up and the stop are a small part of it.
-CAL_SLOW_MM_S, CAL_FAST_MM_S, CAL_DRIVE_S = 50, 200, 10.0
+CAL_SLOW_MM_S, CAL_FAST_MM_S, CAL_DRIVE_S = 50, 200, 15.0
+# Every bench run draws a new robot (per-wheel scale sigma 0.2 %, slip noise): each
+# calibration measurement is the mean over this many of them, so that it calibrates the
+# population the runs average over, not one draw.
+CAL_REPEATS = 4
 
 
-def drive_run(cfg: BenchConfig, speed: int, seconds: float, tag: str) -> tuple[float, float]:
+def drive_run(cfg: BenchConfig, speed: int, seconds: float, tag: str, i: int = 0) -> tuple[float, float]:
     """One open-loop straight DRIVE at `speed` for `seconds` on the calibrated robot
     (cfg's calibration params); returns (real distance, the firmware's odometry distance)
     once the robot stands, both in mm."""
-    sim, h = _start(cfg, 0, "calibration", tag, speed)
+    sim, h = _start(cfg, i, "calibration", tag, speed)
     try:
         b = h.robot.body
         x0, y0 = b.x, b.y
@@ -285,22 +291,30 @@ def drive_run(cfg: BenchConfig, speed: int, seconds: float, tag: str) -> tuple[f
         sim.close()
 
 
-def calibrate_ground(cfg: BenchConfig) -> tuple[int, int]:
-    """(ODOM_SCALE_PPM, ODOM_SLIP_PPM) from two measured straight drives, as in a lab.
+def calibrate_ground(cfg: BenchConfig) -> tuple[int, int, int]:
+    """(ODOM_SCALE_PPM, ODOM_REVERSE_PPM, ODOM_SLIP_PPM) from three measured straight
+    drives, as in a lab with a tape measure.
 
-    The wheel encoders cannot see how far the ground really moved per wheel turn (rolling
-    radius) nor the traction slip at speed. First a slow drive (50 mm/s for 10 s, below
-    the slip onset): scale = real / odometry. Then, with that scale set, a fast one (200
-    mm/s for 10 s): slip = 1 - real / odometry. The fast drive's speed-up and stop are
-    slower than 200 mm/s, so its slip is a few per cent low (the firmware weights the
-    slip by the modelled wheel speed; the law is pl_wheel.h's).
+    The wheel encoders cannot see how far the ground really moves per wheel turn (rolling
+    radius), that it moves a little further per turn backwards, nor the traction slip at
+    speed. First a slow drive forward (50 mm/s for 15 s, below the slip onset): scale =
+    real / odometry. With that scale set, a slow drive backwards: reverse = real /
+    odometry. Then a fast drive forward (200 mm/s for 10 s): slip = 1 - real / odometry.
+    The fast drive's speed-up and stop are slower than 200 mm/s, so its slip comes out a
+    few per cent low (the firmware weights the slip by the modelled wheel speed along the
+    law in pl_wheel.h, so it need not know the profile).
     """
-    base = replace(cfg, odom_scale_ppm=None, odom_slip_ppm=None, wheelbase_um=None)
-    real, odo = drive_run(base, CAL_SLOW_MM_S, CAL_DRIVE_S, "scale")
-    scale = int(round(1e6 * real / odo))
-    real, odo = drive_run(replace(base, odom_scale_ppm=scale), CAL_FAST_MM_S, CAL_DRIVE_S, "slip")
-    slip = max(0, int(round(1e6 * (1.0 - real / odo))))
-    return scale, slip
+    def ratio(c: BenchConfig, speed: int, tag: str) -> float:
+        runs = [drive_run(c, speed, CAL_DRIVE_S, tag, i) for i in range(CAL_REPEATS)]
+        return sum(real for real, _ in runs) / sum(odo for _, odo in runs)
+
+    base = replace(cfg, odom_scale_ppm=None, odom_reverse_ppm=None, odom_slip_ppm=None,
+                   wheelbase_um=None)
+    scale = int(round(1e6 * ratio(base, CAL_SLOW_MM_S, "scale")))
+    base = replace(base, odom_scale_ppm=scale)
+    reverse = int(round(1e6 * ratio(base, -CAL_SLOW_MM_S, "reverse")))
+    slip = max(0, int(round(1e6 * (1.0 - ratio(base, CAL_FAST_MM_S, "slip")))))
+    return scale, reverse, slip
 
 
 def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
@@ -312,7 +326,8 @@ def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
     when the firmware believed 360 needs WHEELBASE_UM * 360 / theta.
     """
     base = replace(cfg, wheelbase_um=None)
-    theta = turn_run(base, speed, "calibration", 0)   # with cfg's ground calibration
+    # with cfg's ground calibration; the mean over CAL_REPEATS robots (see there)
+    theta = sum(turn_run(base, speed, "calibration", i) for i in range(CAL_REPEATS)) / CAL_REPEATS
     default = int(create_params_for("create1").wheelbase_mm * 1000)
     return int(round(default * TURN_DEG / theta))
 
@@ -427,15 +442,16 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
     out: dict = {"linear": [], "angular": [], "profile": [],
                  "runs": cfg.runs, "seed": cfg.seed, "firmware": cfg.firmware}
     if calibrate and "firmware-stop" in methods:
-        scale, slip = calibrate_ground(cfg)
-        tick("calibration drives")
-        tick("calibration drives")
-        cfg = replace(cfg, odom_scale_ppm=scale, odom_slip_ppm=slip)
+        scale, reverse, slip = calibrate_ground(cfg)
+        for _ in range(3):
+            tick("calibration drives")
+        cfg = replace(cfg, odom_scale_ppm=scale, odom_reverse_ppm=reverse, odom_slip_ppm=slip)
         cfg = replace(cfg, wheelbase_um=calibrate_wheelbase(cfg))
         tick("calibration turn")
     out["firmware_stop_wheelbase_um"] = cfg.wheelbase_um
     out["firmware_stop_calibration"] = {"WHEELBASE_UM": cfg.wheelbase_um,
                                         "ODOM_SCALE_PPM": cfg.odom_scale_ppm,
+                                        "ODOM_REVERSE_PPM": cfg.odom_reverse_ppm,
                                         "ODOM_SLIP_PPM": cfg.odom_slip_ppm}
     for method in methods:
         for speed in SEED_LINEAR:
@@ -477,5 +493,5 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
 
 
 def total_runs(cfg: BenchConfig, methods=METHODS, profiles: bool = True, calibrate: bool = True) -> int:
-    cal = 3 if calibrate and "firmware-stop" in methods else 0
+    cal = 4 if calibrate and "firmware-stop" in methods else 0
     return cal + cfg.runs * (len(methods) * (len(SEED_LINEAR) + len(SEED_ANGULAR)) + (8 if profiles else 0))

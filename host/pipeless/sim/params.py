@@ -53,11 +53,11 @@ class CreateParams:
     # Odometry/ground mismatch (fitted to Tables 1-2, see odometry_bench):
     #  ground travel of a wheel = encoder travel * ground_scale
     #      * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)   (traction slip at speed)
-    ground_scale: float = 1.0                # fitted
-    ground_scale_reverse: float = 1.005      # fitted: extra factor while a wheel turns backwards
-    slip_onset_mm_s: float = 160.0           # fitted
-    slip_k: float = 3.5e-5                   # fitted, per (mm/s)^2
-    wheelbase_ratio: float = 0.956           # fitted: real effective wheelbase / wheelbase_mm
+    ground_scale: float = 0.971              # fitted
+    ground_scale_reverse: float = 1.012      # fitted: extra factor while a wheel turns backwards
+    slip_onset_mm_s: float = 120.0           # chosen (firmware pl_wheel.h uses it)
+    slip_k: float = 6e-6                     # fitted, per (mm/s)^2
+    wheelbase_ratio: float = 0.960           # fitted: real effective wheelbase / wheelbase_mm
     wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
     slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
     slip_noise_tau_s: float = 0.5

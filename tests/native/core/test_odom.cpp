@@ -184,8 +184,11 @@ TEST(OdomTicks, PicksTheTickCountTheReadingAllows)
     EXPECT_NEAR(pl_odom_fuse_truncated(13, model), model, 1e-6);
     // Both tick counts fit the window (slow): their expectation, the model itself.
     EXPECT_NEAR(pl_odom_fuse_ticks(4, 4.44f, ticks), 4.44f, 1e-5);
-    // Neither fits (the model is off): the window rule.
+    // Neither fits (the model is off): the nearer one clamped into the window.
     EXPECT_NEAR(pl_odom_fuse_ticks(20, model, ticks), 20.0f, 1e-5);
+    // Just outside: the nearer tick count, clamped (200 mm/s: 13 ticks 39, 14 ticks 42 mm).
+    EXPECT_NEAR(pl_odom_fuse_ticks(41, 40.0f, ticks), 41.999f, 1e-4);
+    EXPECT_NEAR(pl_odom_fuse_ticks(38, 40.0f, ticks), 38.999f, 1e-4);
     EXPECT_NEAR(pl_odom_fuse_ticks(-13, -model, ticks), -14 * per_tick, 1e-3);
     EXPECT_NEAR(pl_odom_fuse_ticks(5, 5.5f, 0.0f), 5.5f, 1e-6); // unknown interval
 }
@@ -196,7 +199,9 @@ TEST(OdomTicks, RandomPhaseReadsAreUnbiased)
 {
     uint32_t seed = 12345;
     auto rnd = [&seed]() { seed = seed * 1103515245u + 12345u; return (seed >> 8) / 16777216.0; };
-    for (double per_tick : {0.333, 0.75, 0.9993, 1.333, 3.0}) {
+    const double per_ticks[] = {0.333, 0.75, 0.9993, 1.333, 3.0};
+    for (int k = 0; k < 5; k++) {
+        const double per_tick = per_ticks[k];
         double t_query = rnd() * 0.015, truth = 0, fused = 0, plain = 0;
         double last_tick_total = std::floor(t_query / 0.015) * per_tick;
         for (int i = 0; i < 300; i++) {
@@ -212,7 +217,9 @@ TEST(OdomTicks, RandomPhaseReadsAreUnbiased)
             t_query = t_next;
         }
         EXPECT_NEAR(fused, truth, 300 * 0.05) << "per tick " << per_tick;
-        if (per_tick == 0.9993) EXPECT_LT(plain, truth - 300 * 0.15); // the old bias
+        if (k == 2) {
+            EXPECT_LT(plain, truth - 300 * 0.15); // the old bias
+        }
     }
 }
 
@@ -220,18 +227,22 @@ TEST(OdomGround, ScaleAndSlipCalibrationApplyToEveryRead)
 {
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE1, 258.0f);
-    pl_odom_set_ground(&o, 980000, 50000); // 2 % short wheel travel, 5 % slip at 200 mm/s
+    pl_odom_set_ground(&o, 980000, 1010000, 50000); // 2 % short, 1 % more backwards, 5 % slip at 200
     for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, 200.0f, 200.0f, 0.001f);
     pl_odom_ground_query(&o);
     EXPECT_NEAR(o.q_factor, 0.98 * 0.95, 1e-4);
     pl_odom_update_create1(&o, 40, 0, 40.5f, 0.0f, 0.0f);
     EXPECT_NEAR(pl_accum_value(&o.distance_mm), 40.5 * 0.98 * 0.95, 1e-3);
-    // Below the slip onset only the scale acts; a turn's angle is scaled the same way.
+    // Below the slip onset only the scale (and, for the backward wheel, the reverse
+    // factor) acts; a turn's angle is scaled the same way.
     for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, -100.0f, 100.0f, 0.001f);
     pl_odom_ground_query(&o);
-    EXPECT_NEAR(o.q_factor, 0.98, 1e-5);
+    EXPECT_NEAR(o.q_factor, 0.98 * 1.005, 1e-5);
+    for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, -50.0f, -50.0f, 0.001f);
+    pl_odom_ground_query(&o);
+    EXPECT_NEAR(o.q_factor, 0.98 * 1.01, 1e-5);
     // Default params: nothing changes.
-    pl_odom_set_ground(&o, 1000000, 0);
+    pl_odom_set_ground(&o, 1000000, 1000000, 0);
     for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, 200.0f, 200.0f, 0.001f);
     pl_odom_ground_query(&o);
     EXPECT_FLOAT_EQ(o.q_factor, 1.0f);

@@ -1,0 +1,147 @@
+"""Resuming an interrupted run: bring every vessel that is on an AGV back into storage.
+
+When a run stops mid-layer (Ctrl-C, crash, power cut), some AGVs carry vessels, possibly
+docked at a station or half-way into a lane. Before the rest is planned, each such AGV in
+turn (the others stand still) backs out of any lane, drives to storage around the standing
+AGVs, docks and puts its vessel down. A layer whose mixing had finished is then complete
+(layer_done); otherwise its remaining steps are planned again, and the steps already done
+before the interruption (fills) are skipped when the new plan reaches them, so no vessel is
+lost and no station step is done twice.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..control import MoveFollower
+from ..planning.roadmap import NoPath, Roadmap
+from ..stations import StationRun, build_steps
+from ..stations.base import OpStatus
+from .departure import undock_distance, with_entry
+from .exchange import timed_path_to
+from .planning_view import MOUTH_MM, planning_plant
+
+
+def lane_depth(plant, pose) -> tuple[str | None, float]:
+    """(station, mm inside its lane beyond the approach pose) if the AGV stands in a lane."""
+    for st in plant.stations.values():
+        ap = st.approach
+        dx, dy = pose[0] - ap.x, pose[1] - ap.y
+        along = dx * math.cos(ap.theta) + dy * math.sin(ap.theta)
+        across = -dx * math.sin(ap.theta) + dy * math.cos(ap.theta)
+        if -MOUTH_MM * 0.5 <= along <= st.lane_mm + 50 and abs(across) < st.tape_offset_mm:
+            return st.name, along
+    return None, 0.0
+
+
+class Recovery:
+    """Step-driven; `done` when every carried vessel is back in storage (or `error`)."""
+
+    def __init__(self, plant, agvs: dict, carried: dict[str, str], slots: dict[str, int], driver,
+                 journal, follower_cfg, positions=None) -> None:
+        self.plant = plant
+        self.agvs = agvs
+        self.queue = list(carried.items())  # (agv, piece)
+        self.slots = slots
+        self.driver = driver
+        self.journal = journal
+        self.cfg = follower_cfg
+        self.positions = positions
+        self.view = planning_plant(plant)
+        self.rm = Roadmap(self.view)
+        self.storage = plant.of_type("storage")[0]
+        self.phase = "next"
+        self.cur = None
+        self.cmd = None
+        self.follower = None
+        self.run = None
+        self.stored: list[str] = []
+        self.error = ""
+        self.done = not self.queue
+
+    def _blockers(self, mover, now):
+        r = self.plant.limits.footprint_mm + 60.0
+        return [(p[0], p[1], r) for rt in self.agvs.values() if rt is not mover and (p := rt.pose(now))]
+
+    def step(self, now: float) -> None:
+        if self.done:
+            return
+        if self.phase == "next":
+            if not self.queue:
+                self.done = True
+                return
+            self.cur = self.queue.pop(0)
+            rt = self.agvs[self.cur[0]]
+            pose = rt.pose(now)
+            if pose is None:
+                self.queue.insert(0, self.cur)
+                return
+            station, depth = lane_depth(self.plant, pose)
+            self.journal.write("event", now, agv=rt.name, code="RECOVERY_START", piece=self.cur[1],
+                               lane=station, depth_mm=round(depth, 1))
+            if station == self.storage.name and depth > self.storage.lane_mm - 40:
+                self.phase = "store"  # already docked at storage
+                return
+            if station is not None:
+                self.cmd = rt.command("UNDOCK", distance_mm=max(50.0, depth + MOUTH_MM))
+                self.phase = "undock"
+            else:
+                self.phase = "route"
+            return
+        rt = self.agvs[self.cur[0]]
+        if self.phase == "undock":
+            if self.cmd.finished:
+                rt.docked_at = None
+                self.phase = "route"
+            return
+        if self.phase == "route":
+            pose = rt.pose(now)
+            try:
+                path = timed_path_to(self.view, self.rm, pose, self.storage.name, self._blockers(rt, now))
+            except NoPath as exc:
+                self.error = f"recovery: no path for {rt.name} to storage: {exc}"
+                self.done = True
+                return
+            self.follower = MoveFollower(with_entry(path, self.storage, self.plant.limits.accel_mm_s2),
+                                         rt.limiter, self.cfg)
+            self.phase = "drive"
+            return
+        if self.phase == "drive":
+            pose = rt.pose(now)
+            if pose is None:
+                return
+            rt.drive(now, *self.follower.step(now, pose))
+            if self.follower.done:
+                rt.halt(now)
+                self.cmd = rt.command("DOCK", max_distance_mm=self.storage.lane_mm + 200)
+                self.phase = "dock"
+            return
+        if self.phase == "dock":
+            if not self.cmd.finished:
+                return
+            if not self.cmd.ok:
+                self.error = f"recovery: {rt.name} could not dock at storage ({self.cmd.error or self.cmd.event})"
+                self.done = True
+                return
+            rt.docked_at = self.storage.name
+            self.phase = "store"
+            return
+        if self.phase == "store":
+            if self.run is None:
+                steps = build_steps(self.storage, "dropoff", slot=self.slots.get(self.cur[1], 1),
+                                    positions=self.positions)
+                self.run = StationRun(self.storage.name, "dropoff", steps, self.driver)
+                self.run.start(now)
+                return
+            res = self.run.poll(now)
+            if res.status is OpStatus.FAILED:
+                self.error = f"recovery: {res.error}"
+                self.done = True
+                return
+            if res.status is OpStatus.DONE:
+                piece = self.cur[1]
+                self.journal.write("vessel", now, piece=piece, at="storage", slot=self.slots.get(piece, 1),
+                                   recovered_from=rt.name)
+                self.stored.append(piece)
+                self.run = None
+                self.phase = "next"

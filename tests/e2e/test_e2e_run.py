@@ -1,0 +1,76 @@
+"""End to end: `pipeless run` on the simulated plant (firmware, camera and stations in the loop).
+
+Short instances only (examples/recipes/small.yaml: one piece, two layers), so the whole file
+stays within a few minutes. The demo itself is `make demo`; its figures come from
+`pipeless bench run`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from pipeless import REPO_ROOT
+from pipeless.execute.journal import load_resume_state
+from pipeless.execute.run import run_recipe
+
+SMALL = str(REPO_ROOT / "examples" / "recipes" / "small.yaml")
+
+
+def layer_done_counts(journal: Path) -> Counter:
+    recs = [json.loads(line) for line in journal.read_text().splitlines() if line.strip()]
+    return Counter((r["piece"], r["layer"]) for r in recs if r["type"] == "layer_done")
+
+
+def test_short_run_completes(tmp_path):
+    res = run_recipe(SMALL, journal_path=tmp_path / "j.jsonl", time_limit_s=5, report_dir=tmp_path / "rep")
+    assert res.completed, res.message
+    assert res.collisions == 0
+    assert res.handovers and all(h["pos_mm"] <= 10.0 and h["head_deg"] <= 1.0 for h in res.handovers)
+    assert layer_done_counts(tmp_path / "j.jsonl") == {("chip", 0): 1, ("chip", 1): 1}
+    assert (tmp_path / "rep" / "index.html").exists() and (tmp_path / "rep" / "gantt.png").exists()
+
+
+def test_kill_at_random_moment_and_resume_finishes_every_piece_once(tmp_path):
+    seed = int(os.environ.get("PIPELESS_E2E_SEED", "7"))
+    t_kill = random.Random(seed).uniform(40.0, 420.0)
+    j = tmp_path / "j.jsonl"
+    first = run_recipe(SMALL, journal_path=j, time_limit_s=5, stop_after_plant_s=t_kill)
+    assert first.status == "interrupted"
+    # A power cut also tears the last line of the journal.
+    data = j.read_bytes()
+    j.write_bytes(data[:-7])
+    st = load_resume_state(j)
+    assert st.torn_tail and not st.completed
+    res = run_recipe(None, resume=j, time_limit_s=5)
+    assert res.completed, f"killed at {t_kill:.0f} s: {res.message}"
+    assert res.collisions == 0
+    assert layer_done_counts(j) == {("chip", 0): 1, ("chip", 1): 1}, f"killed at {t_kill:.0f} s"
+    recs = [json.loads(line) for line in j.read_text().splitlines()]
+    # No station step was done twice for a layer (skipped steps are journaled as such).
+    steps = Counter((r["piece"], r["layer"], r["op"], r["station"]) for r in recs
+                    if r["type"] == "task_end" and r.get("op") in ("fill", "mix") and r.get("ok")
+                    and not r.get("skipped"))
+    assert all(n == 1 for n in steps.values()), steps
+
+
+def test_link_death_stops_the_agv_and_ends_resumable(tmp_path):
+    j = tmp_path / "j.jsonl"
+    res = run_recipe(SMALL, journal_path=j, time_limit_s=5, faults="kill-link=agv1@40")
+    assert res.status == "stopped" and "link lost to agv1" in res.message and "--resume" in res.message
+    assert res.stop_latency_s["agv1"] <= 0.6
+    assert res.collisions == 0
+    st = load_resume_state(j)
+    assert not st.completed and st.ended["status"] == "stopped"
+
+
+def test_faults_run_completes_without_collision(tmp_path):
+    res = run_recipe(SMALL, journal_path=tmp_path / "j.jsonl", time_limit_s=5,
+                     faults="radio-loss=0.05,latency=100ms,jitter=50ms,camera-drop=0.02")
+    assert res.collisions == 0
+    assert res.completed, res.message
