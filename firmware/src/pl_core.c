@@ -470,7 +470,6 @@ static bool send_query(pl_core *c, uint8_t kind)
     c->model_d_mm = 0;
     c->model_a_deg = 0;
     pl_odom_ground_query(&c->odom);
-    if (c->oi_model == PL_OI_MODEL_CREATE1) pl_odom_c1_query(&c->odom, c->now_ms);
     if (is_motion_state(c->state)) pl_motion_query_sent(&c->motion, c->now_ms, motion_speed(c));
     return true;
 }
@@ -504,7 +503,6 @@ static void reply_failed(pl_core *c, uint8_t kind, uint8_t got)
              * counters still hold this interval; the next read will carry it. */
             c->model_d_mm += c->q_model_d_mm;
             c->model_a_deg += c->q_model_a_deg;
-            pl_odom_c1_query_lost(&c->odom);
             if (is_motion_state(c->state)) pl_motion_query_lost(&c->motion);
         } else {
             /* A garbled reply: the robot has cleared its counters, the interval's
@@ -602,7 +600,7 @@ static void reply_ok(pl_core *c, uint8_t kind)
         }
     } else if (c->query_odometry) {
         pl_odom_update_create1(&c->odom, s->distance_mm, s->angle_deg, c->q_model_d_mm,
-                               c->q_model_a_deg, c->odom.q_ticks);
+                               c->q_model_a_deg);
     } else {
         odom_ok = false; /* telemetry poll without 19/20 */
     }

@@ -61,7 +61,7 @@ typedef struct {
     float cmd_total;     /* integral of the commanded speed since start, mm */
     float cmd_at_meas;   /* cmd_total when the query of the last read went out */
     float cmd_at_query;  /* cmd_total when the outstanding query went out */
-    float model_scale;   /* real progress per commanded mm (Create 1 estimate; else 1) */
+    float model_scale;   /* ground progress per modelled wheel mm (pl_odom_ground_factor) */
     bool query_pending;
     uint32_t last_ms;
     uint32_t stop_ms;

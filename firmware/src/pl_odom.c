@@ -113,38 +113,14 @@ float pl_odom_fuse_truncated(int16_t reading, float model)
     return model;
 }
 
-/* How far v lies outside the reading's window (0 inside). */
-static float off_window(int16_t reading, float v)
+float pl_odom_fuse_carry(int16_t reading, float model, float *carry)
 {
-    return fabsf(pl_odom_fuse_truncated(reading, v) - v);
-}
-
-float pl_odom_fuse_ticks(int16_t reading, float model, float ticks)
-{
-    float n, u, lo, hi, off_lo, off_hi;
-    if (ticks <= 0.0f) return pl_odom_fuse_truncated(reading, model);
-    n = floorf(ticks);
-    u = model / ticks; /* travel per tick */
-    lo = u * n;
-    hi = lo + u;
-    off_lo = n >= 1.0f ? off_window(reading, lo) : 1e9f;
-    off_hi = off_window(reading, hi);
-    /* Both consistent: their expectation, the model. Otherwise the tick count nearer to
-     * the reading (encoder counts and speed changes put the truth a little off either). */
-    if (off_lo > 1e-3f || off_hi > 1e-3f) model = off_lo < off_hi ? lo : hi;
-    return pl_odom_fuse_truncated(reading, model);
-}
-
-void pl_odom_c1_query(pl_odom *o, uint32_t now_ms)
-{
-    o->q_ticks = o->read_valid ? (float)(now_ms - o->read_ms) / (float)PL_ODOM_TICK_MS : 0.0f;
-    o->read_ms = now_ms;
-    o->read_valid = true;
-}
-
-void pl_odom_c1_query_lost(pl_odom *o)
-{
-    o->read_valid = false;
+    float est = pl_odom_fuse_truncated(reading, model + *carry);
+    float c = *carry + model - est, cap = 1.0f + PL_ODOM_CARRY_FRACTION * fabsf(model);
+    if (c > cap) c = cap;
+    if (c < -cap) c = -cap;
+    *carry = c;
+    return est;
 }
 
 void pl_odom_integrate(pl_odom *o, float d_mm, float dth_rad)
@@ -176,11 +152,11 @@ void pl_odom_credit(pl_odom *o, float d_mm, float a_rad)
 }
 
 void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
-                            float model_distance_mm, float model_angle_deg, float ticks)
+                            float model_distance_mm, float model_angle_deg)
 {
     float d, a;
-    d = pl_odom_fuse_ticks(distance_mm, model_distance_mm, ticks);
-    a = pl_odom_fuse_ticks(angle_deg, model_angle_deg, ticks);
+    d = pl_odom_fuse_carry(distance_mm, model_distance_mm, &o->carry_d);
+    a = pl_odom_fuse_carry(angle_deg, model_angle_deg, &o->carry_a);
     o->raw_distance_mm += distance_mm;
     o->raw_angle_deg += angle_deg;
     apply(o, d, a * (PL_PI / 180.0f) * (PL_ODOM_CREATE1_OI_WHEELBASE_MM / o->wheelbase_mm));

@@ -6,9 +6,15 @@
  * read, truncated to integers, and forgets the fraction. The true delta therefore lies in
  * a one-unit window next to the reading ([d, d+1) for d > 0, (d-1, d] for d < 0, (-1, 1)
  * for 0). The firmware knows what it commanded, so it predicts the delta from the
- * commanded wheel speeds and time, and uses that prediction clamped into the window:
+ * modelled wheel speeds (pl_wheel.h), and uses that prediction clamped into the window:
  * the reading bounds the error to under one unit per read, the model recovers the
- * fraction the robot threw away. The raw integer sums are kept too (exact, 32 bit).
+ * fraction the robot threw away. The robot's reading covers whole 15 ms sensor ticks,
+ * so the rule follows the summed model (pl_odom_fuse_carry), not each reading's own.
+ * The raw integer sums are kept too (exact, 32 bit).
+ *
+ * Ground calibration (both models): what the encoders cannot see (rolling radius,
+ * backward factor, traction slip at speed) is corrected per read interval from the
+ * params ODOM_SCALE_PPM, ODOM_REVERSE_PPM, ODOM_SLIP_PPM; the defaults change nothing.
  *
  * Create 2 (packets 43/44): cumulative 16-bit encoder counts per wheel, wrapping in both
  * directions (the robot counts down while it is commanded backwards). Deltas are the
@@ -49,15 +55,14 @@ void pl_accum_add(pl_accum *a, float delta);
 float pl_accum_value(const pl_accum *a); /* for telemetry; loses precision past 2^24 */
 int32_t pl_accum_round(const pl_accum *a);
 
-/* The Create refreshes its sensors every 15 ms: a reading covers a whole number of those
- * ticks, not the time between the firmware's queries. */
-#define PL_ODOM_TICK_MS 15u
+/* Largest model lead over the fused estimate kept: one unit plus this fraction of the
+ * reading's model (a 15 ms tick of a 200 ms read is 7.5 %), see pl_odom_fuse_carry. */
+#define PL_ODOM_CARRY_FRACTION 0.1f
 
 typedef struct {
     uint8_t model;        /* PL_ODOM_CREATE1 / CREATE2 */
-    uint32_t read_ms;     /* Create 1: when the query of the last 19/20 read went out */
-    float q_ticks;        /* Create 1: sensor ticks covered by the outstanding query */
-    bool read_valid;
+    /* Create 1: how far the summed model is ahead of the summed estimate (mm, deg). */
+    float carry_d, carry_a;
     /* Ground calibration (params ODOM_SCALE_PPM, ODOM_SLIP_PPM): what the encoders cannot
      * see. ground = wheel * scale * (reverse if v < 0)
      *                * (1 - slip_k * max(0, |v| - PL_WHEEL_SLIP_ONSET)^2)
@@ -102,27 +107,21 @@ void pl_odom_ground_query(pl_odom *o);
 /* The window rule for one truncated reading r and a model prediction m (same unit). */
 float pl_odom_fuse_truncated(int16_t reading, float model);
 
-/* The window rule with the Create's sensor tick: m is the model over `ticks` = (time
- * between the two queries) / 15 ms, but the robot's reading covers floor(ticks) or
- * floor(ticks) + 1 whole ticks (the latter with probability frac(ticks) when the query
- * phase is random). Of the two candidates m * n / ticks, the ones inside the reading's
- * window are consistent with it: one -> that one, both -> their expectation (= m),
- * none -> m clamped into the window. Without this a 200 ms model (13.33 ticks) accepted
- * inside the window of a 14-tick reading under-reads by 2/3 of a tick every time. */
-float pl_odom_fuse_ticks(int16_t reading, float model, float ticks);
+/* The window rule on the running sums: the estimate is the model plus what the model
+ * is ahead of the estimate so far (*carry), clamped into the reading's window; *carry
+ * keeps the difference (bounded, PL_ODOM_CARRY_FRACTION). The Create's reading covers whole
+ * 15 ms sensor ticks, not the time between queries (13 or 14 ticks for 200 ms): one
+ * reading's model is off by up to a tick, but the sum of the models is off by at most
+ * one tick at any time, so following the sum is unbiased where the per-read rule read a
+ * 150 mm/s turn 2 % low (a 14-tick reading's window accepted the 13.3-tick model). A
+ * model that is wrong (speed) is still bounded by the readings. */
+float pl_odom_fuse_carry(int16_t reading, float model, float *carry);
 
 /* Create 1 reading (packets 19, 20) with the model prediction of the same interval
  * (mm along the centre, degrees CCW as the robot reports them), from the modelled wheel
- * speeds over `ticks` sensor ticks (see pl_odom_fuse_ticks; <= 0: plain window rule).
- * Updates totals and pose; any int16 is possible. */
+ * speeds (pl_odom_fuse_carry). Updates totals and pose; any int16 is possible. */
 void pl_odom_update_create1(pl_odom *o, int16_t distance_mm, int16_t angle_deg,
-                            float model_distance_mm, float model_angle_deg, float ticks);
-/* A Create 1 odometry query goes out at now_ms: q_ticks = sensor ticks since the previous
- * one (0 = unknown, after a start or a lost query); now_ms becomes the reference. */
-void pl_odom_c1_query(pl_odom *o, uint32_t now_ms);
-/* The query got no reply: the robot's counters still run from the previous reference,
- * which is no longer known exactly, so the next read uses the plain window rule. */
-void pl_odom_c1_query_lost(pl_odom *o);
+                            float model_distance_mm, float model_angle_deg);
 
 /* Credit a modelled delta when a Create 1 reply was lost after the robot had already
  * cleared its counters (garbage reply): better than losing the interval. */

@@ -27,11 +27,13 @@ extern "C" {
 #define PL_WHEEL_ACCEL_DOWN 900.0f /* mm/s^2 */
 #define PL_WHEEL_STEP_CREATE2 28.5f
 /* The servo settles this far below a (nonzero) command: its steady-state P error. The
- * encoders see it, so the odometry model must too, or it over-reads at low speed. */
+ * encoders see it, so the odometry model must too, or the Create 1 fusion over-reads at
+ * low speed. The simulator's servo_deficit_mm_s (0: Tables 3-4 of the 2015 report show
+ * no low-speed loss). */
 #define PL_WHEEL_DEFICIT_MM_S 0.0f
 /* Traction slip (the encoders do not see it) starts at this wheel speed; its size is the
  * calibration param ODOM_SLIP_PPM (pl_odom). The simulator's slip_onset_mm_s. */
-#define PL_WHEEL_SLIP_ONSET_MM_S 120.0f
+#define PL_WHEEL_SLIP_ONSET_MM_S 80.0f
 
 /* The speed the wheel really settles at for a command (Create 2 quantisation, servo
  * deficit). */

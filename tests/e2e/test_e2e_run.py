@@ -28,7 +28,7 @@ def layer_done_counts(journal: Path) -> Counter:
 
 
 def test_short_run_completes(tmp_path):
-    res = run_recipe(SMALL, journal_path=tmp_path / "j.jsonl", time_limit_s=5, report_dir=tmp_path / "rep")
+    res = run_recipe(SMALL, journal_path=tmp_path / "j.jsonl", time_limit_s=2, report_dir=tmp_path / "rep")
     assert res.completed, res.message
     assert res.collisions == 0
     assert res.handovers and all(h["pos_mm"] <= 10.0 and h["head_deg"] <= 1.0 for h in res.handovers)
@@ -40,14 +40,14 @@ def test_kill_at_random_moment_and_resume_finishes_every_piece_once(tmp_path):
     seed = int(os.environ.get("PIPELESS_E2E_SEED", "7"))
     t_kill = random.Random(seed).uniform(40.0, 420.0)
     j = tmp_path / "j.jsonl"
-    first = run_recipe(SMALL, journal_path=j, time_limit_s=5, stop_after_plant_s=t_kill)
+    first = run_recipe(SMALL, journal_path=j, time_limit_s=2, stop_after_plant_s=t_kill)
     assert first.status == "interrupted"
     # A power cut also tears the last line of the journal.
     data = j.read_bytes()
     j.write_bytes(data[:-7])
     st = load_resume_state(j)
     assert st.torn_tail and not st.completed
-    res = run_recipe(None, resume=j, time_limit_s=5)
+    res = run_recipe(None, resume=j, time_limit_s=2)
     assert res.completed, f"killed at {t_kill:.0f} s: {res.message}"
     assert res.collisions == 0
     assert layer_done_counts(j) == {("chip", 0): 1, ("chip", 1): 1}, f"killed at {t_kill:.0f} s"
@@ -61,16 +61,29 @@ def test_kill_at_random_moment_and_resume_finishes_every_piece_once(tmp_path):
 
 def test_link_death_stops_the_agv_and_ends_resumable(tmp_path):
     j = tmp_path / "j.jsonl"
-    res = run_recipe(SMALL, journal_path=j, time_limit_s=5, faults="kill-link=agv1@40")
+    res = run_recipe(SMALL, journal_path=j, time_limit_s=2, faults="kill-link=agv1@40")
     assert res.status == "stopped" and "link lost to agv1" in res.message and "--resume" in res.message
+    # the firmware watchdog stopped the wheels (Create commanded to 0) within 0.6 s of the
+    # link dying; the wheel servos then spin down in a further ~0.4 s
     assert res.stop_latency_s["agv1"] <= 0.6
+    assert res.rest_latency_s["agv1"] <= 1.2
     assert res.collisions == 0
     st = load_resume_state(j)
     assert not st.completed and st.ended["status"] == "stopped"
 
 
 def test_faults_run_completes_without_collision(tmp_path):
-    res = run_recipe(SMALL, journal_path=tmp_path / "j.jsonl", time_limit_s=5,
+    res = run_recipe(SMALL, journal_path=tmp_path / "j.jsonl", time_limit_s=2,
                      faults="radio-loss=0.05,latency=100ms,jitter=50ms,camera-drop=0.02")
     assert res.collisions == 0
     assert res.completed, res.message
+
+
+def test_battery_scenario_exchanges_and_completes(tmp_path):
+    res = run_recipe(str(REPO_ROOT / "examples" / "recipes" / "battery-exchange.yaml"),
+                     str(REPO_ROOT / "examples" / "plants" / "battery.yaml"),
+                     journal_path=tmp_path / "j.jsonl", time_limit_s=2)
+    assert res.completed, res.message
+    assert [(e["low"], e["spare"]) for e in res.exchanges] == [("agv1", "agv4")]
+    assert res.exchanges[0]["low_battery"] < 30.0
+    assert res.collisions == 0

@@ -115,6 +115,14 @@ class AgvRuntime:
     def wheels_idle(self) -> bool:
         return self._want == (0, 0) and self._sent == (0, 0)
 
+    def back_out(self, distance_mm: float) -> Command:
+        """Reverse out of a lane: UNDOCK when the firmware knows it is docked, else (booted on
+        a charger, resumed after a power cut, stopped half-way out) a closed-loop MOVE back,
+        which the firmware accepts from IDLE."""
+        if self.fw_state == "DOCKED":
+            return self.command("UNDOCK", distance_mm=distance_mm)
+        return self.command("MOVE", distance_mm=-abs(distance_mm), speed_mm_s=100)
+
     def command(self, name: str, **kw) -> Command:
         """A firmware motion or other command (DOCK, UNDOCK, STOP, SET_PARAM …), journaled."""
         fn = getattr(self.client, name.lower())

@@ -23,6 +23,7 @@ from ..control import ClassicController
 from ..control.geometry import wrap
 from .actions import Action
 from .executor import Agent, Executor
+from .planning_view import MOUTH_MM
 
 SAFETY_STRETCH = 1.3   # planned times × this (fixed margins, seed §8 "large amount of wait time")
 SAFETY_GAP_S = 5.0     # plus this per action
@@ -80,6 +81,13 @@ class ClassicExecutor(Executor):
                 return True
         return False
 
+    def _handover_pose(self, st):
+        m = st.approach.offset(-MOUTH_MM)
+        return (m.x, m.y, m.theta)
+
+    def _dock_max(self, st) -> float:
+        return st.lane_mm + MOUTH_MM + 200
+
     def _reached(self, role: str, leg_index: int, k: int) -> bool:
         agent = self.agents.get(role)
         a = agent.by_leg.get(leg_index) if agent else None
@@ -120,10 +128,9 @@ class ClassicExecutor(Executor):
         pts, wps = corner_points(a)
         final = None
         if a.station in self.plant.stations:
-            st = self.plant.stations[a.station]
-            pts.append((st.approach.x, st.approach.y))  # the straight lane entry
-            wps.append(len(a.waypoint_s) - 1)
-            final = st.approach.theta
+            # As in 2015, the P controller brings the AGV in front of the lane (~50 cm out)
+            # and the firmware's line-following docking takes it from there.
+            final = self.plant.stations[a.station].approach.theta
         agent.follower = ClassicController(pts, final, phys.limiter, self.plant.limits.speed_mm_s)
         agent.corner_wps = wps
         agent.classic_s = 0.0

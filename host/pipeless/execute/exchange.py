@@ -138,7 +138,7 @@ class Exchange:
         j = ex.journal
         if self.phase == "wait_rest":
             if self._others_at_rest():
-                self.cmd = self.low.command("UNDOCK", distance_mm=undock_distance(ex.plant.stations[self.storage]))
+                self.cmd = self.low.back_out(undock_distance(ex.plant.stations[self.storage]))
                 self.phase = "low_undock"
             return
         if self.phase in ("low_undock", "spare_undock"):
@@ -178,7 +178,7 @@ class Exchange:
             rt.docked_at = station
             j.write("event", now, agv=rt.name, code="DOCKED", station=station)
             if rt is self.low:
-                self.cmd = self.spare.command("UNDOCK", distance_mm=undock_distance(ex.plant.stations[self.spare_from]))
+                self.cmd = self.spare.back_out(undock_distance(ex.plant.stations[self.spare_from]))
                 self.phase = "spare_undock"
                 return
             # The spare takes over the role.

@@ -159,6 +159,7 @@ class Executor:
         self.trajectories: dict[str, list[tuple[float, float, float]]] = {n: [] for n in agvs}
         self.pose_errors: list[tuple[float, str, float]] = []  # (t, agv, |est - truth| mm)
         self.stop_latency: dict[str, float] = {}  # link death -> wheels stopped (truth), s
+        self.rest_latency: dict[str, float] = {}
         self.killed: dict[str, float] = {}        # AGV -> plant time its link was killed (faults)
         for agent in self.agents.values():
             agent.vessel = next((p for p, v in self.vessels.items() if v.get("at") == f"agv:{agent.phys.name}"), None)
@@ -328,7 +329,7 @@ class Executor:
         elif a.kind == "undock":
             st = self.plant.stations[a.station]
             # Back out to the lane mouth, where the plan's next move starts (departure.py).
-            agent.cmd = phys.command("UNDOCK", distance_mm=undock_distance(st))
+            agent.cmd = phys.back_out(undock_distance(st))
         elif a.kind == "op":
             self._start_op(agent, a, now)
 
@@ -346,12 +347,18 @@ class Executor:
 
     def _send_dock(self, agent: Agent, a: Action, now: float) -> None:
         st = self.plant.stations[a.station]
-        agent.cmd = agent.phys.command("DOCK", max_distance_mm=st.lane_mm + 200)
+        agent.cmd = agent.phys.command("DOCK", max_distance_mm=self._dock_max(st))
         agent.substate = ""
+
+    def _dock_max(self, st) -> float:
+        return st.lane_mm + 200
+
+    def _handover_pose(self, st) -> Pose2:
+        return (st.approach.x, st.approach.y, st.approach.theta)
 
     def _handover(self, agent: Agent, a: Action, now: float) -> None:
         st = self.plant.stations[a.station]
-        target = (st.approach.x, st.approach.y, st.approach.theta)
+        target = self._handover_pose(st)
         est = agent.phys.pose(now) or target
         h = Handover(agent.phys.name, agent.role, a.station, now, distance(est, target),
                      math.degrees(abs(wrap(est[2] - target[2]))), attempt=agent.dock_attempts)
@@ -390,7 +397,7 @@ class Executor:
                                    + (pose[1] - mouth.y) * math.sin(st.approach.theta))
                         self.journal.write("event", now, agv=phys.name, code="UNDOCK_RETRY",
                                            why=str(cmd.error or cmd.event), remaining_mm=round(left))
-                        agent.cmd = phys.command("UNDOCK", distance_mm=max(50.0, left))
+                        agent.cmd = phys.back_out(max(50.0, left))
                         return
                     self._fail(now, f"{phys.name} ({agent.role}): undocking from {a.station} failed: "
                                     f"{cmd.error or cmd.event}")
@@ -482,7 +489,7 @@ class Executor:
             if pose is None:
                 return
             if agent.follower is None:
-                target = (st.approach.x, st.approach.y, st.approach.theta)
+                target = self._handover_pose(st)
                 agent.follower = MoveFollower(TimedPath([(0.0, *target)]), phys.limiter, self.cfg.follower)
             left, right = agent.follower.step(now, pose)
             phys.drive(now, left, right)
@@ -660,13 +667,20 @@ class Executor:
                 else:
                     self._in_contact.discard(pair)
         for n, t_kill in self.killed.items():
-            if n in self.stop_latency or self.truth is None:
+            if self.truth is None:
                 continue
-            speeds = getattr(self.agvs[n], "truth_wheels", None)
-            if speeds is not None:
+            rt = self.agvs[n]
+            cmd = getattr(rt, "truth_cmd", None)
+            if n not in self.stop_latency and cmd is not None:
+                cl, cr = cmd()
+                if cl == 0.0 and cr == 0.0:
+                    # link death -> the firmware has told the Create to stop (watchdog)
+                    self.stop_latency[n] = now - t_kill
+            speeds = getattr(rt, "truth_wheels", None)
+            if n not in self.rest_latency and speeds is not None:
                 wl, wr = speeds()
-                if abs(wl) < 1.0 and abs(wr) < 1.0:
-                    self.stop_latency[n] = now - t_kill  # link death -> wheels at rest (truth)
+                if abs(wl) < 5.0 and abs(wr) < 5.0:
+                    self.rest_latency[n] = now - t_kill  # ... and the wheels are at rest
         if now >= self._next_pose:
             self._next_pose = now + self.cfg.pose_sample_s
             for n, rt in self.agvs.items():

@@ -9,8 +9,6 @@ Keys:
                       stop it and the others must wait; the run then ends, resumable
   station-fail=DEV    the PLC device DEV (number) fails when commanded (sim stations)
   station-stuck=DEV   the PLC device never reports completion (host timeout)
-  dock-fail=AGV@N     (sim) AGV's first N dock attempts are made to fail by nudging it off
-                      the lane; exercises the bounded dock retries
 """
 
 from __future__ import annotations
@@ -105,11 +103,8 @@ def parse_faults(spec: str | None) -> FaultSpec:
             except ValueError:
                 raise FaultSpecError(f"--faults {key}={value}: expected a PLC device number") from None
             fs.station_faults[dev] = "fail" if key == "station-fail" else "stuck"
-        elif key == "dock-fail":
-            name, n = _at(key, value)
-            fs.dock_fail[name] = int(n)
         else:
             raise FaultSpecError(
                 f"--faults: unknown fault {key!r}; known: radio-loss, latency, jitter, camera-drop, "
-                f"kill-link, station-fail, station-stuck, dock-fail")
+                f"kill-link, station-fail, station-stuck")
     return fs

@@ -83,7 +83,7 @@ class Recovery:
                 self.phase = "store"  # already docked at storage
                 return
             if station is not None:
-                self.cmd = rt.command("UNDOCK", distance_mm=max(50.0, depth + MOUTH_MM))
+                self.cmd = rt.back_out(max(50.0, depth + MOUTH_MM))
                 self.phase = "undock"
             else:
                 self.phase = "route"

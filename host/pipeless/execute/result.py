@@ -37,7 +37,8 @@ class RunResult:
     exchanges: list[dict] = field(default_factory=list)
     link: dict[str, dict] = field(default_factory=dict)
     vision: dict = field(default_factory=dict)
-    stop_latency_s: dict[str, float] = field(default_factory=dict)
+    stop_latency_s: dict[str, float] = field(default_factory=dict)  # link killed -> firmware stops the wheels
+    rest_latency_s: dict[str, float] = field(default_factory=dict)  # link killed -> wheels below 5 mm/s
     pose_error_mm: dict[str, float] = field(default_factory=dict)  # mean |estimate - truth|
     faults: dict = field(default_factory=dict)
     # bulky series for the report (not in --json unless asked)
@@ -66,8 +67,9 @@ class RunResult:
             lines.append(f"  battery exchanges: " + ", ".join(
                 f"{e['low']}→{e['spare']} ({e['role']})" for e in self.exchanges))
         if self.stop_latency_s:
-            lines.append("  link lost, wheels stopped after: " + ", ".join(
-                f"{k} {v:.2f} s" for k, v in self.stop_latency_s.items()))
+            lines.append("  link killed → firmware stopped the wheels after: " + ", ".join(
+                f"{k} {v:.2f} s (at rest after {self.rest_latency_s.get(k, float('nan')):.2f} s)"
+                for k, v in self.stop_latency_s.items()))
         if self.journal:
             lines.append(f"  journal {self.journal}")
         if self.report:

@@ -184,6 +184,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                         initial_pose=(start.x, start.y, start.theta))
         robot = sim.robots[spec.name]
         rt.truth_wheels = (lambda r=robot: r.wheel_speeds)
+        rt.truth_cmd = (lambda r=robot: (r.body.cmd_l, r.body.cmd_r))
         rt.docked_at = spec.start_docked
         agvs[spec.name] = rt
 
@@ -457,6 +458,7 @@ def _result(recipe_path, plant, strategy, seed, status, message, ex, all_layers,
         exchanges=[] if ex is None else list(ex.exchanges), link=link or {},
         vision=vision_loop.stats() if vision_loop else {},
         stop_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.stop_latency.items()},
+        rest_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.rest_latency.items()},
         faults=fs.as_dict())
     if ex is not None:
         errs: dict[str, list[float]] = {}

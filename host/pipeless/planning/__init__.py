@@ -6,9 +6,10 @@ Public API (all units mm, mm/s, rad, s; plant frame as in plant.py)
                                               mistake as "file:line:col: what was expected")
     load_recipe(path, plant=None) -> Recipe   recipe.py (RecipeError, same format; with a
                                               plant the colours are checked against it)
-    schedule(recipe, plant, time_limit_s=10, agvs=None) -> Schedule       schedule.py
-    route(schedule, plant) -> Routes                                      route.py
-    make_plan(recipe, plant, time_limit_s=10, agvs=None) -> Plan          plan.py
+    schedule(recipe, plant, time_limit_s=10, agvs=None, seed=0) -> Schedule   schedule.py
+    route(schedule, plant) -> Routes                                          route.py
+    make_plan(recipe, plant, time_limit_s=10, agvs=None, retries=4) -> Plan   plan.py
+        (re-schedules with another seed / more room when a transit cannot be routed)
     Plan.to_json() -> str / Plan.from_json(text) -> Plan
     check(routes, plant) -> CheckResult       check.py (independent of the router's code)
 
@@ -27,8 +28,10 @@ Schedule
         (approach → docked pose, Station.lane_mm), the operation, until the firmware
         undocking has brought it back to the approach pose.  detail has dock_s, op_s,
         undock_s (0 when the AGV stays docked for its next task) and for fills the ml.
-        `travel` tasks go from one station's approach pose (or the AGV's start pose) to the
-        next station's approach pose; `harden` occupies no station and no AGV (agv=None).
+        `travel` tasks go from one place to the next (detail from/to: a station's approach
+        pose, "park:AGV" or "start:AGV"); a travel with detail dock/undock = true is the
+        firmware docking into / out of a park station (a spare's charger).  `harden`
+        occupies no station and no AGV (agv=None).  Times are whole seconds.
     makespan, lower_bound, gap (fraction), proven_optimal, status, solve_s,
     agvs (names used), battery (per AGV: [(t, pct)] estimate), warnings.
 

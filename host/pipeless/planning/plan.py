@@ -39,12 +39,13 @@ class Plan:
         return cls.from_dict(json.loads(text))
 
 
-def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 2) -> Plan:
+def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4) -> Plan:
     """Schedule the recipe, then route the schedule.
 
-    When the router cannot fit some transit into its scheduled window, the schedule is
-    solved again with more room (longer transit windows, longer station hand-over) and
-    routed again, up to `retries` times; the plan's schedule.warnings say so."""
+    When the router cannot fit some transit into its scheduled window, the recipe is
+    scheduled again — first with another solver seed (another schedule of the same
+    quality), then with more room (longer transit windows and station hand-overs) — and
+    routed again, up to `retries` times; schedule.warnings say so."""
     from dataclasses import replace
 
     from .travel import param
@@ -53,16 +54,17 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     notes = []
     for attempt in range(retries + 1):
         tm = TravelModel(p)
-        sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs)
+        sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs, seed=attempt)
         routes = route(sched, p, tm)
         if not routes.failures or attempt == retries:
             break
         notes.append(f"routing needed more room: {len(routes.failures)} transit(s) did not fit (attempt {attempt + 1})")
-        planning = dict(p.planning)
-        planning["travel_slack"] = param(p, "travel_slack") * 1.3
-        planning["travel_extra_s"] = param(p, "travel_extra_s") + 4.0
-        planning["clear_s"] = param(p, "clear_s") + 6.0
-        p = replace(p, planning=planning)
+        if attempt % 2 == 1:
+            planning = dict(p.planning)
+            planning["travel_slack"] = param(p, "travel_slack") * 1.3
+            planning["travel_extra_s"] = param(p, "travel_extra_s") + 4.0
+            planning["clear_s"] = param(p, "clear_s") + 6.0
+            p = replace(p, planning=planning)
     sched.warnings.extend(notes)
     if routes.failures:
         sched.warnings.append(f"{len(routes.failures)} transit(s) could not be routed collision-free; see routes.failures")

@@ -136,7 +136,7 @@ def _jobs(recipe: Recipe, plant: Plant) -> list[_Job]:
 
 
 def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
-             workers: int = 2, log: bool = False) -> Schedule:
+             workers: int = 2, log: bool = False, seed: int = 0) -> Schedule:
     """Solve the recipe on the plant; see the module docstring for the model."""
     recipe.check_colours(plant)
     names = select_agvs(plant, agvs)
@@ -149,7 +149,7 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     hint = None
     for _round in range(4):
         left = max(0.5, time_limit_s - (time.perf_counter() - t0))
-        sol = _solve(jobs, plant, names, tm, left, exchanges, hint, workers, log)
+        sol = _solve(jobs, plant, names, tm, left, exchanges, hint, workers, log, seed)
         sched = _extract(sol, jobs, plant, names, tm, exchanges)
         new = _plan_exchanges(sched, plant, sol, exchanges)
         if not new:
@@ -170,14 +170,14 @@ class _Sol:
     raw: list = field(default_factory=list)  # every model variable, for a full hint
 
 
-def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log) -> _Sol:
+def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed=0) -> _Sol:
     """Warm start: the dispatching heuristic's assignment and order (or the previous
     round's) are turned into a complete feasible schedule by list scheduling, which is
     given to CP-SAT as its hint and kept if the solver finds nothing better in time."""
     cap = plant.of_type("storage")[0].capacity or len(jobs)
     seq = hint.order if hint else _dispatch(jobs, names, cap)
     greedy = _greedy(jobs, plant, names, tm, seq, exchanges, cap)
-    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log)
+    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log, seed)
     if full.values and (greedy is None or full.makespan <= greedy.makespan):
         return full
     if greedy is not None:
@@ -280,7 +280,7 @@ def _greedy(jobs, plant, names, tm, seq, exchanges, cap) -> "_Sol | None":
     return _Sol("GREEDY", makespan, 0, vals, order)
 
 
-def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log) -> _Sol:
+def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log, seed=0) -> _Sol:
     storage = plant.of_type("storage")[0].name
     mixer = plant.of_type("mixing")[0].name
     st_t = plant.stations[storage].times
@@ -507,6 +507,7 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
     solver.parameters.max_time_in_seconds = float(time_limit_s)
     solver.parameters.num_workers = workers
     solver.parameters.log_search_progress = log
+    solver.parameters.random_seed = seed
     st = solver.Solve(m)
     bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
     if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):

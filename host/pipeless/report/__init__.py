@@ -122,6 +122,28 @@ def _battery(res, plant, path: Path) -> None:
     plt.close(fig)
 
 
+def _overview(out: Path, res) -> None:
+    """All figures on one sheet with the headline numbers (a picture of the report)."""
+    import matplotlib.image as mpimg
+
+    fig = plt.figure(figsize=(16, 12))
+    grid = fig.add_gridspec(2, 3, width_ratios=[1.3, 1.3, 1.0])
+    spots = [("gantt.png", grid[0, 0:2]), ("trajectories.png", grid[:, 2]),
+             ("handovers.png", grid[1, 0]), ("battery.png", grid[1, 1])]
+    for name, spot in spots:
+        ax = fig.add_subplot(spot)
+        ax.imshow(mpimg.imread(out / name))
+        ax.axis("off")
+    fig.suptitle(f"pipeless run {res.recipe} [{res.strategy}, seed {res.seed}]: {res.status}; "
+                 f"pieces {res.pieces_done}/{res.pieces_total}; makespan {res.makespan_s:.0f} s; "
+                 f"min sep {res.min_sep_mm:.0f} mm; collisions {res.collisions}; worst hand-over "
+                 f"{res.worst_pos_mm:.1f} mm / {res.worst_heading_deg:.2f}°; {res.realtime_factor:.1f}× real time",
+                 fontsize=11)
+    fig.tight_layout()
+    fig.savefig(out / "overview.png", dpi=80)
+    plt.close(fig)
+
+
 def _row(k, v) -> str:
     return f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(str(v))}</td></tr>"
 
@@ -133,6 +155,7 @@ def write_report(res, plant, out_dir: Path) -> Path:
     _trajectories(res, plant, out / "trajectories.png")
     _handovers(res, out / "handovers.png")
     _battery(res, plant, out / "battery.png")
+    _overview(out, res)
     sep = "–" if res.min_sep_mm is None or (isinstance(res.min_sep_mm, float) and math.isinf(res.min_sep_mm)) \
         else f"{res.min_sep_mm:.0f} mm ({', '.join(res.min_sep_pair or [])})"
     summary = [
@@ -167,6 +190,7 @@ def write_report(res, plant, out_dir: Path) -> Path:
 th,td{{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left}} img{{max-width:100%}}</style></head>
 <body><h1>pipeless run: {html.escape(res.recipe)}</h1>
 <table>{''.join(_row(k, v) for k, v in summary)}</table>
+<p><a href="overview.png">overview.png</a>: all figures on one sheet.</p>
 <h2>Planned vs actual</h2><img src="gantt.png">
 <h2>Trajectories</h2><img src="trajectories.png">
 <h2>Hand-overs to firmware docking</h2><img src="handovers.png">

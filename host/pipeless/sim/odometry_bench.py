@@ -8,9 +8,13 @@ driven through sim.transport() with the protocol codec exactly as a host would:
   ms OI poll) compare the accumulated distance/angle with the target; STOP when reached.
 * firmware-stop: one MOVE / TURN command; the firmware stops on its own odometry and
   reports MOVE_DONE / TURN_DONE (the host only PINGs to feed the watchdog). The robot is
-  first calibrated as a real one would be: one 360 degree firmware turn at 100 mm/s is
-  measured against ground truth and WHEELBASE_UM set from it (calibrate_wheelbase; the
-  firmware scales Create 1 angles by 258 mm / WHEELBASE_UM). --no-calibration skips it.
+  first calibrated as a real one would be in a lab (--no-calibration skips it):
+  calibrate_ground measures straight DRIVEs with a "tape measure" (ground truth) against
+  the firmware's odometry and sets ODOM_SCALE_PPM (slow, forward), ODOM_REVERSE_PPM
+  (slow, backward) and ODOM_SLIP_PPM (fast, 200 mm/s); then calibrate_wheelbase measures
+  a 360 degree firmware turn at 100 mm/s and sets WHEELBASE_UM (the firmware scales
+  Create 1 angles by 258 mm / WHEELBASE_UM). Host-stop runs keep the factory defaults:
+  the 2015 robot was not calibrated.
 * profiles: DRIVE every 100 ms following a rectangular or a ramp (trapezoid) profile for
   10 s, then STOP. The ramp keeps the rectangle's area: peak v_max = min(200, 1.5 v)
   mm/s, ramp time T (v_max - v) / v_max at each end (the seed's §3.6.1 procedure with
@@ -29,55 +33,69 @@ Overshoot in host-stop = distance covered between the poll that crosses the targ
 and the wheels standing still: on average half a poll period (0.1 s) of travel, the
 Create's 15 ms sensor age, the TELEMETRY frame's serialisation and link latency, the
 STOP frame's way back, the OI drive command, the servo's braking (first order 90 ms,
-<= 900 mm/s^2); minus whatever the odometry over-reads. Our firmware fuses the
-truncated Create 1 deltas with a model of the wheel servo, so truncation no longer
-dominates as it did in 2015.
+<= 900 mm/s^2); plus what the robot really travels per unit of odometry.
 
-Free parameters (python -m pipeless.sim.odometry_fit re-runs the search):
+The TELEMETRY odometry the host stops on is the firmware's fusion of the truncated
+Create 1 deltas with its wheel model, and it is unbiased: in a steady DRIVE the gap
+between TELEMETRY and the encoders stays constant (tests/host/sim
+test_host_stop_telemetry_odometry_does_not_drift_from_the_encoders; native OdomCarry).
+The model knows the servo (pl_wheel.h: the same tau/limits/deficit as params.py), and
+the window rule follows the SUM of the model, not each reading's own prediction: a
+reading covers 13 or 14 whole 15 ms sensor ticks, not 200 ms, and the earlier per-read
+rule accepted the 13.3-tick prediction inside a 14-tick reading's window, reading a 150
+mm/s turn ~2 % low (it moved the 150 mm/s turn figure by a whole poll in half the runs);
+with a servo deficit it did not know, it over-read at 50 mm/s, which the earlier fit had
+used to explain the seed's 0.5 %. So the figures come from the timing above and from
+what the encoders cannot see. With unbiased odometry the overshoot at 50 mm/s cannot
+fall below ~1.9 % (half a poll + braking) while the seed says 0.5 %: the robot must
+really travel less than its odometry says, at every speed (a rolling radius / Create
+calibration error, ground_scale), and the seed's flat 150 -> 200 mm/s curve needs
+traction slip at speed. Nothing visible to the encoders can do either, so both are
+invisible, and firmware-stop corrects them with the calibration params above, as a lab
+would. The seed's turns also rise less with speed than its moves (4.8 -> 8.1 % against
+0.5 -> 7.9 %, though a turn is 1.2x more sensitive to the same delay), which the slip
+law starting at 80 mm/s (it acts on both) absorbs.
+
+Free parameters (python -m pipeless.sim.odometry_fit re-runs a coordinate search):
   BENCH_RADIO.latency_s    the 2015 link as the host-stop saw it: XBee hop plus the
                            2015 Arduino loop / PC serial handling before a STOP acted
                            (only the bench uses it; SimPlant's default radio stays at
                            physical XBee values, 12 ms + 0..4 ms per frame)
-  servo_deficit_mm_s       the Create's wheel servo settles slightly below the command
-                           (matters at 50 mm/s: the firmware's model then over-reads)
-  ground_scale             rolling-radius error (ground mm per encoder mm), all speeds
+  ground_scale             ground mm per encoder mm, all speeds (invisible)
   ground_scale_reverse     extra factor backwards (the seed's backward runs overshoot more)
-  slip_onset_mm_s, slip_k  traction slip above an onset speed, ~ (v - onset)^2: flattens
-                           the seed's 150 -> 200 mm/s curve
+  slip_k                   traction slip k * (v - slip_onset_mm_s)^2 per wheel above the
+                           onset (invisible); the onset (80 mm/s) was chosen from two
+                           tries (80, 90; earlier 120, 160), not searched, because the
+                           firmware's slip law uses it (pl_wheel.h)
   wheelbase_ratio          effective turning wheelbase / the 258 mm the Create computes
-                           its angle with (Table 2's extra ~4 % overshoot at every speed)
-The servo dynamics (tau_s, accel_up/down_mm_s2) were NOT fitted: the firmware's wheel
-model (firmware/src/pl_wheel.h) uses the same values.
+                           its angle with (Table 2's extra ~4 % at every speed)
+Not fitted: the servo (tau_s 0.09 s, accel_up/down 350/900 mm/s^2, deficit 0: the
+firmware's wheel model uses the same values; the deficit that the earlier fit chose only
+worked through the model bias, and Tables 3-4 at 50 mm/s show no deficit).
 
-Method: first the bench with ideal physics (all of the above neutral) to get the
-firmware's own overshoot per speed, then the sensitivity of each figure to each
-parameter (latency adds ~v * dt; the servo deficit over-reads ~deficit / v through
-the firmware's model-within-truncation-window fusion; slip only bites above the onset;
-the wheelbase ratio shifts every angular figure), an analytic first estimate from
-those, then a few manual/coordinate steps (odometry_fit.py automates them), always 10
-runs per figure, seed 0, minimising the largest |sim error % - seed error %| over the
-12 host-stop figures. Result: latency 35 ms per direction, deficit 1.25 mm/s,
-ground_scale 1.0, reverse 1.005, slip 3.5e-5 * (v - 160)^2, wheelbase ratio 0.956.
-Residuals (pp, sim - seed, seed 0, firmware of 2026-12-14 ~21:00): +50 -0.1, -50 -0.3,
-+100 +0.4, -100 -0.9, +150 +1.1, -150 +1.3, +200 -0.4, -200 -0.7; turns 50 -0.7,
-100 +1.2, 150 +4.7, 200 -1.1. A constant reverse factor cannot give both the seed's
--100 (6.5 %) and -150 (7.7 %); the seed's own standard error is ~1 pp per figure.
-The 150 mm/s turn cannot be fitted by any of these knobs. Measured at the crossing
-poll (10 runs): true heading - TELEMETRY angle = 292 mrad at 130 mm/s (= the wheelbase
-ratio alone), 430 at 150, 341 at 170. The extra ~100 mrad at 150 comes from the
-firmware's Create 1 fusion: its model predicts 200 ms of motion per reading, but a
-reading covers 13 or 14 of the Create's 15 ms sensor ticks (195 or 210 ms); at ~13.3
-deg per poll the 210 ms readings truncate to 13 and the model's 13.3 is accepted inside
-[13, 14) while the truth was 13.9, so the firmware under-reads about 0.3 deg per three
-polls at this speed (other speeds land the error on the other side of the window).
+Method: the bench at a start point, the sensitivity of each of the 12 figures to each
+parameter (one step each), the linearised minimax solution, repeated after each firmware
+fix (three rounds), then a last manual step on the real objective; always 10 runs per
+figure, seed 0, minimising the largest |sim error % - seed error %|. Result: latency 75
+ms per direction, ground_scale 0.9716, reverse 1.0123, slip 3e-6 * (v - 80)^2 (4.3 % at
+200 mm/s, 1.5 % at 150), wheelbase ratio 0.9603. Residuals (pp, sim - seed, seed 0):
++50 +0.2, -50 +0.9, +100 -0.3, -100 -0.9, +150 -0.8, -150 +0.1, +200 -0.0, -200 +0.6;
+turns 50 -0.8, 100 +0.7, 150 +0.9, 200 -0.8. The margins are thin: the backward figures
+cannot all be matched better by a constant reverse factor (seed -50 0.8, -100 6.5, -150
+7.7 rise unevenly), nor the four turns by one wheelbase; the seed's own standard error
+is ~1 pp per figure, and the sim's 10-run means move by a few tenths of a point with
+any change of the random streams (another --seed can miss by ~1.3 pp).
 Tables 3-4 were never used for fitting; they test the physics. Result (seed 0): ramp
-2.4 / 1.3 / 4.6 / 5.8 % at 50 / 100 / 150 / 190 mm/s (seed 0.2 / 0.3 / 1.3 / 3.0),
-rectangular 2.6 / 2.0 / 2.0 / 4.8 % (seed 0.8 / 2.0 / 4.0 / 6.3). So: the simulated
-servo accelerates too fast (350 mm/s^2) to lose what the seed's rectangles lost at
-150-190; the slip law above 160 mm/s costs the ramp (peak 200 mm/s) too much; and the
-servo deficit that the 50 mm/s host-stop figure asked for costs 2.5 % open loop at 50
-mm/s that the real robot did not lose. Table 1 at 50 mm/s and Tables 3-4 at 50 mm/s are
-not both reproducible with this firmware's odometry.
+2.7 / 3.8 / 6.2 / 7.1 % at 50 / 100 / 150 / 190 mm/s (seed 0.2 / 0.3 / 1.3 / 3.0),
+rectangular 3.0 / 3.7 / 5.4 / 7.6 % (seed 0.8 / 2.0 / 4.0 / 6.3); all short. The
+simulated robot falls ~3 % short open loop at every speed: that is ground_scale, which
+Table 1 asks for and Tables 3-4 contradict (the seed's robot drove 501-504 mm in 10 s at
+50 mm/s). So the seed's robot over-reported its own travel at low speed in the host-stop
+runs but not in its open-loop drives; one robot whose odometry reports what its wheels
+turned cannot do both. And the ramp (peak 200 mm/s) loses more than the rectangle
+because of the slip law, where the seed's ramp lost less: the seed's open-loop losses
+look like acceleration slip at the rectangle's step (accel-dependent, not modelled),
+not steady slip at speed.
 """
 
 from __future__ import annotations
@@ -208,7 +226,7 @@ class BenchHost:
 
 # The 2015 link as the host-stop method saw it (fitted, see the module docstring): the
 # XBee hop plus what the 2015 Arduino loop and PC added before a STOP took effect.
-BENCH_RADIO = RadioParams(latency_s=0.068, jitter_s=0.004)
+BENCH_RADIO = RadioParams(latency_s=0.075, jitter_s=0.004)
 
 
 @dataclass
@@ -257,6 +275,22 @@ def _apply_calibration(host: BenchHost, cfg: BenchConfig) -> None:
                         ("ODOM_SLIP_PPM", cfg.odom_slip_ppm), ("WHEELBASE_UM", cfg.wheelbase_um)):
         if value is not None:
             _set_param(host, name, value)
+
+
+def exact_calibration(p: CreateParams) -> dict[str, int]:
+    """The ODOM_* params a perfect calibration of a simulated Create would find (its
+    ground model as the firmware's law states it; the per-robot wheel scale and slip
+    noise are left out). For tests that need a calibrated robot without measuring one."""
+    return {"ODOM_SCALE_PPM": int(round(p.ground_scale * 1e6)),
+            "ODOM_REVERSE_PPM": int(round(p.ground_scale_reverse * 1e6)),
+            "ODOM_SLIP_PPM": int(round(p.slip_k * max(0.0, 200.0 - p.slip_onset_mm_s) ** 2 * 1e6)),
+            "WHEELBASE_UM": int(round(p.wheelbase_mm * p.wheelbase_ratio * 1000))}
+
+
+def set_params(host: BenchHost, values: dict[str, int]) -> None:
+    """SET_PARAM each (name, value) and wait for the firmware's PARAM answer."""
+    for name, value in values.items():
+        _set_param(host, name, value)
 
 
 # Ground calibration runs (calibrate_ground): a straight DRIVE, long enough that the

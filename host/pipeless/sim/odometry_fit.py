@@ -17,10 +17,11 @@ from .odometry_bench import (BENCH_RADIO, LINEAR_MM, SEED_ANGULAR, SEED_LINEAR, 
                              BenchConfig, linear_run, turn_run)
 from .params import create_params_for
 
-# The wheel-servo dynamics (tau_s, accel_up/down) are not fitted: the firmware's wheel
-# model (firmware/src/pl_wheel.h) uses the same values.
-FITTED = ("radio_latency_s", "ground_scale", "ground_scale_reverse",
-          "slip_onset_mm_s", "slip_k", "wheelbase_ratio")
+# The wheel-servo dynamics (tau_s, accel_up/down, servo_deficit) and the slip onset are
+# not fitted: the firmware (firmware/src/pl_wheel.h) uses the same values. Everything
+# fitted but the latency is invisible to the encoders; firmware-stop calibrates it.
+FITTED = ("radio_latency_s", "ground_scale", "ground_scale_reverse", "slip_k",
+          "wheelbase_ratio")
 STEPS = {"radio_latency_s": 0.015, "servo_deficit_mm_s": 0.4, "ground_scale": 0.004, "ground_scale_reverse": 0.006, "slip_onset_mm_s": 20.0,
          "slip_k": 4e-6, "wheelbase_ratio": 0.01, "accel_down_mm_s2": 300.0, "tau_s": 0.02}
 BOUNDS = {"radio_latency_s": (0.005, 0.12), "servo_deficit_mm_s": (0.0, 3.0),

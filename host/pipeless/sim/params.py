@@ -50,14 +50,15 @@ class CreateParams:
     speed_step_mm_s: float = 0.0
     # The servo settles this much below the commanded wheel speed (P-control error).
     servo_deficit_mm_s: float = 0.0          # not fitted (firmware pl_wheel.h uses it)
-    # Odometry/ground mismatch (fitted to Tables 1-2, see odometry_bench):
-    #  ground travel of a wheel = encoder travel * ground_scale
-    #      * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)   (traction slip at speed)
-    ground_scale: float = 0.971              # fitted
-    ground_scale_reverse: float = 1.012      # fitted: extra factor while a wheel turns backwards
-    slip_onset_mm_s: float = 120.0           # chosen (firmware pl_wheel.h uses it)
-    slip_k: float = 6e-6                     # fitted, per (mm/s)^2
-    wheelbase_ratio: float = 0.960           # fitted: real effective wheelbase / wheelbase_mm
+    # Odometry/ground mismatch, invisible to the encoders (fitted to Tables 1-2, see
+    # odometry_bench; the firmware corrects it with the ODOM_* calibration params):
+    #  ground travel of a wheel = encoder travel * ground_scale (* ground_scale_reverse
+    #      backwards) * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)  (slip at speed)
+    ground_scale: float = 0.9716             # fitted
+    ground_scale_reverse: float = 1.0123     # fitted: extra factor while a wheel turns backwards
+    slip_onset_mm_s: float = 80.0            # chosen (firmware pl_wheel.h uses it)
+    slip_k: float = 3e-6                     # fitted, per (mm/s)^2
+    wheelbase_ratio: float = 0.9603          # fitted: real effective wheelbase / wheelbase_mm
     wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
     slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
     slip_noise_tau_s: float = 0.5

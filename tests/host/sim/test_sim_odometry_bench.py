@@ -50,15 +50,69 @@ def test_cli_bad_firmware_is_a_clear_error():
     assert isinstance(r.exception, SystemExit)  # a clean exit, not a traceback
 
 
-def test_wheelbase_calibration_reaches_the_firmware_and_corrects_turns():
+@pytest.fixture(scope="module")
+def calibrated():
+    """The bench's lab calibration (ground, then wheelbase), done once for these tests."""
     from dataclasses import replace as _replace
 
-    from pipeless.sim.odometry_bench import calibrate_wheelbase
+    from pipeless.sim.odometry_bench import calibrate_ground, calibrate_wheelbase
 
     cfg = BenchConfig(runs=2)
-    wb = calibrate_wheelbase(cfg)
-    assert 230000 < wb < 258000  # the fitted Create under-reports its rotation
-    raw = turn_run(cfg, 150, "firmware-stop", 0)
-    cal = turn_run(_replace(cfg, wheelbase_um=wb), 150, "firmware-stop", 0)
-    assert abs(cal - 360) < abs(raw - 360)
-    assert abs(cal - 360) < 3.6
+    scale, reverse, slip = calibrate_ground(cfg)
+    cfg = _replace(cfg, odom_scale_ppm=scale, odom_reverse_ppm=reverse, odom_slip_ppm=slip)
+    return _replace(cfg, wheelbase_um=calibrate_wheelbase(cfg))
+
+
+def test_ground_calibration_measures_what_the_encoders_cannot_see(calibrated):
+    from pipeless.sim.params import create_params_for
+
+    p = create_params_for("create1")
+    # Each value within a few tenths of a per cent of the simulated robot's truth
+    # (per-robot wheel scales and slip noise make every measured robot a little different).
+    assert abs(calibrated.odom_scale_ppm / 1e6 - p.ground_scale) < 0.004
+    assert abs(calibrated.odom_reverse_ppm / 1e6 - p.ground_scale_reverse) < 0.005
+    slip_200 = p.slip_k * (200 - p.slip_onset_mm_s) ** 2
+    assert 0.8 * slip_200 < calibrated.odom_slip_ppm / 1e6 < 1.1 * slip_200
+    assert 230000 < calibrated.wheelbase_um < 258000  # the fitted Create under-reports rotation
+
+
+def test_calibration_reaches_the_firmware_and_corrects_moves_and_turns(calibrated):
+    raw = BenchConfig(runs=2)
+    for speed in (-150, 200):   # backwards; and fast, with slip
+        d_raw = linear_run(raw, speed, "firmware-stop", 0)
+        d_cal = linear_run(calibrated, speed, "firmware-stop", 0)
+        assert abs(d_raw - 500) > 10          # uncalibrated: the ground is not the odometry
+        assert abs(d_cal - 500) < 2.5, (speed, d_cal)
+    a_raw = turn_run(raw, 100, "firmware-stop", 1)
+    a_cal = turn_run(calibrated, 100, "firmware-stop", 1)
+    assert abs(a_raw - 360) > 3.6
+    assert abs(a_cal - 360) < 2.0
+    assert abs(turn_run(calibrated, 200, "firmware-stop", 1) - 360) < 3.6
+
+
+@pytest.mark.parametrize("kind,speed,tolerance", [("linear", 200, 1.5), ("linear", -50, 1.0),
+                                                  ("angular", 150, 12.0), ("angular", 50, 12.0)])
+def test_host_stop_telemetry_odometry_does_not_drift_from_the_encoders(kind, speed, tolerance):
+    """The TELEMETRY odometry the 2015 method stops on lags the wheels by a constant
+    (sensor age, radio), but must not drift from what the encoders counted: no bias
+    from the firmware's wheel model (the 200 ms vs 13/14-tick readings)."""
+    from pipeless.sim.odometry_bench import _start
+
+    sim, h = _start(BenchConfig(runs=1), 0, "drift-test", kind, speed)
+    try:
+        b = h.robot.body
+        left, right = (speed, -speed) if kind == "angular" else (speed, speed)
+        key = "angle_mrad" if kind == "angular" else "distance_mm"
+        l0, r0, t0 = b.enc_l, b.enc_r, h.telemetry[key]
+        h.send("DRIVE", left_mm_s=left, right_mm_s=right)
+        gaps = []
+        while len(gaps) < 30:
+            if h.step():
+                h.send("DRIVE", left_mm_s=left, right_mm_s=right)
+                dl, dr = b.enc_l - l0, b.enc_r - r0
+                enc = (dr - dl) / 258.0 * 1000 if kind == "angular" else 0.5 * (dl + dr)
+                gaps.append(h.telemetry[key] - t0 - enc)
+        early, late = sum(gaps[5:10]) / 5, sum(gaps[25:30]) / 5
+        assert abs(late - early) < tolerance, gaps
+    finally:
+        sim.close()

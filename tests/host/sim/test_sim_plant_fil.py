@@ -9,16 +9,21 @@ import pytest
 from pipeless.planning.plant import load_plant
 from pipeless.protocol import StreamDecoder, encode_frame, enum_value
 from pipeless.sim import SimError, SimPlant
-from pipeless.sim.odometry_bench import BenchHost
+from pipeless.sim.odometry_bench import BenchHost, exact_calibration, set_params
 
 PLANT = load_plant()
 EV = lambda name: enum_value("event", name)  # noqa: E731
 
 
-def one(seed=0, name="agv1", **kw):
+def one(seed=0, name="agv1", calibrated=False, **kw):
+    """One simulated AGV, ready. calibrated: set the ODOM_* / WHEELBASE_UM params to what
+    a calibration of the simulated Create finds (the factory defaults leave its ~3 %
+    rolling-radius error and its slip at speed uncorrected, like a real new robot)."""
     sim = SimPlant(PLANT, seed=seed, agvs=[name], **kw)
     host = BenchHost(sim, name)
     host.ready()
+    if calibrated:
+        set_params(host, exact_calibration(sim.robots[name].body.p))
     return sim, host
 
 
@@ -53,7 +58,7 @@ def test_hello_info_and_public_api():
 
 
 def test_move_ends_with_move_done_near_target():
-    sim, h = one()
+    sim, h = one(calibrated=True)
     p0 = sim.robots["agv1"].pose
     seq = h.send("MOVE", distance_mm=500, speed_mm_s=150, accel_mm_s2=0)
     ev = wait_event(h, EV("MOVE_DONE"), seq)
@@ -134,7 +139,7 @@ def test_create2_boot_banner_and_encoder_odometry():
 
 
 def test_retry_with_same_seq_over_lossy_radio_executes_once():
-    sim, h = one(seed=9)
+    sim, h = one(seed=9, calibrated=True)
     sim.faults.radio_loss("agv1", 0.10)
     sim.faults.latency_spike("agv1", 1.0, 0.2)
     x0 = sim.robots["agv1"].pose.x

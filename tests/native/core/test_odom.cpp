@@ -85,7 +85,7 @@ TEST(OdomTruncation, FastReadsAtLowSpeedRawZeroFusedRight)
     for (int i = 0; i < 200; i++) { // 3 s of 15 ms reads at 50 mm/s
         double d = 50.0 * 0.015;
         truth += d;
-        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)d, 0.0f, 0.0f);
+        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)d, 0.0f);
     }
     EXPECT_EQ(o.raw_distance_mm, 0);
     EXPECT_NEAR(pl_accum_value(&o.distance_mm), truth, 0.5);
@@ -101,7 +101,7 @@ TEST(OdomTruncation, ModelErrorIsBoundedByTheReading)
     for (int i = 0; i < 25; i++) {
         double d = 40.3;
         truth += d;
-        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)(d * 1.1), 0.0f, 0.0f);
+        pl_odom_update_create1(&o, (int16_t)std::trunc(d), 0, (float)(d * 1.1), 0.0f);
     }
     EXPECT_EQ(o.raw_distance_mm, 25 * 40);
     EXPECT_LE(std::fabs(pl_accum_value(&o.distance_mm) - truth), 25 * 1.0);
@@ -112,7 +112,7 @@ TEST(OdomTruncation, RawSumsKeepEveryDeltaIncludingNegative)
 {
     pl_odom o;
     pl_odom_init(&o, PL_ODOM_CREATE1, 258.0f);
-    for (int i = 0; i < 1000; i++) pl_odom_update_create1(&o, 30000, -300, 30000.3f, -300.4f, 0.0f);
+    for (int i = 0; i < 1000; i++) pl_odom_update_create1(&o, 30000, -300, 30000.3f, -300.4f);
     EXPECT_EQ(o.raw_distance_mm, 30000000);
     EXPECT_EQ(o.raw_angle_deg, -300000);
     // The fused total stays within one unit per read above the raw sum.
@@ -173,53 +173,55 @@ TEST(OdomInLoop, Create2BackwardAcrossWrap)
 }
 
 // The Create's 15 ms sensor tick: a reading covers 13 or 14 whole ticks when the firmware
-// queries every 200 ms (13.33 ticks). At 0.9993 deg per tick (a 150 mm/s spin) the 14-tick
-// reading is 13 and its truth 13.99, while the 200 ms model is 13.32.
-TEST(OdomTicks, PicksTheTickCountTheReadingAllows)
+// queries every 200 ms (13.33 ticks). At 0.9993 deg per tick (a 150 mm/s spin) a 14-tick
+// reading is 13 with truth 13.99, while this read's model is 13.32.
+TEST(OdomCarry, FollowsTheSummedModelWithinTheWindow)
 {
-    const float ticks = 200.0f / 15.0f, per_tick = 0.9993f, model = per_tick * ticks;
-    EXPECT_NEAR(pl_odom_fuse_ticks(13, model, ticks), 14 * per_tick, 1e-3); // 14 ticks
-    EXPECT_NEAR(pl_odom_fuse_ticks(12, model, ticks), 13 * per_tick, 1e-3); // 13 ticks
-    // The plain window rule accepts the 200 ms model inside the 14-tick window: low.
+    float carry = 0;
+    const float model = 0.9993f * 200.0f / 15.0f;
+    // 13 ticks (12.99, read 12): the model is clamped; the sum of the models leads by 0.33.
+    EXPECT_NEAR(pl_odom_fuse_carry(12, model, &carry), 12.999f, 1e-4);
+    EXPECT_NEAR(carry, model - 12.999f, 1e-4);
+    // 14 ticks (13.99, read 13): model + lead, inside [13, 14).
+    EXPECT_NEAR(pl_odom_fuse_carry(13, model, &carry), 2 * model - 12.999f, 1e-3);
+    EXPECT_NEAR(carry, 0.0f, 1e-3);
+    // The plain per-read rule accepts the 13.3 model in the 14-tick window: low.
     EXPECT_NEAR(pl_odom_fuse_truncated(13, model), model, 1e-6);
-    // Both tick counts fit the window (slow): their expectation, the model itself.
-    EXPECT_NEAR(pl_odom_fuse_ticks(4, 4.44f, ticks), 4.44f, 1e-5);
-    // Neither fits (the model is off): the nearer one clamped into the window.
-    EXPECT_NEAR(pl_odom_fuse_ticks(20, model, ticks), 20.0f, 1e-5);
-    // Just outside: the nearer tick count, clamped (200 mm/s: 13 ticks 39, 14 ticks 42 mm).
-    EXPECT_NEAR(pl_odom_fuse_ticks(41, 40.0f, ticks), 41.999f, 1e-4);
-    EXPECT_NEAR(pl_odom_fuse_ticks(38, 40.0f, ticks), 38.999f, 1e-4);
-    EXPECT_NEAR(pl_odom_fuse_ticks(-13, -model, ticks), -14 * per_tick, 1e-3);
-    EXPECT_NEAR(pl_odom_fuse_ticks(5, 5.5f, 0.0f), 5.5f, 1e-6); // unknown interval
+    // A model far off is still bounded by the reading, and the lead it leaves is capped.
+    carry = 0;
+    EXPECT_NEAR(pl_odom_fuse_carry(20, model, &carry), 20.0f, 1e-5);
+    EXPECT_LE(std::fabs(carry), 1.0f + 0.1f * model + 1e-4f);
+    carry = 0;
+    EXPECT_NEAR(pl_odom_fuse_carry(-13, -model, &carry), -model, 1e-5);
 }
 
-// Many 200 ms reads at random phase against the Create's tick grid: the tick-aware
-// fusion's total stays unbiased at every speed; the 200 ms window rule does not.
-TEST(OdomTicks, RandomPhaseReadsAreUnbiased)
+// Many 200 ms reads at random phase against the Create's tick grid, with the robot's
+// encoder counts quantised: the fused total stays within a unit or two of the truth at
+// every speed.
+TEST(OdomCarry, RandomPhaseReadsDoNotDrift)
 {
     uint32_t seed = 12345;
     auto rnd = [&seed]() { seed = seed * 1103515245u + 12345u; return (seed >> 8) / 16777216.0; };
     const double per_ticks[] = {0.333, 0.75, 0.9993, 1.333, 3.0};
+    const double count = 0.267; // mm (or deg-equivalent) per encoder count
     for (int k = 0; k < 5; k++) {
         const double per_tick = per_ticks[k];
-        double t_query = rnd() * 0.015, truth = 0, fused = 0, plain = 0;
-        double last_tick_total = std::floor(t_query / 0.015) * per_tick;
+        double t_query = rnd() * 0.015, truth = 0, fused = 0;
+        float carry = 0;
+        double last = 0;
         for (int i = 0; i < 300; i++) {
             double t_next = t_query + 0.2;
-            double tick_total = std::floor(t_next / 0.015) * per_tick;
-            double d = tick_total - last_tick_total; // what the robot accumulated
+            // what the robot accumulated: whole ticks, whole encoder counts
+            double now = std::floor(std::floor(t_next / 0.015) * per_tick / count) * count;
+            double d = now - last;
             int16_t r = (int16_t)std::trunc(d);
             float model = (float)(per_tick * 0.2 / 0.015);
             truth += d;
-            fused += pl_odom_fuse_ticks(r, model, 0.2f / 0.015f);
-            plain += pl_odom_fuse_truncated(r, model);
-            last_tick_total = tick_total;
+            fused += pl_odom_fuse_carry(r, model, &carry);
+            last = now;
             t_query = t_next;
         }
-        EXPECT_NEAR(fused, truth, 300 * 0.05) << "per tick " << per_tick;
-        if (k == 2) {
-            EXPECT_LT(plain, truth - 300 * 0.15); // the old bias
-        }
+        EXPECT_NEAR(fused, truth, 2.0) << "per tick " << per_tick;
     }
 }
 
@@ -231,7 +233,7 @@ TEST(OdomGround, ScaleAndSlipCalibrationApplyToEveryRead)
     for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, 200.0f, 200.0f, 0.001f);
     pl_odom_ground_query(&o);
     EXPECT_NEAR(o.q_factor, 0.98 * 0.95, 1e-4);
-    pl_odom_update_create1(&o, 40, 0, 40.5f, 0.0f, 0.0f);
+    pl_odom_update_create1(&o, 40, 0, 40.5f, 0.0f);
     EXPECT_NEAR(pl_accum_value(&o.distance_mm), 40.5 * 0.98 * 0.95, 1e-3);
     // Below the slip onset only the scale (and, for the backward wheel, the reverse
     // factor) acts; a turn's angle is scaled the same way.
