@@ -179,8 +179,9 @@ static void send_telemetry(pl_core *c)
     t.distance_mm = pl_accum_round(&c->odom.distance_mm);
     t.angle_mrad = pl_accum_round(&c->odom.angle_mrad);
     if (c1_sparse_odometry(c)) { /* add the prediction since the last 19/20 read */
-        t.distance_mm += (int32_t)lroundf(c->model_d_mm);
-        t.angle_mrad += (int32_t)lroundf(model_angle_rad(c, c->model_a_deg) * 1000.0f);
+        float g = pl_odom_ground_factor(&c->odom, c->wl, c->wr); /* wheel -> ground mm */
+        t.distance_mm += (int32_t)lroundf(c->model_d_mm * g);
+        t.angle_mrad += (int32_t)lroundf(model_angle_rad(c, c->model_a_deg) * 1000.0f * g);
     }
     t.x_mm = clamp_i16(c->odom.x_mm);
     t.y_mm = clamp_i16(c->odom.y_mm);

@@ -80,6 +80,9 @@ float pl_odom_ground_factor(const pl_odom *o, float wl, float wr)
 
 void pl_odom_ground_step(pl_odom *o, float wl, float wr, float dt)
 {
+    /* Called every millisecond: nothing to weigh without reverse factor or slip (the
+     * factory default), and the AVR has no time to spare. */
+    if (o->slip_k == 0.0f && o->ground_reverse == 1.0f) return;
     o->wheel_acc += (fabsf(wl) + fabsf(wr)) * dt;
     o->ground_acc += (ground_rate(o, wl) + ground_rate(o, wr)) * dt;
 }

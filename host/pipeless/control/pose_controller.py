@@ -50,8 +50,10 @@ class FollowerConfig:
     align_min_rad_s: float = 0.02
     settle_s: float = 0.6
     fine_radius_mm: float = 150.0   # inside this, FINAL turns and drives separately
-    fine_turn_start: float = math.radians(20)
-    fine_turn_stop: float = math.radians(4)
+    # Near a dock lane a spin on the spot can sweep the cliff sensors over the tape, so
+    # small bearing errors are steered out while driving; only large ones turn in place.
+    fine_turn_start: float = math.radians(50)
+    fine_turn_stop: float = math.radians(10)
     fine_min_mm_s: float = 6.0
     final_attempts: int = 8
     final_timeout_s: float = 40.0
@@ -122,7 +124,12 @@ class MoveFollower:
             ref = self.path.sample(self.tau)
             self.s_ref = ref.s
             target = 1.0
-            lag = ref.s - self.s_robot
+            # Lag: how far the robot is behind the reference point along the reference's
+            # direction of travel (an arc-length difference would be fooled by paths that
+            # come back over themselves).
+            rel = relative(ref.pose, pose)
+            lag = -rel[0] if ref.v >= 0 else rel[0]
+            lag = max(lag, math.hypot(rel[0], rel[1]) - cfg.max_lag_mm) if ref.v != 0 else lag
             if lag > cfg.max_lag_mm / 2:
                 target = max(0.0, 1.0 - (lag - cfg.max_lag_mm / 2) / (cfg.max_lag_mm / 2))
             if hold_s is not None:
@@ -199,7 +206,7 @@ class MoveFollower:
         self._fine_turning = abs(err) > limit
         if self._fine_turning:
             return 0.0, self._turn_rate(err)
-        v = direction * min(cfg.final_speed_mm_s, cfg.k_rho * rho + cfg.fine_min_mm_s)
+        v = direction * min(cfg.final_speed_mm_s, cfg.k_rho * rho + cfg.fine_min_mm_s) * max(0.3, math.cos(err))
         return v, max(-0.3, min(0.3, 1.5 * err))
 
     def _turn_rate(self, err: float) -> float:

@@ -50,6 +50,7 @@ class Action:
     waypoint_s: list[float] = field(default_factory=list)  # arc length of each waypoint
     waypoint_t: list[float] = field(default_factory=list)  # plan time of each waypoint (rel.)
     deps: list[Dep] = field(default_factory=list)
+    exclusive: bool = False    # the router found no safe timing for it: run it alone
     after: list[tuple[str, int]] = field(default_factory=list)  # (role, action index) done first
     planned_start: float = 0.0
     planned_end: float = 0.0
@@ -145,6 +146,11 @@ def build_actions(plan: Any, hardening_s: float) -> dict[str, list[Action]]:
                 raise PlanError(f"AGV {role}: task {a.task_id} ({a.op} at {a.station}) is not "
                                 f"preceded by docking at {a.station} in its route")
         out[role] = actions
+    failed = " ".join(str(f) for f in (_get(routes, "failures") or []))
+    for acts in out.values():
+        for a in acts:
+            if a.kind == "move" and a.task_id and f" {a.task_id}:" in f" {failed}":
+                a.exclusive = True
     _station_order(out, tasks)
     _hardening(out)
     return out

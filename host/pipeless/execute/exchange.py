@@ -80,6 +80,7 @@ class Exchange:
     def __init__(self, ex: "Executor", agent: "Agent", spare: "AgvRuntime", charger: str, now: float):
         self.ex, self.agent, self.spare, self.charger = ex, agent, spare, charger
         self.low = agent.phys
+        self.low_pct = agent.phys.battery_pct  # the telemetry reading that triggered it
         self.phase = "wait_rest"
         self.started = now
         self.follower: MoveFollower | None = None
@@ -190,7 +191,7 @@ class Exchange:
                     duration_s=round(now - self.started, 1))
             ex.end_exchange(now, {"role": self.agent.role, "low": self.low.name, "spare": self.spare.name,
                                   "charger": self.charger, "start": self.started, "end": now,
-                                  "low_battery": self.low.battery_pct})
+                                  "low_battery": self.low_pct})
 
     def _record_handover(self, rt: "AgvRuntime", station: str, now: float) -> None:
         from .executor import Handover

@@ -40,6 +40,7 @@ from .journal import Journal
 CONTROL_PERIOD_S = 0.05
 POSE_SAMPLE_S = 0.5
 MAX_DOCK_ATTEMPTS = 3
+DEADLOCK_S = 240.0         # no action started or ended for this long, all waiting: deadlock
 STALL_END_S = 8.0          # nothing can move for this long after a failure: end the run
 
 
@@ -147,6 +148,8 @@ class Executor:
         self.exchanges: list[dict] = []
         self.lost: dict[str, float] = {}      # physical AGV -> when its link was found dead
         self.stall_since: float | None = None
+        self._progress_mark: tuple = ()
+        self._progress_t = 0.0
         self._next_ctrl = 0.0
         self._next_pose = 0.0
         self._next_progress = 0.0
@@ -267,10 +270,22 @@ class Executor:
                 return f"{role}: {other.actions[idx].label}"
         return ""
 
+    def _moving_others(self, agent: Agent) -> list:
+        return [o for o in self.agents.values() if o is not agent and o.current is not None
+                and o.current.state == "running" and o.current.kind in ("move", "dock", "undock")
+                and not (o.held and max(abs(o.phys.limiter.left), abs(o.phys.limiter.right)) < 5.0)]
+
     def _can_start(self, agent: Agent, a: Action, now: float) -> str:
         """'' if the action may start now, else why not."""
         if self.paused_by is not None and self.paused_by != agent.role and a.kind != "op":
             return f"plant paused for the battery exchange of {self.paused_by}"
+        # A transit the router could not time safely runs alone (the others wait).
+        if a.kind != "op":
+            for o in self._moving_others(agent):
+                if o.current.exclusive:
+                    return f"{o.role}'s unrouted move to finish"
+            if a.exclusive and self._moving_others(agent):
+                return "the plant to stand still (this move has no collision-free timing in the plan)"
         unmet = [d for d in self._unmet(a) if d.waypoint == 0]
         if unmet:
             d = unmet[0]
@@ -618,6 +633,18 @@ class Executor:
         active = [a for a in self.agents.values() if a.phys.name not in self.lost]
         if all(a.finished for a in self.agents.values()):
             self.stop(now, "completed", "all pieces finished")
+            return
+        # Deadlock: nobody has started or finished an action for a long time and every
+        # unfinished AGV is waiting for another one. End with the wait-for list.
+        marks = tuple((a.idx, a.current.state if a.current else "") for a in active)
+        if marks != self._progress_mark:
+            self._progress_mark, self._progress_t = marks, now
+        elif now - self._progress_t > DEADLOCK_S and all(
+                a.finished or a.current.state == "pending" or a.held for a in active):
+            waits = "; ".join(f"{a.role} waits for {a.waiting_for or a.current.label}"
+                              for a in active if not a.finished)
+            self.stop(now, "failed", f"no AGV could proceed for {DEADLOCK_S:.0f} s (the plan's dependency "
+                                     f"graph holds every AGV): {waits}")
             return
         if not self.lost:
             return

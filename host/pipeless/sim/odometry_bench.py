@@ -84,7 +84,7 @@ turns 50 -0.8, 100 +0.7, 150 +0.9, 200 -0.8. The margins are thin: the backward 
 cannot all be matched better by a constant reverse factor (seed -50 0.8, -100 6.5, -150
 7.7 rise unevenly), nor the four turns by one wheelbase; the seed's own standard error
 is ~1 pp per figure, and the sim's 10-run means move by a few tenths of a point with
-any change of the random streams (another --seed can miss by ~1.3 pp).
+any change of the random streams (--seed 1 misses four figures by 1.1-1.2 pp).
 Tables 3-4 were never used for fitting; they test the physics. Result (seed 0): ramp
 2.7 / 3.8 / 6.2 / 7.1 % at 50 / 100 / 150 / 190 mm/s (seed 0.2 / 0.3 / 1.3 / 3.0),
 rectangular 3.0 / 3.7 / 5.4 / 7.6 % (seed 0.8 / 2.0 / 4.0 / 6.3); all short. The

@@ -235,9 +235,9 @@ TEST(OdomGround, ScaleAndSlipCalibrationApplyToEveryRead)
     EXPECT_NEAR(o.q_factor, 0.98 * 0.95, 1e-4);
     pl_odom_update_create1(&o, 40, 0, 40.5f, 0.0f);
     EXPECT_NEAR(pl_accum_value(&o.distance_mm), 40.5 * 0.98 * 0.95, 1e-3);
-    // Below the slip onset only the scale (and, for the backward wheel, the reverse
+    // Below the slip onset (80 mm/s) only the scale (and, for the backward wheel, the reverse
     // factor) acts; a turn's angle is scaled the same way.
-    for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, -100.0f, 100.0f, 0.001f);
+    for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, -60.0f, 60.0f, 0.001f);
     pl_odom_ground_query(&o);
     EXPECT_NEAR(o.q_factor, 0.98 * 1.005, 1e-5);
     for (int i = 0; i < 200; i++) pl_odom_ground_step(&o, -50.0f, -50.0f, 0.001f);
