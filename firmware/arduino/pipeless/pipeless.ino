@@ -13,6 +13,7 @@
 #include <Arduino.h>
 #include <avr/eeprom.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
 
 #include "pl_core.h"
 
@@ -60,4 +61,9 @@ void loop()
         if (b < 0) break;
         Serial1.write((uint8_t)b);
     }
+    /* Idle until the next interrupt: UART RX/TX or the timer0 overflow behind millis()
+     * (every 1.024 ms), so the core still steps every millisecond. Saves power on the robot
+     * and most of the emulation cost under simavr. */
+    set_sleep_mode(SLEEP_MODE_IDLE);
+    sleep_mode();
 }

@@ -579,27 +579,34 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
     tent = np.array([tentative[b][sl] for b in others]).reshape(len(others), W)
     # AGVs that stand still through the whole window are obstacles for the path itself.
     # So are AGVs that stand (parked, waiting) for STAND_S somewhere in the window.
-    blockers = []
-    for n in range(len(others)):
-        for (bx, by) in _standing(ox[n], oy[n], ticks(STAND_S)):
-            blockers.append((bx, by, sep + 45.0))
+    ox_firm = np.where(tent, np.nan, ox)
+
+    def standing(oxx):
+        out = []
+        for n in range(len(others)):
+            for (bx, by) in _standing(oxx[n], oy[n], ticks(STAND_S)):
+                out.append((bx, by, sep + 45.0))
+        return out
+    blockers = standing(ox)
+    # Once the nominal guesses are ignored, so are the places where those guesses wait:
+    # a later transit's nominal half-way wait must not close the corridor for this path.
+    blockers_firm = standing(ox_firm)
     me = tracks[a]
     start_pose = Pose(float(me.x[k0]), float(me.y[k0]), float(me.h[k0]))
-    ox_firm = np.where(tent, np.nan, ox)
     # 1: around everything known, including the nominal moves of later transits;
     # 2: only around what is firm (later transits will plan around this one);
     # 3: the same on the path that ignores standing AGVs.
-    table = {"all": ("stand", ox), "firm": ("stand", ox_firm), "free": ("none", ox_firm), "detour": ("every", ox_firm)}
+    table = {"all": ("stand", ox), "firm": ("stand_firm", ox_firm), "free": ("none", ox_firm), "detour": ("every", ox_firm)}
     for kind, oxx in (table[m] for m in modes):
         if kind == "every":
             # Around every place another AGV is at (sampled each second) in the window.
-            blk = list(blockers)
+            blk = list(blockers_firm)
             for n in range(len(others)):
                 for k in range(0, k1 - k0 + 1, 10):
                     if np.isfinite(ox_firm[n, k]):
                         blk.append((float(ox[n, k]), float(oy[n, k]), sep + 45.0))
         else:
-            blk = blockers if kind == "stand" else ()
+            blk = {"stand": blockers, "stand_firm": blockers_firm}.get(kind, ())
         try:
             pieces, stops, moves = _path_moves(plant, tm, seg.a, seg.b, blk)
         except NoPath:

@@ -135,6 +135,10 @@ def _jobs(recipe: Recipe, plant: Plant) -> list[_Job]:
     return jobs
 
 
+# Outer wall-clock cap, as a multiple of the deterministic budget (see _model).
+WALL_CAP_FACTOR = 4.0
+
+
 def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
              workers: int = 2, log: bool = False, seed: int = 0) -> Schedule:
     """Solve the recipe on the plant; see the module docstring for the model."""
@@ -148,8 +152,9 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     t0 = time.perf_counter()
     hint = None
     for _round in range(4):
-        left = max(0.5, time_limit_s - (time.perf_counter() - t0))
-        sol = _solve(jobs, plant, names, tm, left, exchanges, hint, workers, log, seed)
+        # Each round gets the same deterministic budget (ARCHITECTURE rule 4: the result
+        # must not depend on how fast the machine is); wall time is only a safety cap.
+        sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed)
         sched = _extract(sol, jobs, plant, names, tm, exchanges)
         new = _plan_exchanges(sched, plant, sol, exchanges)
         if not new:
@@ -504,8 +509,14 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
             m.AddHint(o, 1)
 
     solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = float(time_limit_s)
+    # Deterministic search: a budget in CP-SAT's deterministic time units and interleaved
+    # workers (the same subsolver batches in the same order whatever the thread timing), so
+    # the same recipe, plant and seed give the same schedule in every process.  The
+    # wall-clock limit is only an outer safety cap that a normal solve never reaches.
+    solver.parameters.max_deterministic_time = float(time_limit_s)
+    solver.parameters.max_time_in_seconds = WALL_CAP_FACTOR * float(time_limit_s) + 5.0
     solver.parameters.num_workers = workers
+    solver.parameters.interleave_search = True
     solver.parameters.log_search_progress = log
     solver.parameters.random_seed = seed
     st = solver.Solve(m)
