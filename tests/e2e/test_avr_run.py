@@ -1,67 +1,78 @@
-"""End to end on the emulated Mega image: `pipeless run` (its scripting API, run_recipe)
-with one AGV and a one-layer recipe, firmware="avr", for the first 30 s of plant time,
-and the same window on the SIL core for comparison.
+"""End to end on the emulated Mega image: a complete `pipeless run` (the real CLI, in a
+subprocess) of a one-layer recipe on a one-AGV plant with --firmware avr, and the same
+run on the SIL core for comparison.
 
-A whole one-layer run is several hundred plant seconds (about 0.5 s of CPU per emulated
-second under simavr), too long for CI; the window covers boot, handshake, the first
-leg under closed-loop control and the start of the next one.
+The plant is examples/plants/avr-test.yaml: default.yaml's structure, compacted (short
+distances, dock lanes and station times) so that the whole layer — boot, handshake, four
+closed-loop legs, four dock hand-overs, pick-up, fill, mix, store and the drive home — is
+about 155 plant seconds. Under simavr with the sketch's idle sleep one emulated second
+costs about 0.3 s CPU, so the AVR run takes about a minute of wall time.
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
-import yaml
 
 from pipeless import REPO_ROOT
-from pipeless.execute.run import run_recipe
 from pipeless.sim.firmware import default_elf_path
 
-WINDOW_S = 30.0
+PLANT = REPO_ROOT / "examples" / "plants" / "avr-test.yaml"
+RECIPE = REPO_ROOT / "examples" / "recipes" / "avr-one-layer.yaml"
+CLI = Path(sys.executable).parent / "pipeless"   # the venv's console script
 BAD_EVENTS = {"OI_FAULT", "WATCHDOG_STOP", "WHEEL_DROP", "DOCK_FAILED", "BUMP"}
+STATIONS_VISITED = ["storage", "fill_rb", "mixer", "storage"]
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("avr_run")
-    doc = yaml.safe_load((REPO_ROOT / "examples" / "plants" / "default.yaml").read_text())
-    doc["agvs"] = [a for a in doc["agvs"] if a["name"] == "agv1"]
-    plant = d / "plant1.yaml"
-    plant.write_text(yaml.safe_dump(doc))
-    recipe = d / "one.yaml"
-    recipe.write_text("name: one\npieces:\n  - name: chip\n    layers:\n"
-                      "      - {colours: [red], volume_ml: 50}\n")
-    return d, plant, recipe
-
-
-def _run(files, firmware: str):
-    d, plant, recipe = files
-    journal = d / f"{firmware}.jsonl"
-    result = run_recipe(recipe, plant, firmware=firmware, seed=0, journal_path=journal,
-                        stop_after_plant_s=WINDOW_S, vision=False)
+def _run(tmp: Path, firmware: str):
+    journal = tmp / f"{firmware}.jsonl"
+    cmd = [str(CLI), "run", str(RECIPE), "--plant", str(PLANT), "--firmware", firmware,
+           "--seed", "0", "--journal", str(journal), "--json", "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=REPO_ROOT)
+    assert proc.returncode == 0, f"{' '.join(cmd)} exited {proc.returncode}:\n{proc.stderr[-3000:]}"
+    summary = json.loads(proc.stdout)
     lines = [json.loads(x) for x in journal.read_text().splitlines() if x.strip()]
-    return result, lines
+    return summary, lines
 
 
 @pytest.fixture(scope="module")
-def runs(files):
+def runs(tmp_path_factory):
     if default_elf_path() is None:
         pytest.fail("the Mega image is missing: run `make firmware` (build/firmware/pipeless.elf)")
-    return {fw: _run(files, fw) for fw in ("sil", "avr")}
+    if not CLI.exists():
+        pytest.fail(f"the pipeless CLI is missing at {CLI}: run `make venv`")
+    tmp = tmp_path_factory.mktemp("avr_run")
+    return {fw: _run(tmp, fw) for fw in ("sil", "avr")}
 
 
-def test_run_on_the_emulated_image(runs):
-    result, lines = runs["avr"]
-    assert result.status == "interrupted", result.message  # stopped by the window, not failed
-    assert result.collisions == 0
+def test_whole_layer_on_the_emulated_image(runs):
+    summary, lines = runs["avr"]
+    assert summary["status"] == "completed", summary["message"]
+    assert summary["completed"] is True
+    assert (summary["layers_done"], summary["layers_total"]) == (1, 1)
+    assert summary["collisions"] == 0
     assert lines[0]["type"] == "run" and lines[0]["firmware"] == "avr"
-    events = [x["code"] for x in lines if x["type"] == "event"]
-    assert events[0] == "BOOT"
-    assert not BAD_EVENTS & set(events), events
-    assert sum(1 for x in lines if x["type"] == "cmd") > 50  # the image was driven
+    assert lines[-1]["type"] == "end" and lines[-1]["status"] == "completed"
+    assert [(x["piece"], x["layer"]) for x in lines if x["type"] == "layer_done"] == [("chip", 0)]
     ends = [x for x in lines if x["type"] == "task_end"]
-    assert ends and all(x["ok"] for x in ends)
+    assert ends and all(x["ok"] for x in ends), [x for x in ends if not x["ok"]]
+    events = [x["code"] for x in lines if x["type"] == "event" and "agv" in x]
+    assert events and events[0] == "BOOT"
+    assert not BAD_EVENTS & set(events), events
+    docked = [x for x in lines if x["type"] == "event" and x.get("station") is None and x["code"] == "DOCKED"]
+    assert len(docked) == len(STATIONS_VISITED)   # the image docked on every lane itself
+
+
+def test_hand_overs_within_tolerance(runs):
+    summary, _ = runs["avr"]
+    hos = summary["handovers"]
+    assert [h["station"] for h in hos] == STATIONS_VISITED
+    assert summary["handovers_within"] == len(hos), hos   # 10 mm / 1° (execute/result.py)
+    assert all(h["attempt"] == 1 for h in hos), hos
 
 
 def test_same_tasks_as_the_sil_core(runs):
@@ -71,9 +82,9 @@ def test_same_tasks_as_the_sil_core(runs):
     def cmd_names(lines):
         return [x["cmd"] for x in lines if x["type"] == "cmd" and x["cmd"] != "DRIVE"]
 
-    sil, avr = runs["sil"][1], runs["avr"][1]
+    (s_sum, sil), (a_sum, avr) = runs["sil"], runs["avr"]
+    assert s_sum["completed"] is True, s_sum["message"]
     assert tasks(avr) == tasks(sil)
     assert cmd_names(avr) == cmd_names(sil)
-    t_sil = next(x["t"] for x in sil if x["type"] == "task_end")
-    t_avr = next(x["t"] for x in avr if x["type"] == "task_end")
-    assert abs(t_sil - t_avr) < 1.5  # same leg, within a few polls
+    # the same run on both firmware builds: makespans within a few polls per leg
+    assert abs(a_sum["makespan_s"] - s_sum["makespan_s"]) < 5.0, (a_sum["makespan_s"], s_sum["makespan_s"])

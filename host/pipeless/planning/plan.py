@@ -43,9 +43,10 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     """Schedule the recipe, then route the schedule.
 
     When the router cannot fit some transit into its scheduled window, the recipe is
-    scheduled again — first with another solver seed (another schedule of the same
-    quality), then with more room (longer transit windows and station hand-overs) — and
-    routed again, up to `retries` times; schedule.warnings say so."""
+    scheduled again — with another solver seed and more room (alternately longer station
+    hand-overs and longer transit windows) — and routed again, up to `retries` times;
+    schedule.warnings say so. Every step is deterministic: the same recipe and plant give
+    the same plan."""
     from dataclasses import replace
 
     from .travel import param
@@ -59,12 +60,17 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
         if not routes.failures or attempt == retries:
             break
         notes.append(f"routing needed more room: {len(routes.failures)} transit(s) did not fit (attempt {attempt + 1})")
-        if attempt % 2 == 1:
-            planning = dict(p.planning)
+        # More room, alternately at the station hand-overs and in the transit windows.
+        # Hand-overs first: most failures are an AGV arriving at a dock lane mouth while the
+        # one that just undocked there is still in the way (measured on the demo with the
+        # executor's longer lanes: clear_s 15 → 3–5 failures on every solver seed, 25 → none).
+        planning = dict(p.planning)
+        if attempt % 2 == 0:
+            planning["clear_s"] = param(p, "clear_s") + 10.0
+        else:
             planning["travel_slack"] = param(p, "travel_slack") * 1.3
             planning["travel_extra_s"] = param(p, "travel_extra_s") + 4.0
-            planning["clear_s"] = param(p, "clear_s") + 6.0
-            p = replace(p, planning=planning)
+        p = replace(p, planning=planning)
     sched.warnings.extend(notes)
     if routes.failures:
         sched.warnings.append(f"{len(routes.failures)} transit(s) could not be routed collision-free; see routes.failures")
