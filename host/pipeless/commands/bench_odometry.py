@@ -29,8 +29,9 @@ def _table(rows: list[dict], unit: str, key: str, label: str) -> list[str]:
               help="Only these methods (default both).")
 @click.option("--no-profiles", is_flag=True, help="Skip the 10 s profile runs (Tables 3-4).")
 @click.option("--no-calibration", is_flag=True,
-              help="Run firmware-stop with the factory WHEELBASE_UM instead of calibrating it "
-                   "first with one measured 360 degree turn (as on a real robot).")
+              help="Run firmware-stop with factory odometry parameters instead of calibrating "
+                   "ODOM_SCALE_PPM, ODOM_REVERSE_PPM, ODOM_SLIP_PPM (three measured straight "
+                   "drives) and WHEELBASE_UM (one measured 360 degree turn) first, as a lab would.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def odometry(runs: int, seed: int, firmware: str, methods: tuple[str, ...], no_profiles: bool,
              no_calibration: bool, as_json: bool) -> None:
@@ -59,10 +60,11 @@ def odometry(runs: int, seed: int, firmware: str, methods: tuple[str, ...], no_p
     if as_json:
         emit_json(result)
         return
-    wb = result.get("firmware_stop_wheelbase_um")
     if "firmware-stop" in methods:
-        click.echo("firmware-stop robot: WHEELBASE_UM " + (f"calibrated to {wb} by one measured 360 deg turn"
-                                                           if wb else "factory default"))
+        cal = result.get("firmware_stop_calibration")
+        click.echo("firmware-stop robot: " + (
+            "calibrated against ground truth: " + ", ".join(f"{k} {v}" for k, v in cal.items())
+            if cal and not no_calibration else "factory odometry parameters"))
     click.echo("Linear: 500 mm moves (mm really travelled, mean of %d runs)" % runs)
     for line in _table(result["linear"], "mm", "mean_mm", "method"):
         click.echo(line)

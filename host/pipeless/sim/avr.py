@@ -24,6 +24,7 @@ DIR_IN = 0
 DIR_OUT = 1
 
 from .. import REPO_ROOT
+from .firmware import _Config  # the ABI's pl_fw_config, defined once
 
 DEFAULT_LIB = REPO_ROOT / "build" / "libpipeless_avrsim.so"
 TEST_IMAGE = REPO_ROOT / "build" / "avrsim-test" / "testfw.elf"  # firmware/avrsim/testfw
@@ -32,16 +33,6 @@ ARDUINO_TEST_IMAGE = REPO_ROOT / "build" / "avrsim-test" / "ard" / "ardtest.elf"
 
 class AvrSimError(RuntimeError):
     """The harness library or the image could not be loaded or stopped running."""
-
-
-class _Config(ctypes.Structure):
-    _fields_ = [
-        ("robot_id", ctypes.c_uint8),
-        ("oi_model", ctypes.c_uint8),
-        ("radio_baud", ctypes.c_uint32),
-        ("oi_baud", ctypes.c_uint32),
-        ("elf_path", ctypes.c_char_p),
-    ]
 
 
 class _Stats(ctypes.Structure):
