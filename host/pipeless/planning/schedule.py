@@ -210,14 +210,8 @@ def _greedy(jobs, plant, names, tm, seq, exchanges, cap) -> "_Sol | None":
     exch_after = dict(exchanges)
     avail, home, first = {}, {}, {}
     for a in names:
-        agv = plant.agv(a)
-        pk = park_place(plant, agv)
-        start = agv.start_docked or f"start:{a}"
-        init = 0
-        if start != pk:
-            init = stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
-        first[a] = init + W(pk, storage) + (d[pk] if pk in plant.stations else 0)
-        home[a] = W(storage, pk) + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage)
+        init, to_st, home[a] = _home_legs(plant, a, storage, d, W, stagger)
+        first[a] = init + to_st
         avail[a] = None
     free = {x: 0 for x in plant.stations}
     ready: dict[str, int] = {}
@@ -410,14 +404,7 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
     stay_lits_out = {j.idx: [] for j in jobs}
     x = {}
     for a in names:
-        agv = plant.agv(a)
-        pk = park_place(plant, agv)
-        start = agv.start_docked or f"start:{a}"
-        init = 0
-        if start != pk:
-            init = stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
-        to_st = W(pk, storage) + (d[pk] if pk in plant.stations else 0)
-        home = W(storage, pk) + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage)
+        init, to_st, home = _home_legs(plant, a, storage, d, W, stagger)
         arcs = []
         unused = m.NewBoolVar(f"unused_{a}")
         arcs.append((0, 0, unused))
@@ -537,6 +524,19 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
     sol.raw = list(solver.ResponseProto().solution)
     return sol
 
+
+
+def _home_legs(plant: Plant, a: str, storage: str, d, W, stagger) -> tuple[int, int, int]:
+    """Ticks for AGV `a`'s fixed legs, shared by the heuristic and the CP model:
+    start → park place (staggered, with docking), park → storage, and a round trip
+    storage → park → storage between layers."""
+    pk = park_place(plant, plant.agv(a))
+    start = plant.agv(a).start_docked or f"start:{a}"
+    dk = d[pk] if pk in plant.stations else 0
+    init = 0
+    if start != pk:
+        init = stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + dk
+    return init, W(pk, storage) + dk, W(storage, pk) + 2 * dk + W(pk, storage)
 
 def _stagger(plant: Plant, names: list[str]) -> dict[str, int]:
     """AGVs leave their start poses for their park poses one after the other, 5 s apart,
