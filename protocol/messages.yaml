@@ -92,7 +92,7 @@ enums:
     8: {name: FAULT, doc: "wheel drop or OI failure; needs STOP to clear"}
   param:        # SET_PARAM / GET_PARAM ids; value is i32 in the stated unit
     1: {name: POLL_PERIOD_MS, default: 200, min: 15, max: 2000}
-    2: {name: WATCHDOG_MS, default: 500, min: 100, max: 10000}
+    2: {name: WATCHDOG_MS, default: 250, min: 100, max: 10000, doc: "link watchdog while moving; hosts send a frame every 40 ms then (a false trip needs ~5 lost in a row)"}
     3: {name: CLIFF_THRESHOLD, default: 600, min: 0, max: 4095, doc: "cliff signal below this = tape"}
     4: {name: DOCK_SPEED_MM_S, default: 100, min: 20, max: 300}
     5: {name: BATTERY_LOW_PCT, default: 30, min: 0, max: 100}

@@ -4,6 +4,8 @@
 # aboard; `pipeless run` pauses the plant, sends agv1 to the free charger2 and lets agv4
 # take over agv1's remaining work. Run:
 #   pipeless run examples/recipes/battery-exchange.yaml --plant examples/plants/battery.yaml
+# `pipeless schedule`/`plan` on this plant plan the same swap ahead of time from the drain
+# estimate below (battery:): agv4 undocks, takes over at storage, agv1 docks at charger2.
 name: tu-dortmund-2018-battery
 floor: {x_min: -1600, x_max: 1600, y_min: -2000, y_max: 2000}
 
@@ -53,8 +55,8 @@ hardening_s: 60
 # The start poses sit in front of storage, where every layer begins, so idle AGVs park
 # in bays beside storage and in the south-east corner, out of the main traffic.
 agvs:
-  # battery_pct: the charge the simulated AGV starts with (the planner assumes full batteries;
-  # exchanges are decided at run time from telemetry)
+  # battery_pct: the charge the simulated AGV starts with. `pipeless schedule` plans from it;
+  # `pipeless run` plans with full batteries and decides exchanges at run time from telemetry
   - {name: agv1, robot_id: 1, model: create1, uri: "sim://agv1", start: [-200, -500, 0], battery_pct: 30.6}
   - {name: agv4, robot_id: 4, model: create1, uri: "sim://agv4", start_docked: charger1, spare: true}
 

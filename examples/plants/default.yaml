@@ -2,8 +2,9 @@
 # laid it out. Plant frame: origin at the plant centre, x right, y up, heading
 # counter-clockwise from +x. Lengths in mm, angles in degrees, times in seconds.
 #
-# `pipeless run` with no --plant uses this file on the simulated plant. Copy it and change
-# `agvs[].uri`, `camera` and `stations_driver` to drive the real plant.
+# `pipeless run` with no --plant uses this file on the simulated plant. To drive the real
+# plant start from examples/plants/lab-hardware.yaml (the same layout with each AGV's link
+# URI, the camera source and calibration, and the PLC's address and framing).
 name: tu-dortmund-2018
 floor: {x_min: -1600, x_max: 1600, y_min: -2000, y_max: 2000}
 

@@ -753,14 +753,18 @@ static void dedup_remember(pl_core *c, const pl_frame *f)
     if (c->dedup_n < PL_CORE_DEDUP) c->dedup_n++;
 }
 
-/* Common checks before a motion command; 0 if it may start. */
+/* Common checks before a motion command; 0 if it may start. UNDOCK (from_docked) is also
+ * taken from IDLE while the bumper is pressed: the robot stands against an end stop, the
+ * same evidence DOCK ends on, without having docked since boot (booted on a charger, or
+ * the host resumed after a power cut). */
 static uint8_t motion_refusal(const pl_core *c, bool from_docked)
 {
     if (c->sens.bumps_drops & PL_OI_DROPS) return PL_ERROR_WHEEL_DROP;
     if (c->state == PL_FW_STATE_FAULT) return PL_ERROR_BAD_STATE;
     if (c->state == PL_FW_STATE_INIT || !c->oi_ready) return PL_ERROR_OI_NOT_READY;
     if (c->state == PL_FW_STATE_DOCKED) return from_docked ? 0 : PL_ERROR_BAD_STATE;
-    if (from_docked) return PL_ERROR_BAD_STATE;
+    if (from_docked)
+        return c->state == PL_FW_STATE_IDLE && (c->sens.bumps_drops & PL_OI_BUMPS) ? 0 : PL_ERROR_BAD_STATE;
     if (c->state != PL_FW_STATE_IDLE) return PL_ERROR_BUSY;
     return 0;
 }

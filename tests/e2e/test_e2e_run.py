@@ -59,14 +59,42 @@ def test_kill_at_random_moment_and_resume_finishes_every_piece_once(tmp_path):
     assert all(n == 1 for n in steps.values()), steps
 
 
-def test_link_death_stops_the_agv_and_ends_resumable(tmp_path):
+@pytest.fixture
+def link_death_meter(monkeypatch):
+    """A LinkDeathMeter fed every tick with the simulator's truth for each killed AGV (the
+    executor's own figures are the commanded stop and exact rest; "stopped" is this one's)."""
+    from pipeless.execute.executor import Executor
+    from pipeless.execute.result import LinkDeathMeter
+
+    meter = LinkDeathMeter()
+    step = Executor.step
+
+    def metered_step(self, now):
+        step(self, now)
+        for n, t_kill in self.killed.items():
+            meter.killed(n, t_kill)
+            if not meter.at_rest(n):
+                rt = self.agvs[n]
+                meter.observe(n, now, rt.truth_cmd(), rt.truth_wheels(), self.truth().get(n))
+
+    monkeypatch.setattr(Executor, "step", metered_step)
+    return meter
+
+
+def test_link_death_stops_the_agv_and_ends_resumable(tmp_path, link_death_meter):
     j = tmp_path / "j.jsonl"
     res = run_recipe(SMALL, journal_path=j, time_limit_s=2, faults="kill-link=agv1@40")
     assert res.status == "stopped" and "link lost to agv1" in res.message and "--resume" in res.message
-    # the firmware watchdog stopped the wheels (Create commanded to 0) within 0.6 s of the
-    # link dying; the wheel servos then spin down in a further ~0.4 s
-    assert res.stop_latency_s["agv1"] <= 0.6
-    assert res.rest_latency_s["agv1"] <= 1.2
+    # Issue 6: the AGV stops within 0.6 s of its link dying. "Stopped" = both true wheel
+    # speeds <= 10 mm/s (execute/result.py STOPPED_BELOW_MM_S), which leaves < 1 mm to go.
+    f = link_death_meter.figures()["agv1"]
+    assert f["stopped_s"] is not None and f["stopped_s"] <= 0.6, f
+    assert f["travelled_after_stopped_mm"] < 1.0, f
+    # the firmware watchdog (250 ms) commanded the Create to 0 first; exact 0 comes ~0.2 s
+    # after "stopped" (the servo's exponential tail)
+    assert res.stop_latency_s["agv1"] <= 0.3
+    assert f["stop_cmd_s"] == pytest.approx(res.stop_latency_s["agv1"], abs=0.011)
+    assert res.rest_latency_s["agv1"] <= 0.9
     assert res.collisions == 0
     st = load_resume_state(j)
     assert not st.completed and st.ended["status"] == "stopped"

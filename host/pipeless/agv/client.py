@@ -10,7 +10,9 @@ Exactly-once commands. The firmware re-ACKs, without re-executing, a command who
   * resends a command with its SAME seq until it is answered (bounded, then a clear failure),
   * keeps one command in flight at a time, and sends nothing else while it waits, so the
     "last executed" the firmware remembers is always the one being retried. Its resends are
-    the keep-alive meanwhile (every `keepalive_moving` s while the robot moves),
+    the keep-alive meanwhile (every `keepalive_moving` s while the robot moves), which is
+    why a command is bounded mainly by `command_timeout`: `max_attempts` (100) is only a
+    cap on copies, 4 s of 40 ms keep-alive resends,
   * sends `sync_pings` PINGs (distinct seqs) right after the handshake. The firmware
     remembers its last PL_CORE_DEDUP (4) executed (seq, msg_id); at most 4 of our PINGs can
     hit old PING entries, so 8 put at least 4 fresh entries in and push every entry of an
@@ -37,6 +39,21 @@ from .telemetry import Telemetry
 
 NEW, HANDSHAKE, SYNCING, READY, DEAD = "new", "handshake", "syncing", "ready", "dead"
 
+# While the robot moves, a host frame (keep-alive PING, or the resend of the command in
+# flight) every 40 ms. The firmware's link watchdog (WATCHDOG_MS, default 250 ms in
+# protocol/messages.yaml) stops the wheels after 250 ms without a valid frame, so a false
+# trip needs about 5 frames in a row lost: on the faulted radio of issue 6 (5 % loss,
+# +50 ms jitter) that is ~3e-6 trips per second of motion (computed in the issue-6 report:
+# gap (k+1)*40 ms + jitter difference >= 250 ms). 25 frames/s of 7 bytes = 175 B/s per
+# moving AGV toward it, 4 AGVs 12 % of a 57600 baud line; their ACKs (9 B) add 225 B/s
+# per AGV on the way back. The watchdog then stops a robot whose link died <= 250 ms after
+# the last frame it got, and the servo brakes 200 mm/s to "stopped" (result.py) in 0.32 s.
+KEEPALIVE_MOVING_S = 0.04
+KEEPALIVE_IDLE_S = 0.5
+# Periods are compared with this slack so that a period that is a whole number of ticks
+# (40 ms at a 10 ms tick) is not stretched by one tick by floating-point rounding.
+_TICK_SLACK_S = 1e-6
+
 
 @dataclass(frozen=True)
 class Event:
@@ -60,8 +77,8 @@ class AgvClient:
                  handshake_timeout: float = 3.0, hello_interval: float = 0.25,
                  initial_ack_timeout: float = 0.25, min_ack_timeout: float = 0.12,
                  max_ack_timeout: float = 0.4, command_timeout: float = 4.0,
-                 max_attempts: int = 25, keepalive_moving: float = 0.12,
-                 keepalive_idle: float = 0.5, event_grace: float = 0.8,
+                 max_attempts: int = 100, keepalive_moving: float = KEEPALIVE_MOVING_S,
+                 keepalive_idle: float = KEEPALIVE_IDLE_S, event_grace: float = 0.8,
                  link_timeout: float = 2.0, sync_pings: int = 8, host_version: tuple[int, int] = PROTOCOL_VERSION
                  ) -> None:
         self.transport = transport
@@ -103,6 +120,7 @@ class AgvClient:
         self._pings: OrderedDict[int, float] = OrderedDict()  # keep-alive seq -> sent at
         self._driving = False
         self._last_tx = -math.inf
+        self._wait_from = 0.0          # start of the current ACK-timeout window of _inflight
         self._last_rx: float | None = None
         self._hello_started = 0.0
         self._hello_last = -math.inf
@@ -140,8 +158,13 @@ class AgvClient:
 
     @property
     def motion_active(self) -> bool:
+        """The robot moves, or may: a motion acked and not ended, a non-zero DRIVE, moving
+        telemetry, or a motion command in flight (the firmware starts it, and starts
+        watching the link, when the first copy arrives, a round trip before its ACK)."""
         t = self.telemetry
-        return bool(self._active) or self._driving or (t is not None and t.moving)
+        inflight = self._inflight
+        return (bool(self._active) or self._driving or (t is not None and t.moving)
+                or (inflight is not None and inflight.name in MOTION_END))
 
     def check(self) -> None:
         """Raise the error that killed this client, if any."""
@@ -495,6 +518,7 @@ class AgvClient:
         cmd.seq = self._next_seq()
         cmd.status = SENT
         cmd.first_sent_at = now
+        self._wait_from = now
         self._transmit(cmd, now)
         self.stats.commands += 1
         self._inflight = cmd
@@ -512,10 +536,13 @@ class AgvClient:
         timeout = self.ack_timeout
         # While the robot moves, the resends are also the watchdog keep-alive.
         interval = min(timeout, self.keepalive_moving) if self.motion_active else timeout
-        if since < interval:
+        if since < interval - _TICK_SLACK_S:
             return
-        if since >= timeout:
+        # An ACK timeout is a whole `timeout` of waiting, whatever the keep-alive resends
+        # in between (they restart `since`, not the wait).
+        if now - self._wait_from >= timeout - _TICK_SLACK_S:
             self.stats.ack_timeouts += 1
+            self._wait_from = now
         if cmd.attempts >= self.max_attempts or now - cmd.first_sent_at >= self.command_timeout:
             self._inflight = None
             if cmd.status == DONE:    # its end EVENT came, only the (re-)ACK never did
@@ -558,7 +585,7 @@ class AgvClient:
         if self._inflight is not None or self._queue:
             return
         period = self.keepalive_moving if self.motion_active else self.keepalive_idle
-        if now - self._last_tx >= period:
+        if now - self._last_tx >= period - _TICK_SLACK_S:
             seq = self._next_seq()
             self._send("PING", seq)
             self._pings[seq] = now

@@ -39,7 +39,12 @@ def random_recipe(rng: random.Random, pieces: tuple[int, int], layers: tuple[int
 
 def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, seed: int, trials: int = 1,
               progress=None) -> dict:
-    """The benchmark as a plain function (used by the command and by tests)."""
+    """The benchmark as a plain function (used by the command and by tests).
+
+    Plans go through plan.make_plan, i.e. on the same planning view of the plant that
+    `pipeless run` executes (lane mouths, tape guards), with its re-scheduling retries.
+    Router time per group: wall time of the group's own work plus all whole-plan work
+    (set-up, legs, dependency graph), also as thread CPU time (the machine may be shared)."""
     from ..planning.check import check
     from ..planning.plan import make_plan
     from ..planning.schedule import ScheduleError
@@ -52,7 +57,7 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
         n_agvs = rng.randint(*agvs)
         t0 = time.perf_counter()
         try:
-            plan = make_plan(rec, plant, time_limit_s=time_limit_s, agvs=n_agvs)
+            plan = make_plan(rec, plant, time_limit_s=time_limit_s, agvs=n_agvs, view=True)
         except ScheduleError as exc:
             rows.append({"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs, "error": str(exc)})
             if progress:
@@ -65,6 +70,11 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
                      "lower_bound": s.lower_bound, "gap_pct": round(100 * s.gap, 3), "proven_optimal": s.proven_optimal,
                      "solve_s": round(s.solve_s, 3), "plan_s": round(total, 2),
                      "router_ms_max_group": round(plan.routes.router_ms_max_group, 1),
+                     "router_cpu_ms_max_group": round(plan.routes.router_cpu_ms_max_group, 1),
+                     "depgraph_ms": round(plan.routes.depgraph_ms, 1),
+                     "attempts": len(plan.routes.attempts),
+                     "router_cpu_ms_max_group_any_attempt": max((x["router_cpu_ms_max_group"] for x in plan.routes.attempts),
+                                                                default=0.0),
                      "route_failures": len(plan.routes.failures), "violations": len(res.violations),
                      "min_sep_mm": round(res.min_separation_mm, 1), "acyclic": res.acyclic,
                      "first_violation": res.violations[0] if res.violations else None})
@@ -78,6 +88,10 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
             "max_gap_pct": max((r["gap_pct"] for r in rows_ok), default=0.0),
             "max_solve_s": max((r["solve_s"] for r in rows_ok), default=0.0),
             "router_ms_max": max((r["router_ms_max_group"] for r in rows_ok), default=0.0),
+            "router_cpu_ms_max": max((r["router_cpu_ms_max_group"] for r in rows_ok), default=0.0),
+            "depgraph_ms_max": max((r["depgraph_ms"] for r in rows_ok), default=0.0),
+            "router_cpu_ms_max_any_attempt": max((r["router_cpu_ms_max_group_any_attempt"] for r in rows_ok), default=0.0),
+            "rescheduled": sum(1 for r in rows_ok if r["attempts"] > 1),
             "checker_violations": sum(r["violations"] for r in rows_ok),
             "unsolved": len(errors),
             "min_sep_mm": min(fin) if fin else None,
@@ -125,6 +139,7 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
                    f"{'yes' if r['proven_optimal'] else 'no':>3} {r['solve_s']:>7.2f} {r['router_ms_max_group']:>8.0f} "
                    f"{r['violations']:>4} {r['min_sep_mm']:>7.0f}")
     click.echo(f"instances {out['instances']}, proven optimal {out['proven_optimal']}, max gap {out['max_gap_pct']:.2f} %, "
-               f"max solve {out['max_solve_s']:.2f} s, slowest group {out['router_ms_max']:.0f} ms, "
+               f"max solve {out['max_solve_s']:.2f} s, slowest group {out['router_ms_max']:.0f} ms "
+               f"({out['router_cpu_ms_max']:.0f} ms CPU), dependency graph ≤ {out['depgraph_ms_max']:.0f} ms, "
                f"checker violations {out['checker_violations']}, unsolved {out['unsolved']}, min separation {out['min_sep_mm']} mm "
                f"(need {out['required_sep_mm']:.0f})")

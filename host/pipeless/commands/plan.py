@@ -73,7 +73,8 @@ def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
               help="Plant file (default: examples/plants/default.yaml).")
 @click.option("--time-limit", type=float, default=10.0, show_default=True, help="Solver time limit, seconds.")
-@click.option("--agvs", default=None, help="How many AGVs (a number) or which (agv1,agv2). Default: all non-spare.")
+@click.option("--agvs", default=None, help="How many AGVs (a number) or which (agv1,agv2). Default: all non-spare. "
+              "AGVs left out stand at their start poses, where they may block a lane.")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Write the plan (schedule + routes) as JSON here.")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
               help="Write gantt.png, paths.png and plan.json into this directory.")
@@ -83,15 +84,18 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
     from ..planning.check import check
     from ..planning.plan import make_plan
     from ..planning.schedule import ScheduleError
+    from ..planning.view import planning_view
 
     rec, plant = _load(recipe, plant_path)
     with click.progressbar(length=3, label="planning", file=click.get_text_stream("stderr")) as bar:
         try:
-            plan = make_plan(rec, plant, time_limit_s=time_limit, agvs=_agvs_option(agvs))
+            # The view `pipeless run` executes (lane mouths, tape guards), so the plan shown
+            # is the plan run.
+            plan = make_plan(rec, plant, time_limit_s=time_limit, agvs=_agvs_option(agvs), view=True)
         except (ScheduleError, KeyError) as exc:
             fail(str(exc))
         bar.update(2)
-        result = check(plan.routes, plant)
+        result = check(plan.routes, planning_view(plant))
         bar.update(1)
     files = {}
     if out:

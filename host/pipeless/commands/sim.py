@@ -16,27 +16,43 @@ def sim() -> None:
 
 
 @sim.command("serve")
-@click.option("--pty", "use_pty", is_flag=True, required=True,
-              help="Expose the AGV on a pseudo-terminal (the only mode so far).")
-@click.option("--agv", default="agv1", show_default=True, help="AGV name in the plant file.")
+@click.option("--pty", "use_pty", is_flag=True,
+              help="Serve ONE AGV on a new pseudo-terminal (prints its path). Without --pty, "
+                   "serve the whole hardware plant file given by --plant.")
+@click.option("--agv", default="agv1", show_default=True, help="AGV name in the plant file (--pty).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil", show_default=True,
               help="The portable core (sil) or the real AVR image under simavr (avr).")
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-              help="Plant file (default examples/plants/default.yaml).")
+              help="Plant file. With --pty: the plant to simulate (default "
+                   "examples/plants/default.yaml). Without: a HARDWARE plant file whose AGV "
+                   "links, PLC and camera are served where it says.")
+@click.option("--motor-speed", type=click.FloatRange(min=0, min_open=True), default=200.0,
+              show_default=True, help="Simulated PLC motor speed, position units per second.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Stop after this many seconds (default: until Ctrl-C or SIGTERM).")
+@click.option("--truth", "truth_path", type=click.Path(dir_okay=False), default=None,
+              help="With --plant: write the simulator's ground-truth poses (JSON lines, wall "
+                   "clock) to this file, e.g. to measure a run's real hand-over errors.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary when done.")
 def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
-          duration: float | None, as_json: bool) -> None:
-    """Run one simulated AGV (firmware + Create) in REAL time on a pseudo-terminal.
+          motor_speed: float, duration: float | None, truth_path: str | None, as_json: bool) -> None:
+    """Run simulated hardware in REAL time for other programs to talk to.
 
-    Prints the device path on the first line of stdout; then, e.g.:
-    pipeless agv info serial:///dev/pts/N  — exactly as with a robot on a USB adapter.
+    \b
+    --pty: one simulated AGV (firmware + Create) on a pseudo-terminal; prints the device
+    path on the first line of stdout; then e.g. `pipeless agv info serial:///dev/pts/N`,
+    exactly as with a robot on a USB adapter.
+    \b
+    --plant HW.yaml (no --pty): the whole plant of a hardware plant file — every AGV behind
+    its link URI (serial://socket://HOST:PORT, serial:///path as a pty symlink,
+    udp://HOST:PORT), the PLC simulator on stations_driver's host/port and framing, and the
+    ceiling camera as an MJPEG-over-HTTP stream at camera.source rendered through
+    camera.calibration. Prints one line "ready" on stdout once everything listens; then
+    `pipeless run RECIPE --plant HW.yaml` drives it like the real plant.
     """
     from ..link import LinkError
     from ..planning.plant import PlantError
-    from ..session import serve_sim_pty
 
     stopping = {"flag": False}
 
@@ -45,6 +61,12 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+
+    if not use_pty:
+        _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, as_json,
+                     lambda: stopping["flag"])
+        return
+    from ..session import serve_sim_pty
 
     def ready(path: str) -> None:
         click.echo(path)
@@ -63,6 +85,34 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
     else:
         click.echo(f"served {summary['served_s']:.1f} s: {summary['bytes_to_agv']} bytes in, "
                    f"{summary['bytes_from_agv']} out", err=True)
+
+
+def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, as_json, should_stop) -> None:
+    from ..link import LinkError
+    from ..planning.plant import PlantError
+    from ..sim.serve_plant import ServeError, serve_plant
+
+    if plant is None:
+        fail("sim serve: give --pty (one AGV) or --plant HW.yaml (a hardware plant file to serve)", 2)
+
+    def ready(where: dict) -> None:
+        for what, at in where.items():
+            click.echo(f"serving {what}: {at}", err=True)
+        click.echo("ready")
+        sys.stdout.flush()
+
+    try:
+        summary = serve_plant(plant, seed=seed, firmware=firmware, duration=duration,
+                              motor_speed=motor_speed, on_ready=ready, should_stop=should_stop,
+                              truth_path=truth_path)
+    except PlantError as exc:
+        fail(str(exc), 2)
+    except (ServeError, LinkError, OSError, ValueError) as exc:
+        fail(str(exc), 3)
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"served {summary['served_s']:.1f} s", err=True)
 
 
 COMMANDS = [sim]

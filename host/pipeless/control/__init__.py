@@ -12,10 +12,10 @@ from .classic import ClassicController
 from .estimator import EstimatorConfig, FirmwareClock, PoseEstimator
 from .geometry import compose, distance, inverse, pose_error, relative, wrap
 from .limits import WheelLimiter
-from .pose_controller import FollowerConfig, MoveFollower, polar_command, tracking_command
+from .pose_controller import FollowerConfig, Lane, MoveFollower, polar_command, tracking_command
 from .trajectory import RefSample, TimedPath, TrajectoryError
 
 __all__ = ["ClassicController", "EstimatorConfig", "FirmwareClock", "PoseEstimator", "compose",
            "distance", "inverse", "pose_error", "relative", "wrap", "WheelLimiter",
-           "FollowerConfig", "MoveFollower", "polar_command", "tracking_command", "RefSample",
+           "FollowerConfig", "Lane", "MoveFollower", "polar_command", "tracking_command", "RefSample",
            "TimedPath", "TrajectoryError"]

@@ -1,17 +1,25 @@
-"""The 2015 controller (seed §4.3.2.2): rotate–translate–rotate with P control.
+"""The 2015 controller (seed report, /work/shared/seed/000_7945998a12c2c1b2.txt, §4.3.2.2):
+rotate–translate–rotate with P control on the camera pose.
 
 Phases per intermediate point: rotate toward the point, translate to it; after the last
-point rotate to the final heading. Gains and thresholds are the seed's: rotation gain 4e-4,
-translation gain 15e-3, a phase ends within 2° (rotation) or 7 cm (translation).
+point rotate to the final heading (seed lines 490, 508, 520 for the three phases, 544–546 for
+the closed loop on camera feedback). A phase ends once its error is below the seed's threshold: 2° for rotation,
+7 cm for translation (line 568). Rotations are in place (ω_R = −ω_L, eq. 4.14) and
+translations straight (ω_R = ω_L, eq. 4.17) with no heading correction, and never backwards
+(assumption 4.3.1.1, line 462).
 
-The seed does not state the units its gains act on. We read them as
-  ω [rad/s] = 4e-4 · Δφ [mrad]        (i.e. 0.4 s⁻¹)
-  V [m/s]   = 15e-3 · ρ [cm]          (i.e. 1.5 s⁻¹, saturating at the 200 mm/s limit)
-which gives the slow, stable turns and the brisk translations the report describes; with
-the gains read in SI units the robot would not move at all.
+Gains (lines 556 and 566): rotation P1 = 4·10⁻⁴, translation P2 = 15·10⁻³. The seed gives no
+units. Read per second they cannot be meant (a 90° turn would take hours at 4e-4 s⁻¹). The
+one reading that fits *both* numbers is per millisecond — the report's loop runs on
+millisecond timers (100 ms profile steps, line 358; 115 ms camera cycle, line 847):
+    ω = 4e-4 ms⁻¹ · Δφ  = 0.4 s⁻¹ · Δφ
+    V = 15e-3 ms⁻¹ · ρ  = 15 s⁻¹ · ρ   (saturates at the wheel limit, see below)
+P has units of 1/time whatever the length/angle unit, so this reading needs no other guess.
+Speeds are capped by the plant's limits — 200 mm/s (seed line 389, "threshold for the
+maximum speed of the wheels", line 574) and the plant's turn rate — the same limits the
+event strategy obeys.
 
-Rotations are in place (ω_R = −ω_L); translations are straight (ω_R = ω_L) with no heading
-correction, as in the seed. `rotating` tells the executor that the plant must pause.
+`rotating` tells the executor that the plant must pause (seed lines 328, 344).
 """
 
 from __future__ import annotations
@@ -22,10 +30,10 @@ from dataclasses import dataclass, field
 from .geometry import Pose2, distance, wrap
 from .limits import WheelLimiter
 
-ROTATION_GAIN = 4e-4        # per mrad → rad/s
-TRANSLATION_GAIN = 15e-3    # m/s per cm
-ROTATION_DONE_RAD = math.radians(2.0)
-TRANSLATION_DONE_MM = 70.0
+ROTATION_GAIN_PER_S = 4e-4 * 1000.0       # seed line 556, per ms → per s (see above)
+TRANSLATION_GAIN_PER_S = 15e-3 * 1000.0   # seed line 566, per ms → per s
+ROTATION_DONE_RAD = math.radians(2.0)     # seed line 568: "2 degrees for rotation"
+TRANSLATION_DONE_MM = 70.0                # seed line 568: "7 cm for translation"
 
 
 @dataclass
@@ -82,20 +90,20 @@ class ClassicController:
                         self.phase = "done"
                     self._braking = True
                     return self.limiter.command(0.0, 0.0, dt)
-                w = ROTATION_GAIN * err * 1000.0
+                w = ROTATION_GAIN_PER_S * err
                 w = max(-self.max_turn_rad_s, min(self.max_turn_rad_s, w))
                 return self.limiter.command(0.0, w, dt)
             if self.phase == "translate":
                 tx, ty = self.waypoints[self.index]
                 rho = distance(pose, (tx, ty))
-                # Past the point (it is behind us): translation is over.
+                # Past the point (it is behind us): translation is over (no backward motion).
                 ahead = (tx - pose[0]) * math.cos(pose[2]) + (ty - pose[1]) * math.sin(pose[2])
                 if rho <= TRANSLATION_DONE_MM or ahead < 0:
                     self.log.append((now, "translate", self.index))
                     self._next_point(now)
                     self._braking = True
                     return self.limiter.command(0.0, 0.0, dt)
-                v = min(self.max_speed_mm_s, TRANSLATION_GAIN * (rho / 10.0) * 1000.0)
+                v = min(self.max_speed_mm_s, TRANSLATION_GAIN_PER_S * rho)
                 return self.limiter.command(v, 0.0, dt)
         return self.limiter.command(0.0, 0.0, dt)
 

@@ -42,3 +42,16 @@ def distance(a, b) -> float:
 def pose_error(actual: Pose2, target: Pose2) -> tuple[float, float]:
     """(position error mm, absolute heading error rad)."""
     return distance(actual, target), abs(wrap(actual[2] - target[2]))
+
+
+# The Create's cliff sensors as (forward, left) mm from its centre: left, front-left,
+# front-right, right (iRobot Create OI spec; the simulator uses the same positions).
+CLIFF_SENSORS_MM: tuple[tuple[float, float], ...] = (
+    (77.5, 134.2), (147.4, 47.9), (147.4, -47.9), (77.5, -134.2))
+CLIFF_SPOT_MM = 6.0
+
+
+def sensor_points(pose: Pose2) -> list[tuple[float, float]]:
+    """Where the cliff sensors look, in the frame `pose` is given in."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return [(pose[0] + c * f - s * l, pose[1] + s * f + c * l) for f, l in CLIFF_SENSORS_MM]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .geometry import Pose2, distance, relative, wrap
+from .geometry import CLIFF_SPOT_MM, Pose2, distance, relative, sensor_points, wrap
 from .limits import WheelLimiter
 from .trajectory import TimedPath
 
@@ -57,6 +57,45 @@ class FollowerConfig:
     fine_min_mm_s: float = 6.0
     final_attempts: int = 8
     final_timeout_s: float = 40.0
+    # Planned waits the executor's dependency holds do not need are skipped (see step).
+    skip_idle: bool = True
+    skip_idle_mm: float = 25.0
+    # Lane approach (Lane given): the straight from the mouth onto the approach pose.
+    lane_speed_mm_s: float = 180.0
+    lane_decel_mm_s2: float = 150.0
+    lane_slow_mm_s: float = 80.0
+    lane_lookahead_mm: float = 80.0
+    lane_mouth_heading_stop_rad: float = math.radians(1.0)
+    lane_max_turn_rad_s: float = 0.5
+    lane_mouth_heading_rad: float = math.radians(4.0)
+    lane_backoff_mm: float = 150.0
+    tape_margin_mm: float = 4.0
+
+
+@dataclass(frozen=True)
+class Lane:
+    """A dock lane's geometry as the final approach needs it: the approach pose (the goal),
+    the two tapes (centre lines ±offset, from `tape_start_mm` along the lane heading) and the
+    mouth MOUTH mm out, where a turn in place cannot reach a tape."""
+
+    approach: Pose2
+    tape_offset_mm: float = 160.0
+    tape_half_width_mm: float = 9.5
+    tape_start_mm: float = -100.0
+    mouth_mm: float = 300.0
+
+    def on_tape(self, g: Pose2, margin: float) -> bool:
+        """Would a cliff sensor see tape with the robot at g (in the approach frame)?"""
+        for x, y in sensor_points(g):
+            if x >= self.tape_start_mm - CLIFF_SPOT_MM - margin and \
+                    abs(abs(y) - self.tape_offset_mm) <= self.tape_half_width_mm + CLIFF_SPOT_MM + margin:
+                return True
+        return False
+
+    def turn_safe(self, g: Pose2, dtheta: float, margin: float) -> bool:
+        """Can the robot at g turn in place by dtheta without a sensor crossing a tape?"""
+        n = max(1, int(abs(dtheta) / math.radians(0.5)) + 1)
+        return not any(self.on_tape((g[0], g[1], g[2] + dtheta * i / n), margin) for i in range(n + 1))
 
 
 def tracking_command(pose: Pose2, ref: Pose2, v_r: float, w_r: float, cfg: FollowerConfig) -> tuple[float, float]:
@@ -88,11 +127,17 @@ class MoveFollower:
     path: TimedPath
     limiter: WheelLimiter
     cfg: FollowerConfig = field(default_factory=FollowerConfig)
-    goal: Pose2 | None = None  # default: the path's last pose
+    goal: Pose2 | None = None  # default: the path's last pose (the approach pose with a lane)
+    lane: Lane | None = None   # the path ends at this lane's mouth: drive the straight in
 
     def __post_init__(self) -> None:
         if self.goal is None:
-            self.goal = self.path.end
+            self.goal = self.lane.approach if self.lane is not None else self.path.end
+        self.lane_phase = "mouth"
+        self._trim_at = -math.inf
+        self._backoffs = 0
+        self.mode_changes = 0
+        self.idle_skipped_s = 0.0
         self.state = "track"
         self.tau = self.path.t0
         self.rate = 0.0
@@ -110,12 +155,25 @@ class MoveFollower:
     def done(self) -> bool:
         return self.state == "done"
 
+    def on_mode_change(self, now: float) -> None:
+        """The Create dropped to Passive (a cliff sensor on a tape while driving forward;
+        the firmware takes Safe mode back). In the lane: back straight off the tape, then
+        drive in again; reversing cannot trip the cliff reflex."""
+        self.mode_changes += 1
+        if self.state in ("lane", "settle") and self.lane is not None:
+            self.state = "lane"
+            self.lane_phase = "backoff"
+            self._backoffs += 1
+        self.limiter.reset()
+
     def step(self, now: float, pose: Pose2, hold_s: float | None = None,
-             hold_tau: float | None = None) -> tuple[float, float]:
+             hold_tau: float | None = None, entry_ok: bool = True) -> tuple[float, float]:
         """Wheel speeds (left, right) mm/s for this control period.
 
         hold_s / hold_tau: the reference must not pass this arc length / plan time (a
-        dependency not met yet); it decelerates to a stop in front of it."""
+        dependency not met yet); it decelerates to a stop in front of it.
+        entry_ok: with a lane, whether the AGV may leave the mouth for the lane yet (the
+        next dock's conditions hold)."""
         dt = 0.0 if self._last is None else max(0.0, now - self._last)
         self._last = now
         cfg = self.cfg
@@ -144,15 +202,33 @@ class MoveFollower:
             self.rate = min(target, self.rate + cfg.rate_rise_per_s * dt) if target > self.rate else target
             tau_max = self.path.t_end if hold_tau is None else max(self.tau, min(hold_tau, self.path.t_end))
             self.tau = min(tau_max, self.tau + self.rate * dt)
+            if cfg.skip_idle:
+                # A planned wait is only needed where a dependency gates the waypoint after
+                # it, and the executor's hold (tau_max) enforces that; running ahead of the
+                # clock is the same as the others being late, which the graph keeps safe.
+                # Skip it once the robot has caught up with the waiting reference.
+                t_move = self.path.idle_end(self.tau)
+                if t_move > self.tau:
+                    here = self.path.sample(self.tau).pose
+                    if distance(pose, here) <= cfg.skip_idle_mm and abs(wrap(pose[2] - here[2])) <= 0.15:
+                        jump = min(t_move, tau_max)
+                        self.idle_skipped_s += max(0.0, jump - self.tau)
+                        self.tau = max(self.tau, jump)
             ref = self.path.sample(self.tau)
             self.s_ref = ref.s
             v, w = tracking_command(pose, ref.pose, ref.v * self.rate, ref.w * self.rate, cfg)
             held = ((hold_s is not None and hold_s < self.path.length - 1e-6)
                     or (hold_tau is not None and hold_tau < self.path.t_end - 1e-6))
             if self.tau >= self.path.t_end and not held:
-                self.state = "final"
+                self.state = "lane" if self.lane is not None else "final"
                 self._final_started = now
             return self.limiter.command(v, w, dt)
+        if self.state == "lane":
+            if self._final_started is None:
+                self._final_started = now
+            if now - self._final_started > cfg.final_timeout_s:
+                return self._finish(now, pose)
+            return self._lane_step(now, pose, dt, entry_ok)
         if self.state == "final":
             if self._final_started is None:
                 self._final_started = now
@@ -188,9 +264,104 @@ class MoveFollower:
                 self.attempts += 1
                 if self.attempts >= cfg.final_attempts:
                     return self._finish(now, pose)
-                self.state = "final"
+                if self.lane is not None:
+                    self.state, self.lane_phase = "lane", "trim"
+                else:
+                    self.state = "final"
             return self.limiter.command(0.0, 0.0, dt)
         return self.limiter.command(0.0, 0.0, dt)
+
+    # ------------------------------------------------------------------ lane approach
+    def _pursuit(self, g: Pose2, v: float) -> float:
+        """ω that steers onto the lane centre line (pure pursuit on a point `lookahead` ahead
+        of the robot along the line, behind it when reversing), small enough that both
+        wheels keep v's sign (a reversing Create never trips the cliff reflex)."""
+        cfg = self.cfg
+        L = cfg.lane_lookahead_mm
+        aim = (g[0] + (L if v >= 0 else -L), 0.0, 0.0)
+        ax, ay, _ = relative(g, aim)
+        w = v * 2.0 * ay / max(ax * ax + ay * ay, 1.0)
+        cap = min(cfg.lane_max_turn_rad_s, 0.9 * abs(v) * 2.0 / self.limiter.wheelbase_mm)
+        return max(-cap, min(cap, w))
+
+    def _lane_step(self, now: float, pose: Pose2, dt: float, entry_ok: bool) -> tuple[float, float]:
+        """Mouth → approach pose without ever turning in place where a cliff sensor can
+        reach a tape: heading aligned at the mouth, lateral error steered out while driving
+        the straight, an overshoot backed out straight, and a residual lateral error fixed
+        by backing up and driving in again."""
+        cfg, lane = self.cfg, self.lane
+        g = relative(lane.approach, pose)           # robot in the approach frame
+        gx, gy, gth = g
+        aim = cfg.pos_tol_mm * cfg.aim_fraction
+        ph = self.lane_phase
+        stop = (0.0, 0.0)
+        moving = abs(self.limiter.left) > 1.0 or abs(self.limiter.right) > 1.0
+        if ph == "mouth":
+            if not entry_ok:
+                self._final_started = now  # waiting for the lane is not approach time
+                return self.limiter.command(0.0, 0.0, dt)
+            bearing = math.atan2(-gy, cfg.lane_lookahead_mm)
+            err = wrap(bearing - gth)
+            limit = cfg.lane_mouth_heading_stop_rad if self._fine_turning else cfg.lane_mouth_heading_rad
+            self._fine_turning = abs(err) > limit and lane.turn_safe(g, err, cfg.tape_margin_mm)
+            if self._fine_turning:
+                return self.limiter.command(0.0, self._turn_rate(err), dt)
+            if moving:  # a turn (planned or ours) still running down: start the straight from rest
+                return self.limiter.command(0.0, 0.0, dt)
+            self.lane_phase = ph = "straight"
+        if ph == "straight":
+            d = -gx
+            if d <= aim * 0.4:
+                self.lane_phase = ph = "reverse" if d < -aim * 0.4 else "trim"
+            else:
+                v = min(cfg.lane_speed_mm_s, math.sqrt(2 * cfg.lane_decel_mm_s2 * d), 1.5 * d + cfg.fine_min_mm_s)
+                ax, ay, _ = relative(g, (gx + cfg.lane_lookahead_mm, 0.0, 0.0))
+                off = abs(math.atan2(ay, ax))  # slow down until the heading points along the line
+                v *= max(0.15, min(1.0, 1.0 - off / 0.25))
+                return self.limiter.command(v, self._pursuit(g, v), dt)
+        if ph == "reverse":
+            d = gx
+            if d <= aim * 0.4:
+                self.lane_phase = ph = "trim"
+            else:
+                v = -min(cfg.lane_slow_mm_s, 1.5 * d + cfg.fine_min_mm_s)
+                return self.limiter.command(v, self._pursuit(g, v), dt)
+        if ph == "backoff":
+            # Far enough to steer a small lateral error out on the way in again; a large
+            # one (or a large heading error) back to the mouth, where turning is safe.
+            far = abs(gy) > 8.0 or abs(gth) > math.radians(6.0) or self._backoffs > 1
+            target = lane.mouth_mm if far else cfg.lane_backoff_mm
+            d = gx + target
+            if d <= 5.0:
+                self.lane_phase = "mouth"
+                self._fine_turning = False
+                return self.limiter.command(0.0, 0.0, dt)
+            v = -min(cfg.lane_slow_mm_s, math.sqrt(2 * cfg.lane_decel_mm_s2 * d), 1.5 * d + cfg.fine_min_mm_s)
+            return self.limiter.command(v, self._pursuit(g, v), dt)
+        # trim: stopped on the approach pose longitudinally; judge once the estimate has
+        # caught up with the stop (camera latency)
+        if abs(self.limiter.left) > 1e-6 or abs(self.limiter.right) > 1e-6:
+            self._trim_at = now
+            return self.limiter.command(*stop, dt)
+        if now - self._trim_at < 0.25:
+            return self.limiter.command(*stop, dt)
+        if abs(gx) > aim:
+            self.lane_phase = "straight" if gx < 0 else "reverse"
+            return self.limiter.command(*stop, dt)
+        if math.hypot(gx, gy) > cfg.pos_tol_mm * cfg.verify_fraction * 0.9:
+            self.lane_phase = "backoff"   # lateral error needs travel to steer out
+            self._backoffs += 1
+            return self.limiter.command(*stop, dt)
+        err = wrap(-gth)
+        if abs(err) <= cfg.heading_tol_rad * cfg.aim_fraction:
+            self.state = "settle"
+            self._settle_until = now + cfg.settle_s
+            return self.limiter.command(*stop, dt)
+        if lane.turn_safe(g, err, cfg.tape_margin_mm):
+            return self.limiter.command(0.0, self._turn_rate(err), dt)
+        self.lane_phase = "backoff"
+        self._backoffs += 1
+        return self.limiter.command(*stop, dt)
 
     def _fine(self, pose: Pose2, rho: float) -> tuple[float, float]:
         """Close to the goal: face the goal point (or away from it, to reverse), then drive

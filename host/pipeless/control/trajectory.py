@@ -44,6 +44,17 @@ class TimedPath:
         self.s = [0.0]
         for a, b in zip(self.poses, self.poses[1:]):
             self.s.append(self.s[-1] + math.hypot(b[0] - a[0], b[1] - a[1]))
+        # End time of the planned wait (a run of segments standing still) that begins at
+        # each segment; the segment's own start time where it moves.
+        n = len(self.t)
+        self._idle_end = [0.0] * max(n - 1, 0)
+        for i in range(n - 2, -1, -1):
+            if not self._is_still(i):
+                self._idle_end[i] = self.t[i]
+            elif i + 1 < n - 1 and self._is_still(i + 1):
+                self._idle_end[i] = self._idle_end[i + 1]
+            else:
+                self._idle_end[i] = self.t[i + 1]
 
     @property
     def t0(self) -> float:
@@ -90,6 +101,20 @@ class TimedPath:
         v = sign * seg / dt
         w = wrap(b[2] - a[2]) / dt
         return RefSample((a[0] + dx * f, a[1] + dy * f, th), v, w, self.s[i] + seg * f)
+
+    def _is_still(self, i: int) -> bool:
+        a, b = self.poses[i], self.poses[i + 1]
+        return abs(b[0] - a[0]) < 1e-6 and abs(b[1] - a[1]) < 1e-6 and abs(wrap(b[2] - a[2])) < 1e-6
+
+    def idle_end(self, tau: float) -> float:
+        """If the reference stands still at plan time tau (a planned wait), the plan time at
+        which it moves again (t_end for a trailing wait); else tau itself."""
+        if len(self.t) < 2 or tau >= self.t[-1]:
+            return tau
+        i = self._segment(tau)
+        if tau < self.t[i] or not self._is_still(i):
+            return tau
+        return max(tau, self._idle_end[i])
 
     def tau_at_s(self, s: float) -> float:
         """Plan time at which the reference reaches arc length s."""

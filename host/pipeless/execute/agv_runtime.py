@@ -116,10 +116,12 @@ class AgvRuntime:
         return self._want == (0, 0) and self._sent == (0, 0)
 
     def back_out(self, distance_mm: float) -> Command:
-        """Reverse out of a lane: UNDOCK when the firmware knows it is docked, else (booted on
-        a charger, resumed after a power cut, stopped half-way out) a closed-loop MOVE back,
-        which the firmware accepts from IDLE."""
-        if self.fw_state == "DOCKED":
+        """Reverse out of a lane: UNDOCK when the firmware knows it is docked or stands
+        against the end stop (bumper pressed: booted on a charger, resumed after a power
+        cut; the firmware accepts UNDOCK from IDLE then), else (stopped half-way out of the
+        lane) a closed-loop MOVE back, which the firmware accepts from IDLE."""
+        tel = self.client.telemetry
+        if self.fw_state == "DOCKED" or (self.fw_state == "IDLE" and tel is not None and tel.bumper):
             return self.command("UNDOCK", distance_mm=distance_mm)
         return self.command("MOVE", distance_mm=-abs(distance_mm), speed_mm_s=100)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+from ..control.pose_controller import Lane
 from ..control.trajectory import TimedPath
 from ..planning.motion import Ramp
 from .planning_view import MOUTH_MM
@@ -38,3 +39,10 @@ def with_entry(path: TimedPath, station, accel: float) -> TimedPath:
         f = sv / d
         samples.append((t0 + tt, end[0] + dx * f, end[1] + dy * f, ap.theta))
     return TimedPath(samples)
+
+
+def lane_of(station) -> Lane:
+    """The station's lane for the follower's final approach (mouth → approach pose)."""
+    ap = station.approach
+    return Lane((ap.x, ap.y, ap.theta), station.tape_offset_mm, station.tape_width_mm / 2.0,
+                -100.0, MOUTH_MM)

@@ -66,6 +66,19 @@ def timed_path_to(plant, rm: Roadmap, start, station_name: str, blockers) -> Tim
                              lim.turn_rate_rad_s, 2 * lim.turn_rate_rad_s)
     pieces.append(line(pre[0], pre[1], st.approach.x, st.approach.y, lim.speed_mm_s, lim.accel_mm_s2,
                        heading=st.approach.theta))
+    return _sampled(start, pieces)
+
+
+def timed_path_to_pose(plant, rm: Roadmap, start, goal, blockers) -> TimedPath:
+    """Rest-to-rest path from `start` to the pose `goal` (x, y, th) around `blockers`."""
+    lim = plant.limits
+    pts = rm.path((start[0], start[1]), (goal[0], goal[1]), blockers)
+    pieces = polyline_pieces(pts, start[2], goal[2], lim.speed_mm_s, lim.accel_mm_s2,
+                             lim.turn_rate_rad_s, 2 * lim.turn_rate_rad_s)
+    return _sampled(start, pieces)
+
+
+def _sampled(start, pieces) -> TimedPath:
     samples, t0 = [(0.0, start[0], start[1], start[2])], 0.0
     for pc in pieces:
         n = max(1, int(math.ceil(pc.duration / 0.1)))
@@ -73,6 +86,8 @@ def timed_path_to(plant, rm: Roadmap, start, station_name: str, blockers) -> Tim
             x, y, th, _, _ = pc.at(pc.duration * i / n)
             samples.append((t0 + pc.duration * i / n, x, y, th))
         t0 += pc.duration
+    if len(samples) == 1:  # already there
+        samples.append((0.1, start[0], start[1], start[2]))
     return TimedPath(samples)
 
 

@@ -18,6 +18,13 @@ been stepped, before the simulator advances). It
   the charged spare takes over its role;
 * notices dead links: the firmware watchdog stops that AGV; the others keep going until
   their dependencies on it hold them, and the run ends "stopped" with a resumable journal;
+* runs a move *alone* when the router found no collision-free timing for it, or when AGVs
+  wait for each other in a ring (a cycle in the dependency graph) for CYCLE_S: the others
+  finish what they do and stand still, the move takes a fresh path around them on the
+  planner's roadmap, and nobody starts a new motion until it has arrived;
+* gives each piece a storage slot at its first pick-up, within the plant's capacity
+  (storage.py); a station that fails or never finishes ends the run with a message naming
+  station, operation, step and device and saying where the vessel is (journaled too);
 * writes the journal and collects the figures of the report.
 """
 
@@ -34,13 +41,16 @@ from ..stations import StationDriver, StationRun, build_steps
 from ..stations.base import OpStatus
 from .actions import Action
 from .agv_runtime import AgvRuntime, ground_truth_error
-from .departure import undock_distance, with_entry
+from .departure import lane_of, undock_distance
 from .journal import Journal
+from .storage import StorageSlots
 
 CONTROL_PERIOD_S = 0.05
 POSE_SAMPLE_S = 0.5
 MAX_DOCK_ATTEMPTS = 3
 DEADLOCK_S = 240.0         # no action started or ended for this long, all waiting: deadlock
+CYCLE_S = 10.0             # a wait-for cycle standing this long is broken by a move alone
+MAX_CYCLE_BREAKS = 8       # more breaks than this in one run: the plan is hopeless, stop
 STALL_END_S = 8.0          # nothing can move for this long after a failure: end the run
 
 
@@ -77,6 +87,7 @@ class Agent:
     substate: str = ""                # dock: "" | backing | reapproach
     waiting_for: str = ""             # why the next action has not started (display)
     held: bool = False                # a move is held at a dependency
+    blocked_by: str | None = None     # role whose progress the current action waits for
     vessel: str | None = None         # piece whose vessel is aboard
 
     def __post_init__(self) -> None:
@@ -148,6 +159,11 @@ class Executor:
         self.exchanges: list[dict] = []
         self.lost: dict[str, float] = {}      # physical AGV -> when its link was found dead
         self.stall_since: float | None = None
+        self._alone_ready: set[str] = set()  # roles whose move alone waits only for stillness
+        self._cycle: tuple = ()
+        self._cycle_since: float | None = None
+        self.cycle_breaks: list[dict] = []
+        self._roadmap = None
         self._progress_mark: tuple = ()
         self._progress_t = 0.0
         self._next_ctrl = 0.0
@@ -164,8 +180,26 @@ class Executor:
         self.stop_latency: dict[str, float] = {}  # link death -> wheels stopped (truth), s
         self.rest_latency: dict[str, float] = {}
         self.killed: dict[str, float] = {}        # AGV -> plant time its link was killed (faults)
+        self._kill_truth: dict[str, tuple] = {}   # AGV -> (true wheel speed, pose) when killed
         for agent in self.agents.values():
             agent.vessel = next((p for p, v in self.vessels.items() if v.get("at") == f"agv:{agent.phys.name}"), None)
+        self.storage_slots = self._storage_slots()
+
+    def _storage_slots(self) -> StorageSlots:
+        """Slots held at the start: pieces already under way (a resumed run) keep theirs."""
+        stores = self.plant.of_type("storage")
+        cap = stores[0].capacity if stores and stores[0].capacity else max(1, len(self.recipe_layers_by_piece()))
+        layers = {p: len(ls) for p, ls in self.recipe_layers_by_piece().items()}
+        ss = StorageSlots(cap, self.plant.hardening_s, layers)
+        for piece, n in layers.items():
+            done = sum(1 for x in range(n) if (piece, x) in self.layers_done)
+            at = str(self.vessels.get(piece, {}).get("at", ""))
+            if done == n or not (done or at.startswith("agv:")):
+                continue  # finished (taken out), or not started yet (no slot until its first pick-up)
+            slot = self.vessels.get(piece, {}).get("slot") or self.slots.get(piece)
+            if slot is not None and 1 <= int(slot) <= ss.capacity and int(slot) not in ss.slot_of.values():
+                ss.slot_of[piece] = int(slot)
+        return ss
 
     # ------------------------------------------------------------------ public
     @property
@@ -181,6 +215,8 @@ class Executor:
             for ev in phys.ingest(now):
                 self.journal.write("event", now, agv=phys.name, code=ev.name, detail=ev.detail,
                                    ref_seq=ev.ref_seq)
+                if ev.name == "MODE_CHANGE":
+                    self._on_mode_change(phys, now)
             phys.service(now)
         self._check_links(now)
         if now + 1e-9 >= self._next_ctrl:
@@ -198,6 +234,15 @@ class Executor:
         if self.on_progress and now >= self._next_progress:
             self._next_progress = now + 1.0
             self.on_progress(self.progress(now))
+
+    def _on_mode_change(self, phys: AgvRuntime, now: float) -> None:
+        """The Create dropped out of Safe mode (the firmware takes it back at once): a
+        follower in a lane backs straight off the tape instead of pushing on (see
+        MoveFollower.on_mode_change)."""
+        for agent in self.agents.values():
+            if agent.phys is phys and agent.follower is not None:
+                agent.follower.on_mode_change(now)
+                phys.halt(now)
 
     def on_camera(self, agv: str, t_capture: float, pose: Pose2) -> None:
         rt = self.agvs.get(agv)
@@ -249,6 +294,10 @@ class Executor:
             return True
         if a.state != "running":
             return False
+        if a.exclusive and a.kind in ("move", "dock", "undock"):
+            # Runs alone on a path of its own (not the planned one): only its start and its
+            # end mean anything to the others, who stand still meanwhile.
+            return k == 0
         if a.kind == "move":
             f = agent.follower
             if f is None:
@@ -263,12 +312,36 @@ class Executor:
     def _unmet(self, action: Action) -> list:
         return [d for d in action.deps if not self._reached(d.agv, d.leg, d.reached)]
 
-    def _after_met(self, action: Action) -> str:
+    def _after_blocker(self, action: Action) -> tuple[str, str] | None:
         for role, idx in action.after:
             other = self.agents.get(role)
             if other is not None and other.actions[idx].state != "done":
-                return f"{role}: {other.actions[idx].label}"
-        return ""
+                return role, f"{role}: {other.actions[idx].label}"
+        return None
+
+    def _after_met(self, action: Action) -> str:
+        b = self._after_blocker(action)
+        return b[1] if b else ""
+
+    def _alone_running(self, agent: Agent) -> Agent | None:
+        """Another AGV whose current motion runs alone (the others stand still for it; also
+        when its link died on the way: it stands where no plan put it)."""
+        for o in self.agents.values():
+            if o is agent:
+                continue
+            cur = o.current
+            if cur is not None and cur.state == "running" and cur.exclusive \
+                    and cur.kind in ("move", "dock", "undock"):
+                return o
+        return None
+
+    def _station_free_for(self, agent: Agent, a: Action) -> tuple[str, str] | None:
+        """A move alone ignores the plan's timing, so it must not drive to the mouth of a
+        lane that another AGV will still back out of: wait for the station order first."""
+        nxt = agent.actions[a.index + 1] if a.index + 1 < len(agent.actions) else None
+        if nxt is not None and nxt.kind == "dock" and nxt.station == a.station:
+            return self._after_blocker(nxt)
+        return None
 
     def _moving_others(self, agent: Agent) -> list:
         return [o for o in self.agents.values() if o is not agent and o.current is not None
@@ -276,29 +349,54 @@ class Executor:
                 and not (o.held and max(abs(o.phys.limiter.left), abs(o.phys.limiter.right)) < 5.0)]
 
     def _can_start(self, agent: Agent, a: Action, now: float) -> str:
-        """'' if the action may start now, else why not."""
+        """'' if the action may start now, else why not (and `agent.blocked_by` = the role
+        it waits for, when it waits for another AGV)."""
+        agent.blocked_by = None
+        self._alone_ready.discard(agent.role)
         if self.paused_by is not None and self.paused_by != agent.role and a.kind != "op":
             return f"plant paused for the battery exchange of {self.paused_by}"
-        # A transit the router could not time safely runs alone (the others wait).
-        if a.kind != "op":
-            for o in self._moving_others(agent):
-                if o.current.exclusive:
-                    return f"{o.role}'s unrouted move to finish"
-            if a.exclusive and self._moving_others(agent):
-                return "the plant to stand still (this move has no collision-free timing in the plan)"
-        unmet = [d for d in self._unmet(a) if d.waypoint == 0]
-        if unmet:
-            d = unmet[0]
-            return f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg}"
-        why = self._after_met(a)
-        if why:
-            return why
+        motion = a.kind != "op"
+        if motion:
+            alone = self._alone_running(agent)
+            if alone is not None:
+                return f"{alone.role}'s move alone to finish"
+        if not a.exclusive:
+            unmet = [d for d in self._unmet(a) if d.waypoint == 0]
+            if unmet:
+                d = unmet[0]
+                agent.blocked_by = d.agv
+                return f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg}"
+        b = self._after_blocker(a) or (self._station_free_for(agent, a) if a.exclusive else None)
+        if b:
+            agent.blocked_by = b[0]
+            return b[1]
         if a.kind == "op" and a.op == "pickup" and a.layer:
             t_store = self.store_done_at.get((a.piece, a.layer - 1))
             if t_store is None and (a.piece, a.layer - 1) not in self.layers_done:
                 return f"layer {a.layer - 1} of {a.piece} back in storage"
             if t_store is not None and now < t_store + self.plant.hardening_s:
                 return f"hardening of {a.piece} until t={t_store + self.plant.hardening_s:.0f} s"
+        if a.kind == "op" and a.op == "pickup" and a.piece not in self.storage_slots.slot_of:
+            # The piece's first pick-up: its vessel needs a storage slot (plant capacity).
+            slot, why = self.storage_slots.admit(a.piece, now, prefer=self.slots.get(a.piece))
+            if why:
+                return why
+            self.slots[a.piece] = slot
+            self.vessels[a.piece] = {"at": "storage", "slot": slot}
+            self.journal.write("vessel", now, piece=a.piece, at="storage", slot=slot, admitted=True)
+        if motion:
+            if a.exclusive:
+                # A transit the router could not time safely (or one that breaks a wait-for
+                # cycle) runs alone: the others finish what they are doing and stand still.
+                if self._moving_others(agent):
+                    self._alone_ready.add(agent.role)
+                    return "the plant to stand still (this move runs alone: the plan has no safe timing for it)"
+            else:
+                # Reserve the plant for a move alone that waits only for stillness, so that
+                # new moves of the others cannot starve it.
+                ready = sorted(r for r in self._alone_ready if r != agent.role)
+                if ready:
+                    return f"the plant to stand still for {ready[0]}'s move alone"
         return ""
 
     # ---------------------------------------------------------------- actions
@@ -328,13 +426,10 @@ class Executor:
 
     def _start(self, agent: Agent, a: Action, now: float) -> None:
         a.state, a.started_at = "running", now
+        agent.blocked_by = None
         phys = agent.phys
         if a.kind == "move":
-            if a.station in self.plant.stations and not getattr(a, "_entry", False):
-                a.path = with_entry(a.path, self.plant.stations[a.station], self.plant.limits.accel_mm_s2)
-                a._entry = True
-            cfg = self.cfg.follower if a.station in self.plant.stations else self.cfg.park_follower
-            agent.follower = MoveFollower(a.path, phys.limiter, self._for_link(cfg, phys))
+            agent.follower = self._follower(a.path, a.station, phys)
             self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
                                agv=phys.name, role=agent.role, station=a.station)
         elif a.kind == "dock":
@@ -347,6 +442,33 @@ class Executor:
             agent.cmd = phys.back_out(undock_distance(st))
         elif a.kind == "op":
             self._start_op(agent, a, now)
+
+    def _follower(self, path: TimedPath, station: str | None, phys: AgvRuntime) -> MoveFollower:
+        """A move to a station ends with the lane approach (mouth → approach pose, see
+        MoveFollower); a move to a park place with a looser final pose."""
+        st = self.plant.stations.get(station) if station else None
+        cfg = self.cfg.follower if st is not None else self.cfg.park_follower
+        return MoveFollower(path, phys.limiter, self._for_link(cfg, phys),
+                            lane=lane_of(st) if st is not None else None)
+
+    def _entry_blocker(self, agent: Agent, a: Action) -> str:
+        """Why the AGV may not drive from the mouth into the lane yet ('' if it may): the
+        lane belongs to the next dock leg, so that leg's start conditions must hold (a
+        skipped planned wait would otherwise bring it in early)."""
+        nxt = agent.actions[a.index + 1] if a.index + 1 < len(agent.actions) else None
+        if nxt is None or nxt.kind != "dock" or nxt.station != a.station:
+            return ""
+        if not nxt.exclusive:
+            unmet = [d for d in self._unmet(nxt) if d.waypoint == 0]
+            if unmet:
+                d = unmet[0]
+                agent.blocked_by = d.agv
+                return f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg} (lane of {a.station})"
+        b = self._after_blocker(nxt)
+        if b:
+            agent.blocked_by = b[0]
+            return b[1]
+        return ""
 
     def _for_link(self, cfg: FollowerConfig, phys: AgvRuntime) -> FollowerConfig:
         """A slow radio (commands arriving 0.1 s and more late) makes the same gains
@@ -424,8 +546,7 @@ class Executor:
         elif a.kind == "op":
             res = agent.station_run.poll(now)
             if res.status is OpStatus.FAILED:
-                self.journal.write("task_end", now, **self._task_fields(agent, a), ok=False, error=res.error)
-                self._fail(now, f"{res.error}. The vessel of {a.piece} is on {phys.name} at {a.station}.")
+                self._station_failed(agent, a, now, res.error)
                 return
             if res.status is OpStatus.DONE:
                 self._end_op(agent, a, now)
@@ -438,7 +559,21 @@ class Executor:
             phys.halt(now)  # no trustworthy pose: stand still rather than drive blind
             agent.waiting_for = "pose estimate"
             return
-        unmet = self._unmet(a)
+        if a.exclusive:
+            if not getattr(a, "_alone", False):
+                # Wait for the others to stand still, then take a path of its own around them.
+                if self._moving_others(agent):
+                    phys.halt(now)
+                    agent.held = True
+                    agent.waiting_for = "the plant to stand still (this move runs alone)"
+                    return
+                if not self._go_alone(agent, a, now, pose):
+                    return
+                f = agent.follower
+            unmet = []  # nobody else moves meanwhile: the plan's dependencies do not apply
+        else:
+            unmet = self._unmet(a)
+        agent.blocked_by = None
         hold_s = None
         hold_tau = None
         if unmet:
@@ -447,12 +582,23 @@ class Executor:
             hold_s, hold_tau = a.waypoint_s[j], a.waypoint_t[j]
             d = next(d for d in unmet if d.waypoint == j)
             agent.waiting_for = f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg}"
-        if self.paused_by is not None and self.paused_by != agent.role and f.state == "track":
-            # Plant-wide pause (battery exchange): stop where the reference is now.
+            agent.blocked_by = d.agv
+        paused = self.paused_by is not None and self.paused_by != agent.role
+        if (paused or (not a.exclusive and self._alone_running(agent) is not None)) and f.state == "track":
+            # Plant-wide pause (battery exchange) or another AGV's move alone: stop where
+            # the reference is now.
             hold_s = f.s_ref if hold_s is None else min(hold_s, f.s_ref)
             hold_tau = f.tau if hold_tau is None else min(hold_tau, f.tau)
-        agent.held = hold_s is not None
-        left, right = f.step(now, pose, hold_s=hold_s, hold_tau=hold_tau)
+        entry_ok = True
+        if f.lane is not None and f.state == "lane" and f.lane_phase == "mouth" and not a.exclusive:
+            why = self._entry_blocker(agent, a)
+            if why:
+                entry_ok = False
+                agent.waiting_for = why
+            if paused or self._alone_running(agent) is not None:
+                entry_ok = False
+        agent.held = hold_s is not None or not entry_ok
+        left, right = f.step(now, pose, hold_s=hold_s, hold_tau=hold_tau, entry_ok=entry_ok)
         phys.drive(now, left, right)
         if f.done:
             phys.halt(now)
@@ -461,6 +607,41 @@ class Executor:
                                    station=a.station, error_mm=round(f.final_error[0], 1),
                                    error_deg=round(math.degrees(f.final_error[1]), 2))
             self._finish(agent, a, now)
+
+    def _go_alone(self, agent: Agent, a: Action, now: float, pose: Pose2) -> bool:
+        """Replace a move's planned path by one from where the AGV stands, around the standing
+        AGVs (the planner's roadmap), to the same end. False (and the run fails) if none."""
+        from ..planning.roadmap import NoPath, Roadmap
+        from .exchange import timed_path_to, timed_path_to_pose
+        from .planning_view import planning_plant
+
+        phys = agent.phys
+        view = planning_plant(self.plant)
+        if self._roadmap is None:
+            self._roadmap = Roadmap(view)
+        r = self.plant.limits.footprint_mm + 60.0
+        blockers = [(p[0], p[1], r) for rt in self.agvs.values()
+                    if rt is not phys and (p := rt.pose(now)) is not None]
+        try:
+            if a.station in self.plant.stations:
+                path = timed_path_to(view, self._roadmap, pose, a.station, blockers)
+            else:
+                path = timed_path_to_pose(view, self._roadmap, pose, a.path.end, blockers)
+        except NoPath as exc:
+            self._fail(now, f"{phys.name} ({agent.role}): its move to {a.station or 'its park place'} has no "
+                            f"safe timing in the plan and no free path around the standing AGVs either "
+                            f"({exc}). {self._resume_hint()}")
+            return False
+        a.path = path
+        a._alone = True
+        agent.follower = self._follower(path, a.station, phys)
+        self.journal.write("event", now, agv=phys.name, code="MOVE_ALONE", role=agent.role,
+                           to=a.station or "park", length_mm=round(path.length),
+                           why=getattr(a, "_alone_why", "no collision-free timing in the plan"))
+        return True
+
+    def _resume_hint(self) -> str:
+        return f"Fix the cause, then continue with `pipeless run --resume {self.journal.path}`"
 
     def _run_dock(self, agent: Agent, a: Action, now: float) -> None:
         phys = agent.phys
@@ -504,8 +685,9 @@ class Executor:
             if pose is None:
                 return
             if agent.follower is None:
-                target = self._handover_pose(st)
-                agent.follower = MoveFollower(TimedPath([(0.0, *target)]), phys.limiter, self.cfg.follower)
+                # Backed out along the lane: drive straight in again (the lane approach).
+                agent.follower = MoveFollower(TimedPath([(0.0, *pose)]), phys.limiter,
+                                              self._for_link(self.cfg.follower, phys), lane=lane_of(st))
             left, right = agent.follower.step(now, pose)
             phys.drive(now, left, right)
             if agent.follower.done:
@@ -557,9 +739,11 @@ class Executor:
                               "planned_start": getattr(a.task, "start", a.planned_start),
                               "planned_end": getattr(a.task, "end", a.planned_end)})
 
-    def _end_op(self, agent: Agent, a: Action, now: float) -> None:
+    def _end_op(self, agent: Agent, a: Action, now: float, journal_end: bool = True,
+                exchange: bool = True) -> None:
         phys = agent.phys
-        self.journal.write("task_end", now, **self._task_fields(agent, a), ok=True)
+        if journal_end:
+            self.journal.write("task_end", now, **self._task_fields(agent, a), ok=True)
         for rec in reversed(self.task_log):
             if rec["task"] == a.task_id and rec["end"] is None:
                 rec["end"] = now
@@ -575,11 +759,49 @@ class Executor:
             self.journal.write("vessel", now, piece=a.piece, at="storage", slot=slot)
             self.layers_done.add((a.piece, a.layer))
             self.store_done_at[(a.piece, a.layer)] = now
+            self.storage_slots.layer_stored(a.piece, a.layer, now)
             self.journal.write("layer_done", now, piece=a.piece, layer=a.layer)
             self.journal.sync()
         self._finish(agent, a, now)
-        if a.op == "store" and self.cfg.battery_exchange:
+        if a.op == "store" and self.cfg.battery_exchange and exchange:
             self._maybe_exchange(agent, now)
+
+    def _station_failed(self, agent: Agent, a: Action, now: float, error: str) -> None:
+        """A station step failed or timed out: journal where the vessel is and end the run.
+
+        The storage crane moves the vessel in the middle of a pick-up / drop-off (steps 3-5
+        of 7 hold it in the crane; see stations/sequence.py); the journal keeps the place it
+        will be resumed from, and the message tells the operator what to do with it."""
+        phys = agent.phys
+        run = agent.station_run
+        i = run.step_index if run is not None else 0
+        n = len(run.steps) if run is not None else 0
+        slot = self.slots.get(a.piece, 1)
+        self.journal.write("task_end", now, **self._task_fields(agent, a), ok=False, error=error,
+                           failed_step=i + 1, steps=n)
+        if a.op == "pickup":
+            if i >= n - 1:    # only raising the empty crane failed: the vessel is on the AGV
+                self._end_op(agent, a, now, journal_end=False)
+                where = f"on {phys.name}, docked at {a.station}"
+            elif i >= 3:
+                where = (f"in the {a.station} crane; put it back into slot {slot} before resuming "
+                         f"(the journal has it there)")
+            else:
+                where = f"in slot {slot} of {a.station}"
+        elif a.op == "store":
+            if i >= n - 1:    # the vessel is down in its slot: the layer is stored
+                self._end_op(agent, a, now, journal_end=False, exchange=False)
+                where = f"in slot {slot} of {a.station} (layer {a.layer} stored)"
+            elif i >= 3:
+                where = (f"in the {a.station} crane; put it back onto {phys.name} before resuming "
+                         f"(the journal has it there)")
+            else:
+                where = f"on {phys.name}, docked at {a.station}"
+        else:
+            where = f"on {phys.name}, docked at {a.station}"
+        self.journal.write("event", now, agv=phys.name, code="STATION_FAILED", station=a.station, op=a.op,
+                           piece=a.piece, layer=a.layer, step=i + 1, error=error, vessel=where)
+        self._fail(now, f"{error}. The vessel of {a.piece} is {where}. {self._resume_hint()}")
 
     def _finish(self, agent: Agent, a: Action, now: float) -> None:
         a.state, a.ended_at = "done", now
@@ -626,6 +848,7 @@ class Executor:
             if phys.client.dead or now - phys.dead_since >= phys.client.link_timeout:
                 self.lost[phys.name] = now
                 roles = [r for r, a in self.agents.items() if a.phys is phys and not a.finished]
+                self._alone_ready.difference_update(roles)  # a lost AGV reserves nothing
                 self.journal.write("event", now, agv=phys.name, code="LINK_LOST",
                                    error=str(phys.client.error or "no frames"), roles=roles)
 
@@ -633,6 +856,9 @@ class Executor:
         active = [a for a in self.agents.values() if a.phys.name not in self.lost]
         if all(a.finished for a in self.agents.values()):
             self.stop(now, "completed", "all pieces finished")
+            return
+        self._break_wait_cycle(now, active)
+        if self.done:
             return
         # Deadlock: nobody has started or finished an action for a long time and every
         # unfinished AGV is waiting for another one. End with the wait-for list.
@@ -644,7 +870,7 @@ class Executor:
             waits = "; ".join(f"{a.role} waits for {a.waiting_for or a.current.label}"
                               for a in active if not a.finished)
             self.stop(now, "failed", f"no AGV could proceed for {DEADLOCK_S:.0f} s (the plan's dependency "
-                                     f"graph holds every AGV): {waits}")
+                                     f"graph holds every AGV): {waits}. {self._resume_hint()}")
             return
         if not self.lost:
             return
@@ -669,6 +895,63 @@ class Executor:
                       f"link lost to {names}; its firmware watchdog stopped it and the other AGVs "
                       f"are waiting for it. Fix the link, then continue with "
                       f"`pipeless run --resume {self.journal.path}`")
+
+    def _wait_cycle(self, active: list[Agent]) -> list[Agent]:
+        """AGVs that wait for each other in a ring (each stands still and waits for the
+        next one's progress): nobody in it can ever move. [] if there is none."""
+        by_role = {a.role: a for a in active if not a.finished}
+
+        def waiting(a: Agent) -> bool:
+            cur = a.current
+            stopped = a.held and max(abs(a.phys.limiter.left), abs(a.phys.limiter.right)) < 5.0
+            return bool(a.blocked_by) and (cur.state == "pending" or stopped)
+
+        for first in by_role.values():
+            chain: list[Agent] = []
+            a = first
+            while a is not None and a not in chain and waiting(a):
+                chain.append(a)
+                a = by_role.get(a.blocked_by)
+            if a is not None and a in chain:
+                return chain[chain.index(a):]
+        return []
+
+    def _break_wait_cycle(self, now: float, active: list[Agent]) -> None:
+        """A ring of AGVs waiting for each other (a plan whose dependency graph has a cycle,
+        e.g. around a move the router could not time) is broken by running one move of
+        the ring alone: the others stand still and it takes a free path around them."""
+        cycle = self._wait_cycle(active)
+        key = tuple(sorted((a.role, a.idx) for a in cycle))
+        if not cycle:
+            self._cycle, self._cycle_since = (), None
+            return
+        if key != self._cycle:
+            self._cycle, self._cycle_since = key, now
+            return
+        if now - self._cycle_since < CYCLE_S:
+            return
+        waits = "; ".join(f"{a.role} waits for {a.waiting_for or a.blocked_by}" for a in cycle)
+        if len(self.cycle_breaks) >= MAX_CYCLE_BREAKS:
+            self._fail(now, f"the AGVs {', '.join(a.role for a in cycle)} wait for each other "
+                            f"({waits}) and {len(self.cycle_breaks)} moves alone did not untangle the plan. "
+                            f"{self._resume_hint()}")
+            return
+        # Only a wait on the plan's leg dependencies can be lifted (a move alone needs no
+        # timing); waits on the station order are physical (a lane is occupied).
+        lift = [a for a in cycle if not a.current.exclusive and self._unmet(a.current)]
+        if not lift:
+            self._fail(now, f"the AGVs {', '.join(a.role for a in cycle)} wait for each other ({waits}); "
+                            f"no move of them can run alone. {self._resume_hint()}")
+            return
+        pick = next((a for a in lift if a.current.kind == "move"), lift[0])
+        cur = pick.current
+        cur.exclusive = True
+        cur._alone_why = f"breaks the wait-for cycle {waits}"
+        rec = {"t": now, "role": pick.role, "action": cur.label, "cycle": [a.role for a in cycle]}
+        self.cycle_breaks.append(rec)
+        self.journal.write("event", now, agv=pick.phys.name, code="WAIT_CYCLE_BROKEN", role=pick.role,
+                           action=cur.label, cycle=rec["cycle"], waits=waits)
+        self._cycle, self._cycle_since = (), None
 
     # --------------------------------------------------------------- figures
     def _sample(self, now: float) -> None:
@@ -706,8 +989,17 @@ class Executor:
             speeds = getattr(rt, "truth_wheels", None)
             if n not in self.rest_latency and speeds is not None:
                 wl, wr = speeds()
-                if abs(wl) < 5.0 and abs(wr) < 5.0:
-                    self.rest_latency[n] = now - t_kill  # ... and the wheels are at rest
+                pose = poses.get(n)
+                if n not in self._kill_truth and pose is not None:
+                    self._kill_truth[n] = (max(abs(wl), abs(wr)), pose)
+                if wl == 0.0 and wr == 0.0:
+                    self.rest_latency[n] = now - t_kill  # ... and the wheels' true speed is 0
+                    v0, p0 = self._kill_truth.get(n, (0.0, pose))
+                    self.journal.write("event", now, agv=n, code="LINK_DEATH_STOP", speed_at_kill_mm_s=round(v0, 1),
+                                       stop_cmd_s=round(self.stop_latency.get(n, math.nan), 3),
+                                       rest_s=round(now - t_kill, 3),
+                                       travelled_mm=round(math.hypot(pose[0] - p0[0], pose[1] - p0[1]), 1)
+                                       if pose is not None and p0 is not None else None)
         if now >= self._next_pose:
             self._next_pose = now + self.cfg.pose_sample_s
             for n, rt in self.agvs.items():

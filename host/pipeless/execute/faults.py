@@ -9,6 +9,10 @@ Keys:
                       stop it and the others must wait; the run then ends, resumable
   station-fail=DEV    the PLC device DEV (number) fails when commanded (sim stations)
   station-stuck=DEV   the PLC device never reports completion (host timeout)
+
+The first four describe the radio and camera (they go on after a resume); the last three
+are one-off events that stop a run, and `pipeless run --resume` is how a run continues once
+they are fixed, so `resume_faults` drops them from the spec a journal recorded.
 """
 
 from __future__ import annotations
@@ -108,3 +112,19 @@ def parse_faults(spec: str | None) -> FaultSpec:
                 f"--faults: unknown fault {key!r}; known: radio-loss, latency, jitter, camera-drop, "
                 f"kill-link, station-fail, station-stuck")
     return fs
+
+
+ONE_OFF_KEYS = ("kill-link", "station-fail", "station-stuck")
+
+
+def resume_faults(spec: str | None) -> str | None:
+    """The faults a resumed run keeps from the journal's spec: the radio and camera ones.
+
+    The one-off faults (a link killed, a station failing) are what stopped the run; the
+    operator fixed them before resuming, so replaying them would only stop it again."""
+    if not spec:
+        return spec
+    parse_faults(spec)  # a bad spec is reported as such, not silently trimmed
+    kept = [item.strip() for item in spec.split(",")
+            if item.strip() and item.partition("=")[0].strip().lower() not in ONE_OFF_KEYS]
+    return ",".join(kept) or None

@@ -11,6 +11,7 @@ event          an AGV or station event: agv / station, code, detail
 task_start     a task (layer step) starts: task, piece, layer, op, station, agv
 task_end       it ended: same keys + ok, error
 vessel         a vessel's location changed: piece, at ("storage", "agv:NAME") , slot
+               (admitted: the piece got its storage slot at its first pick-up)
 layer_done     piece, layer: the vessel of that layer is back in storage, hardening
 pose           agv, x, y, th (estimate) and optionally gx, gy, gth (ground truth), docked
 agv            an AGV's role changed (battery exchange): agv, role, state

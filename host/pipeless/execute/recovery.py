@@ -17,7 +17,7 @@ from ..control import MoveFollower
 from ..planning.roadmap import NoPath, Roadmap
 from ..stations import StationRun, build_steps
 from ..stations.base import OpStatus
-from .departure import undock_distance, with_entry
+from .departure import lane_of, undock_distance
 from .exchange import timed_path_to
 from .planning_view import MOUTH_MM, planning_plant
 
@@ -102,8 +102,7 @@ class Recovery:
                 self.error = f"recovery: no path for {rt.name} to storage: {exc}"
                 self.done = True
                 return
-            self.follower = MoveFollower(with_entry(path, self.storage, self.plant.limits.accel_mm_s2),
-                                         rt.limiter, self.cfg)
+            self.follower = MoveFollower(path, rt.limiter, self.cfg, lane=lane_of(self.storage))
             self.phase = "drive"
             return
         if self.phase == "drive":

@@ -38,7 +38,11 @@ class RunResult:
     link: dict[str, dict] = field(default_factory=dict)
     vision: dict = field(default_factory=dict)
     stop_latency_s: dict[str, float] = field(default_factory=dict)  # link killed -> firmware stops the wheels
-    rest_latency_s: dict[str, float] = field(default_factory=dict)  # link killed -> wheels below 5 mm/s
+    rest_latency_s: dict[str, float] = field(default_factory=dict)  # link killed -> true wheel speeds 0
+    # link killed -> "stopped" (STOPPED_BELOW_MM_S, see LinkDeathMeter) and its figures;
+    # filled once the executor feeds a LinkDeathMeter (see LinkDeathMeter's doc)
+    stopped_latency_s: dict[str, float] = field(default_factory=dict)
+    link_death: dict[str, dict] = field(default_factory=dict)
     pose_error_mm: dict[str, float] = field(default_factory=dict)  # mean |estimate - truth|
     faults: dict = field(default_factory=dict)
     # bulky series for the report (not in --json unless asked)
@@ -68,10 +72,103 @@ class RunResult:
                 f"{e['low']}→{e['spare']} ({e['role']})" for e in self.exchanges))
         if self.stop_latency_s:
             lines.append("  link killed → firmware stopped the wheels after: " + ", ".join(
-                f"{k} {v:.2f} s (at rest after {self.rest_latency_s.get(k, float('nan')):.2f} s)"
+                f"{k} {v:.2f} s (stopped after {self.stopped_latency_s.get(k, float('nan')):.2f} s, "
+                f"exactly 0 after {self.rest_latency_s.get(k, float('nan')):.2f} s)"
                 for k, v in self.stop_latency_s.items()))
         if self.journal:
             lines.append(f"  journal {self.journal}")
         if self.report:
             lines.append(f"  report {self.report}")
         return "\n".join(lines)
+
+
+# What "the AGV stopped" means for a link death (issue 6: "stops within 0.6 s").
+#
+# Both true wheel speeds at or below 10 mm/s. The wheel servo brakes first-order (tau
+# 0.09 s, sim/params.py and firmware pl_wheel.h) and below ~80 mm/s its braking is not rate
+# limited, so from v it travels tau * v more: at most 0.9 mm from 10 mm/s. Less than 1 mm
+# is a tenth of the dock hand-over tolerance, below what the camera resolves, and nothing
+# against the separation the planner keeps; "exactly 0" takes a further ~0.2 s of that
+# exponential tail only because the servo snaps to 0 below 1 mm/s. LinkDeathMeter checks
+# the claim on every measurement: it reports the ground-truth travel after "stopped".
+STOPPED_BELOW_MM_S = 10.0
+
+
+@dataclass
+class _Death:
+    t_kill: float
+    v_kill: float | None = None
+    path_mm: float = 0.0                     # ground-truth path length since the kill
+    last_xy: tuple[float, float] | None = None
+    stop_cmd_s: float | None = None          # the Create was commanded to 0 (firmware stop)
+    stopped_s: float | None = None           # from here on both true wheel speeds <= STOPPED_BELOW_MM_S
+    stopped_path_mm: float | None = None
+    stopped_speed_mm_s: float | None = None
+    rest_s: float | None = None              # both true wheel speeds exactly 0
+
+    def as_dict(self) -> dict:
+        def r(x, nd=3):
+            return None if x is None else round(x, nd)
+        after = (None if self.stopped_path_mm is None or self.rest_s is None
+                 else self.path_mm - self.stopped_path_mm)
+        return {"t_kill": r(self.t_kill, 2), "speed_at_kill_mm_s": r(self.v_kill, 1),
+                "stop_cmd_s": r(self.stop_cmd_s), "stopped_s": r(self.stopped_s),
+                "stopped_speed_mm_s": r(self.stopped_speed_mm_s, 2), "rest_s": r(self.rest_s),
+                "travelled_mm": r(self.path_mm, 1),
+                "travelled_to_stopped_mm": r(self.stopped_path_mm, 1),
+                "travelled_after_stopped_mm": r(after, 2)}
+
+
+class LinkDeathMeter:
+    """Ground-truth figures of AGVs whose link was killed (simulator only).
+
+    The executor calls `observe` every tick for each killed AGV, with the simulator's
+    commanded and true wheel speeds and the true pose, until `at_rest(agv)`; `figures()`
+    gives per AGV: stop_cmd_s (death -> the firmware commanded the Create to 0),
+    stopped_s (death -> both wheels <= STOPPED_BELOW_MM_S: the issue's "stops"),
+    rest_s (death -> wheels exactly 0), and the path travelled after the death, up to
+    "stopped" and after it (which must stay below 1 mm for the definition to hold)."""
+
+    def __init__(self, stopped_below_mm_s: float = STOPPED_BELOW_MM_S) -> None:
+        self.stopped_below_mm_s = stopped_below_mm_s
+        self._d: dict[str, _Death] = {}
+
+    def killed(self, agv: str, now: float) -> None:
+        self._d.setdefault(agv, _Death(now))
+
+    def at_rest(self, agv: str) -> bool:
+        d = self._d.get(agv)
+        return d is not None and d.rest_s is not None
+
+    def observe(self, agv: str, now: float, cmd: tuple[float, float] | None,
+                wheels: tuple[float, float] | None, pose: tuple | None) -> None:
+        d = self._d.get(agv)
+        if d is None or d.rest_s is not None:
+            return
+        dt = now - d.t_kill
+        if pose is not None:
+            xy = (float(pose[0]), float(pose[1]))
+            if d.last_xy is not None:
+                d.path_mm += math.hypot(xy[0] - d.last_xy[0], xy[1] - d.last_xy[1])
+            d.last_xy = xy
+        if cmd is not None and d.stop_cmd_s is None and cmd[0] == 0.0 and cmd[1] == 0.0:
+            d.stop_cmd_s = dt
+        if wheels is None:
+            return
+        v = max(abs(wheels[0]), abs(wheels[1]))
+        if d.v_kill is None:
+            d.v_kill = v
+        # "stopped" is where the final stretch at or below the threshold begins: a robot
+        # that was slow at the kill and sped up again (a move just starting) is not stopped.
+        if v > self.stopped_below_mm_s:
+            d.stopped_s = d.stopped_path_mm = d.stopped_speed_mm_s = None
+        elif d.stopped_s is None:
+            d.stopped_s, d.stopped_path_mm, d.stopped_speed_mm_s = dt, d.path_mm, v
+        if v == 0.0:
+            d.rest_s = dt
+
+    def figures(self) -> dict[str, dict]:
+        return {n: d.as_dict() for n, d in self._d.items()}
+
+    def stopped_latency(self) -> dict[str, float]:
+        return {n: round(d.stopped_s, 3) for n, d in self._d.items() if d.stopped_s is not None}

@@ -7,8 +7,12 @@
 On a simulated plant (every AGV URI sim://…) the loop is single-threaded and deterministic:
 each tick steps every AGV client, then the camera (rendered from the simulator's ground
 truth and localized by the real localizer), then the executor, then the simulator. On
-hardware the same loop runs on the wall clock (Session), with the plant's camera source and
-station driver.
+hardware (any AGV URI not sim://) the same loop runs on the wall clock (Session): every
+AGV's link from the plant file, the plant's camera source + calibration with the localizer
+in the loop, the stations through plc-tcp — opened and checked by execute/hardware.py, which
+names the resource and its plant-file line when one is missing. There is no ground truth
+on hardware; figures come from the pose estimate. `pipeless sim serve --plant HW.yaml`
+stands in for all of it (examples/plants/loopback.yaml, tests/e2e/test_hardware_loopback.py).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from ..stations import driver_positions, make_driver
 from .actions import PlanError, build_actions
 from .agv_runtime import AgvRuntime
 from .executor import ExecConfig, Executor
-from .faults import FaultSpec, parse_faults
+from .faults import FaultSpec, parse_faults, resume_faults
 from .journal import Journal, JournalError, ResumeState, load_resume_state
 from .result import RunResult
 
@@ -108,7 +112,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         seed = int(cfg.get("seed", seed))
         firmware = cfg.get("firmware", firmware)
         if faults is None:
-            faults = cfg.get("faults_spec")
+            faults = resume_faults(cfg.get("faults_spec"))  # radio/camera only (faults.py)
     if recipe_path is None:
         raise RunError("no recipe given")
     try:
@@ -149,67 +153,70 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         journal.close()
         return _result(recipe_path, plant, strategy, seed, "completed", "all pieces were already finished",
                        None, all_layers, done_layers, wall0, 0.0, journal, fs, state)
-    if not plant.is_simulated:
-        raise RunError("hardware plants: `pipeless run` drives real robots through the same "
-                       "executor, but this build only wires the simulated plant's camera; "
-                       "use the default simulated plant")  # honest limit, see report
-    from ..session import Session
-    from ..sim import RadioParams, SimPlant
-
-    base = RadioParams()
-    radio = RadioParams(latency_s=base.latency_s + fs.latency_s, jitter_s=base.jitter_s + fs.jitter_s,
-                        loss=fs.radio_loss, baud=base.baud, packet_timeout_s=base.packet_timeout_s)
-    try:
-        sim = SimPlant(plant_run, seed=seed, firmware=firmware, radio=radio)
-    except Exception as exc:
-        raise RunError(f"simulator: {exc}") from None
-    for spec in plant_run.agvs:
-        pct = (state.battery.get(spec.name) if state else None) or spec.battery_pct
-        sim.robots[spec.name].battery_pct = max(0.0, min(100.0, pct))
-    session = Session([f"sim://{a.name}" for a in plant_run.agvs], sim=sim, dt=DT)
-    try:
-        session.connect()
-    except Exception as exc:
-        session.close()
-        raise RunError(f"connecting to the AGVs failed: {exc}") from None
-
-    def on_command(agv: str, name: str, fields: dict) -> None:
-        journal.write("cmd", session.now, agv=agv, cmd=name, **fields)
-
-    agvs: dict[str, AgvRuntime] = {}
-    for spec in plant_run.agvs:
-        start = plant_run.start_pose(spec)
-        rt = AgvRuntime(spec.name, spec.robot_id, spec.model, session.client(spec.name),
-                        plant.limits.speed_mm_s, plant.limits.accel_mm_s2, on_command,
-                        initial_pose=(start.x, start.y, start.theta))
-        robot = sim.robots[spec.name]
-        rt.truth_wheels = (lambda r=robot: r.wheel_speeds)
-        rt.truth_cmd = (lambda r=robot: (r.body.cmd_l, r.body.cmd_r))
-        rt.docked_at = spec.start_docked
-        agvs[spec.name] = rt
-
-    def truth():
-        return {n: (p.x, p.y, p.theta) for n, p in sim.ground_truth().items()}
-
-    driver = make_driver(plant.stations_driver, faults=fs.station_faults)
     ex_cfg = ExecConfig(exchange_below_pct=plant.exchange_below_pct)
     vision_loop = None
-    if vision:
-        from ..vision import CameraModel, Localizer
-        from ..vision.sources import open_source
-        from .vision_loop import VisionLoop
+    hw = None
+    if not plant.is_simulated:
+        # Real robots, camera and PLC on the wall clock (execute/hardware.py); no ground truth.
+        hw = _open_hardware(plant_run, fs, journal, vision)
+        session, agvs, driver, vision_loop = hw.session, hw.agvs, hw.driver, hw.vision_loop
+        sim = truth = None
+    else:
+        from ..session import Session
+        from ..sim import RadioParams, SimPlant
 
-        camera = CameraModel.default_sim()
-        id_of = {spec.name: spec.robot_id for spec in plant_run.agvs}
+        base = RadioParams()
+        radio = RadioParams(latency_s=base.latency_s + fs.latency_s, jitter_s=base.jitter_s + fs.jitter_s,
+                            loss=fs.radio_loss, baud=base.baud, packet_timeout_s=base.packet_timeout_s)
+        try:
+            sim = SimPlant(plant_run, seed=seed, firmware=firmware, radio=radio)
+        except Exception as exc:
+            raise RunError(f"simulator: {exc}") from None
+        for spec in plant_run.agvs:
+            pct = (state.battery.get(spec.name) if state else None) or spec.battery_pct
+            sim.robots[spec.name].battery_pct = max(0.0, min(100.0, pct))
+        session = Session([f"sim://{a.name}" for a in plant_run.agvs], sim=sim, dt=DT)
+        try:
+            session.connect()
+        except Exception as exc:
+            session.close()
+            raise RunError(f"connecting to the AGVs failed: {exc}") from None
 
-        def poses(t):
-            return {id_of[n]: p for n, p in sim.ground_truth().items()}
+        def on_command(agv: str, name: str, fields: dict) -> None:
+            journal.write("cmd", session.now, agv=agv, cmd=name, **fields)
 
-        source = open_source("sim", poses=poses, plant=plant_run, camera=camera, rate_hz=camera_rate_hz, seed=seed)
-        localizer = Localizer(camera, known_ids=set(id_of.values()))
-        vision_loop = VisionLoop(source, localizer, {v: k for k, v in id_of.items()},
-                                 latency_s=CAMERA_LATENCY_S, drop=fs.camera_drop,
-                                 rng=random.Random(seed * 7919 + 1))
+        agvs: dict[str, AgvRuntime] = {}
+        for spec in plant_run.agvs:
+            start = plant_run.start_pose(spec)
+            rt = AgvRuntime(spec.name, spec.robot_id, spec.model, session.client(spec.name),
+                            plant.limits.speed_mm_s, plant.limits.accel_mm_s2, on_command,
+                            initial_pose=(start.x, start.y, start.theta))
+            robot = sim.robots[spec.name]
+            rt.truth_wheels = (lambda r=robot: r.wheel_speeds)
+            rt.truth_cmd = (lambda r=robot: (r.body.cmd_l, r.body.cmd_r))
+            rt.docked_at = spec.start_docked
+            agvs[spec.name] = rt
+
+        def truth():
+            return {n: (p.x, p.y, p.theta) for n, p in sim.ground_truth().items()}
+
+        driver = make_driver(plant.stations_driver, faults=fs.station_faults)
+        if vision:
+            from ..vision import CameraModel, Localizer
+            from ..vision.sources import open_source
+            from .vision_loop import VisionLoop
+
+            camera = CameraModel.default_sim()
+            id_of = {spec.name: spec.robot_id for spec in plant_run.agvs}
+
+            def poses(t):
+                return {id_of[n]: p for n, p in sim.ground_truth().items()}
+
+            source = open_source("sim", poses=poses, plant=plant_run, camera=camera, rate_hz=camera_rate_hz, seed=seed)
+            localizer = Localizer(camera, known_ids=set(id_of.values()))
+            vision_loop = VisionLoop(source, localizer, {v: k for k, v in id_of.items()},
+                                     latency_s=CAMERA_LATENCY_S, drop=fs.camera_drop,
+                                     rng=random.Random(seed * 7919 + 1))
 
     ex_box: list = []
 
@@ -244,6 +251,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         journal.close()
         session.close()
         raise RunError(f"planning failed: {exc}") from None
+    _restore_sigint()
     _renumber_layers(plan, offsets)
     sched = plan.schedule
     journal.write("plan", session.now, makespan=sched.makespan, agvs=list(sched.agvs),
@@ -308,7 +316,12 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                       message=f"interrupted by the user; continue with `pipeless run --resume {journal.path}`")
     finally:
         link = session.stats()
+        # The run is over: closing stops moving robots by ticking the session, and that
+        # must not step the executor (or journal anything) after the end record.
+        session._hooks.clear()
         session.close()
+        if hw is not None:
+            hw.close_devices()
     plant_s = session.now - t_start
     loop_wall = time.perf_counter() - loop_wall0
     status = "interrupted" if interrupted else ex.status
@@ -322,6 +335,52 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         from ..report import write_report
         res.report = str(write_report(res, plant, Path(report_dir)))
     return res
+
+
+def _restore_sigint() -> None:
+    """OR-Tools' solver leaves SIGINT at the OS default, so Ctrl-C would kill the process
+    without the journal's end record (and, on hardware, without stopping the robots).
+    Give SIGINT back to Python, which raises KeyboardInterrupt in the run loop."""
+    import signal
+    import threading
+
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _open_hardware(plant: Plant, fs: FaultSpec, journal: Journal, vision: bool):
+    """Open the hardware plant's AGV links, camera and PLC (execute/hardware.py); a missing
+    resource ends the run before anything moved, with the resource and its plant-file line."""
+    from .hardware import HardwareError, open_hardware
+
+    def fail(message: str) -> RunError:
+        journal.write("end", 0.0, status="failed", message=message)
+        journal.close()
+        return RunError(message)
+
+    if fs.any:
+        raise fail("--faults injects faults into the simulator; a hardware plant has none to inject into")
+    box: list = []
+
+    def on_command(agv: str, name: str, fields: dict) -> None:
+        journal.write("cmd", box[0].now if box else 0.0, agv=agv, cmd=name, **fields)
+
+    try:
+        hw = open_hardware(plant, on_command=on_command, dt=DT, vision=vision)
+    except HardwareError as exc:
+        raise fail(str(exc)) from None
+    except KeyboardInterrupt:
+        raise fail("interrupted while connecting to the hardware; nothing was started") from None
+    box.append(hw.session)
+    # Wall-clock anchor of this run's time line, so plant times can be matched with
+    # outside records (a loopback server's ground truth, lab notes, camera recordings).
+    now = hw.session.now
+    journal.write("hardware", now, wall_epoch=round(time.time() - now - journal.t_offset, 4),
+                  agvs={a.name: a.uri for a in plant.agvs},
+                  camera=None if hw.camera is None else str(hw.camera.source),
+                  stations=plant.stations_driver)
+    return hw
 
 
 def _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera, vessels,

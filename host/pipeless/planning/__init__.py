@@ -8,8 +8,11 @@ Public API (all units mm, mm/s, rad, s; plant frame as in plant.py)
                                               plant the colours are checked against it)
     schedule(recipe, plant, time_limit_s=10, agvs=None, seed=0) -> Schedule   schedule.py
     route(schedule, plant) -> Routes                                          route.py
-    make_plan(recipe, plant, time_limit_s=10, agvs=None, retries=4) -> Plan   plan.py
-        (re-schedules with another seed / more room when a transit cannot be routed)
+    make_plan(recipe, plant, time_limit_s=10, agvs=None, retries=4, view=False) -> Plan
+        plan.py (re-schedules with another seed / more room when a transit cannot be
+        routed; view=True plans on planning_view(plant), what `pipeless run` executes)
+    planning_view(plant) -> Plant             view.py: approach poses moved out to the lane
+                                              mouths, tape guards, hand-over time (idempotent)
     Plan.to_json() -> str / Plan.from_json(text) -> Plan
     check(routes, plant) -> CheckResult       check.py (independent of the router's code)
 
@@ -58,7 +61,8 @@ Routes   (route.py; what `pipeless run` executes)
         passed; a gate on a dock/undock leg's waypoint 0 means "do not send the firmware
         dock/undock command yet".
     dt, separation_mm, router_ms (total), router_ms_max_group, groups (transits whose
-    windows overlap in time, chained, with the time it took to route them), failures
+    windows overlap in time, chained, with the time it took to route them), depgraph_ms and
+    overhead_ms (whole-plan work, counted into every group; not written to JSON), failures
     (transits that could not be fitted collision-free; make_plan retries with more room).
 
 Plan(recipe_name, plant_name, schedule, routes) with to_json()/from_json() (format 1).
@@ -84,6 +88,7 @@ _EXPORTS = {
     "route": "route",
     "Routes": "route",
     "make_plan": "plan",
+    "planning_view": "view",
     "Plan": "plan",
     "check": "check",
     "CheckResult": "check",

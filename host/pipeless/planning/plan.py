@@ -39,8 +39,13 @@ class Plan:
         return cls.from_dict(json.loads(text))
 
 
-def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4) -> Plan:
+def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4,
+              view: bool = False) -> Plan:
     """Schedule the recipe, then route the schedule.
+
+    view=True plans on the planning view of the plant (view.planning_view: lane mouths,
+    tape guards, hand-over time), which is what `pipeless run` executes (it passes the view
+    itself) and what `bench plan` measures; a plant that already is a view stays as it is.
 
     When the router cannot fit some transit into its scheduled window, the recipe is
     scheduled again — with another solver seed and more room (alternately longer station
@@ -51,12 +56,17 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
 
     from .travel import param
 
-    p = plant
+    from .view import planning_view
+
+    p = planning_view(plant) if view else plant
     notes = []
+    attempts = []  # each routing attempt's failures and slowest group (reported in routes.attempts)
     for attempt in range(retries + 1):
         tm = TravelModel(p)
         sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs, seed=attempt)
         routes = route(sched, p, tm)
+        attempts.append({"failures": len(routes.failures), "router_ms_max_group": round(routes.router_ms_max_group, 2),
+                         "router_cpu_ms_max_group": round(routes.router_cpu_ms_max_group, 2)})
         if not routes.failures or attempt == retries:
             break
         notes.append(f"routing needed more room: {len(routes.failures)} transit(s) did not fit (attempt {attempt + 1})")
@@ -71,6 +81,7 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
             planning["travel_slack"] = param(p, "travel_slack") * 1.3
             planning["travel_extra_s"] = param(p, "travel_extra_s") + 4.0
         p = replace(p, planning=planning)
+    routes.attempts = attempts
     sched.warnings.extend(notes)
     if routes.failures:
         sched.warnings.append(f"{len(routes.failures)} transit(s) could not be routed collision-free; see routes.failures")

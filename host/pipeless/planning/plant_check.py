@@ -21,6 +21,10 @@ TIMES_REQUIRED = {"storage": {"pickup", "pickup_docked", "dropoff"}, "mixing": {
 PLANNING_KEYS = {"travel_slack", "travel_extra_s", "dock_speed_mm_s", "dock_s", "exchange_s", "clear_s", "grid_mm"}
 BATTERY_KEYS = {"capacity_mah", "exchange_below_pct", "moving_ma", "idle_ma"}
 AGV_KEYS = {"name", "robot_id", "model", "uri", "start", "start_docked", "spare", "battery_pct", "park"}
+# Hardware sections (used by `pipeless run` on a hardware plant, see execute/hardware.py and
+# stations/plc_tcp.py); the framing itself is checked by stations.Framing.
+CAMERA_KEYS = {"source", "calibration", "latency_s", "rate_hz"}
+PLC_KEYS = {"type", "host", "port", "framing", "io_timeout_s", "status_period_s", "retries", "positions"}
 HOME = "home"  # travel_times place meaning "an AGV's start/parking pose"
 
 
@@ -47,6 +51,76 @@ def validate_plant_doc(doc, pr: Problems) -> None:
         _obstacles(pr, doc["obstacles"])
     if doc.get("travel_times") is not None:
         _travel_times(pr, doc["travel_times"], names)
+    if "camera" in doc:
+        _camera(pr, doc["camera"])
+    if "stations_driver" in doc:
+        _stations_driver(pr, doc["stations_driver"])
+
+
+def _camera(pr, cam) -> None:
+    """camera: sim | CALIBRATION.yaml | {source, calibration, latency_s, rate_hz}."""
+    if isinstance(cam, str):
+        if not cam.strip():
+            pr.add(("camera",), "camera must be 'sim', a calibration file or {source: …, calibration: …}")
+        return
+    if not isinstance(cam, dict):
+        pr.add(("camera",), f"camera must be 'sim', a calibration file or {{source: …, calibration: …}}, got {type_name(cam)}")
+        return
+    check_keys(pr, cam, ("camera",), {"source"}, CAMERA_KEYS - {"source"}, "camera")
+    src = cam.get("source")
+    if "source" in cam and not ((isinstance(src, int) and not isinstance(src, bool) and src >= 0)
+                                or (isinstance(src, str) and src.strip())):
+        pr.add(("camera", "source"), f"camera.source must be a device index, /dev/videoN, a URL or a file, got {type_name(src)} {src!r}")
+    if "calibration" in cam:
+        need_text(pr, cam["calibration"], ("camera", "calibration"), "camera.calibration (a camera model file)")
+    if "latency_s" in cam:
+        need_number(pr, cam["latency_s"], ("camera", "latency_s"), "camera.latency_s", minimum=0, maximum=5)
+    if "rate_hz" in cam:
+        need_number(pr, cam["rate_hz"], ("camera", "rate_hz"), "camera.rate_hz", minimum=0, strict=True, maximum=120)
+
+
+def _stations_driver(pr, drv) -> None:
+    """stations_driver: sim | {type: sim} | {type: plc-tcp, host, port, framing, …}."""
+    path = ("stations_driver",)
+    if drv == "sim":
+        return
+    if not isinstance(drv, dict):
+        pr.add(path, f"stations_driver must be 'sim' or {{type: plc-tcp, host: …, port: …}}, got {type_name(drv)} {drv!r}")
+        return
+    typ = drv.get("type")
+    if typ == "sim":
+        check_keys(pr, drv, path, {"type"}, set(), "stations_driver")
+        return
+    if typ != "plc-tcp":
+        pr.add(path + ("type",) if "type" in drv else path,
+               f"stations_driver.type must be sim or plc-tcp, got {typ!r}")
+        return
+    check_keys(pr, drv, path, {"type", "host"}, PLC_KEYS - {"type", "host"}, "stations_driver")
+    if "host" in drv:
+        need_text(pr, drv["host"], path + ("host",), "stations_driver.host")
+    if "port" in drv:
+        need_number(pr, drv["port"], path + ("port",), "stations_driver.port", minimum=1, maximum=65535, integer=True)
+    for k in ("io_timeout_s", "status_period_s"):
+        if k in drv:
+            need_number(pr, drv[k], path + (k,), f"stations_driver.{k}", minimum=0, strict=True)
+    if "retries" in drv:
+        need_number(pr, drv["retries"], path + ("retries",), "stations_driver.retries", minimum=0, integer=True)
+    if "framing" in drv:
+        from ..stations.base import StationError
+        from ..stations.framing import Framing
+
+        if need_mapping(pr, drv["framing"], path + ("framing",), "stations_driver.framing"):
+            try:
+                Framing(drv["framing"], "stations_driver.framing")
+            except StationError as exc:
+                pr.add(path + ("framing",), str(exc))
+    if "positions" in drv and need_mapping(pr, drv["positions"], path + ("positions",), "stations_driver.positions"):
+        from ..stations.sequence import DEFAULT_POSITIONS
+
+        check_keys(pr, drv["positions"], path + ("positions",), set(), set(DEFAULT_POSITIONS), "stations_driver.positions")
+        for k, v in drv["positions"].items():
+            if k in DEFAULT_POSITIONS:
+                need_number(pr, v, path + ("positions", k), f"stations_driver.positions.{k}", minimum=0, integer=True)
 
 
 def _numbers_section(pr, doc, key, allowed, positive):

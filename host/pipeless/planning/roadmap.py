@@ -12,18 +12,26 @@ import math
 import numpy as np
 
 from .plant import CREATE_RADIUS_MM, Plant, Pose
+from .view import VIEW_KEY
 
-PRE_APPROACH_MM = 200.0
-GROW = 0.7  # how fast a path must move away from an AGV it starts next to  # the last straight before an approach pose, along the lane axis
+PRE_APPROACH_MM = 200.0  # the last straight before a station's real approach pose, along the lane axis
+GROW = 0.7  # how fast a path must move away from an AGV it starts next to
 
 
 class NoPath(RuntimeError):
     pass
 
 
-def pre_approach(st) -> tuple[float, float]:
-    p = st.approach.offset(-PRE_APPROACH_MM)
+def pre_approach(st, straight_mm: float = PRE_APPROACH_MM) -> tuple[float, float]:
+    p = st.approach.offset(-straight_mm)
     return p.x, p.y
+
+
+def entry_straight_mm(plant: Plant) -> float:
+    """How far before a (planned) approach pose a move must already run along the lane axis:
+    PRE_APPROACH_MM before the real approach pose, less what the planning view's lane mouth
+    (view.MOUTH_MM, driven straight by the executor) already provides."""
+    return max(0.0, PRE_APPROACH_MM - float(plant.planning.get(VIEW_KEY, 0.0)))
 
 
 class Roadmap:
@@ -77,18 +85,34 @@ class Roadmap:
 
     def points_ok(self, x: np.ndarray, y: np.ndarray, blockers) -> bool:
         """All points clear of floor edge, obstacles, lanes and blockers (vectorized)."""
+        return bool(np.all(self._points_ok(np.asarray(x, float), np.asarray(y, float), blockers)))
+
+    def _points_ok(self, x: np.ndarray, y: np.ndarray, blockers) -> np.ndarray:
+        """Per point (any array shape): clear of floor edge, obstacles, lanes, blockers."""
         x0, x1, y0, y1 = self.plant.floor
         i = np.rint((x - x0) / self.res).astype(int)
         j = np.rint((y - y0) / self.res).astype(int)
-        if np.any((i < 0) | (j < 0) | (i >= self.raster.shape[0]) | (j >= self.raster.shape[1])):
-            return False
-        if not np.all(self.raster[i, j]):
-            return False
-        for (bx, by, br, ds, dg, s, g) in blockers:
-            rr = np.minimum(br, np.minimum(ds + GROW * np.hypot(x - s[0], y - s[1]), dg + GROW * np.hypot(x - g[0], y - g[1])))
-            if np.any(np.hypot(x - bx, y - by) < rr):
-                return False
-        return True
+        inside = (i >= 0) & (j >= 0) & (i < self.raster.shape[0]) & (j < self.raster.shape[1])
+        ok = inside & self.raster[np.clip(i, 0, self.raster.shape[0] - 1), np.clip(j, 0, self.raster.shape[1] - 1)]
+        if blockers:
+            b = np.array([(bx, by, br, ds, dg, s[0], s[1], g[0], g[1]) for (bx, by, br, ds, dg, s, g) in blockers])
+            sh = (-1,) + (1,) * x.ndim
+            bx, by, br, ds, dg, sx, sy, gx, gy = (b[:, k].reshape(sh) for k in range(9))
+            rr = np.minimum(br, np.minimum(ds + GROW * np.hypot(x - sx, y - sy), dg + GROW * np.hypot(x - gx, y - gy)))
+            ok &= ~np.any(np.hypot(x - bx, y - by) < rr, axis=0)
+        return ok
+
+    def segments_ok(self, p, qs: np.ndarray, blockers) -> np.ndarray:
+        """segment_ok from p to each of the points qs (m, 2), as a bool array (m,)."""
+        qs = np.asarray(qs, float).reshape(-1, 2)
+        if len(qs) == 0:
+            return np.zeros(0, bool)
+        L = np.hypot(qs[:, 0] - p[0], qs[:, 1] - p[1])
+        n = max(2, int(L.max() / 20.0) + 1)
+        f = np.linspace(0.0, 1.0, n + 1)[None, :]
+        x = p[0] + (qs[:, 0:1] - p[0]) * f
+        y = p[1] + (qs[:, 1:2] - p[1]) * f
+        return np.all(self._points_ok(x, y, blockers), axis=1)
 
     def point_ok(self, x: float, y: float, blockers) -> bool:
         return self.points_ok(np.array([x]), np.array([y]), blockers)
@@ -160,15 +184,19 @@ class Roadmap:
         """Grid nodes near p reachable from p in a straight free line."""
         i = int(round((p[0] - self.xs[0]) / self.g))
         j = int(round((p[1] - self.ys[0]) / self.g))
-        out = []
         for r in (2, 4, 7):
-            for a in range(max(0, i - r), min(len(self.xs), i + r + 1)):
-                for b in range(max(0, j - r), min(len(self.ys), j + r + 1)):
-                    if free[a, b] and self.segment_ok(p, (self.xs[a], self.ys[b]), blockers):
-                        out.append((a, b))
-            if out:
-                return out
-        return out
+            a = np.arange(max(0, i - r), min(len(self.xs), i + r + 1))
+            b = np.arange(max(0, j - r), min(len(self.ys), j + r + 1))
+            A, B = np.meshgrid(a, b, indexing="ij")
+            A, B = A.ravel(), B.ravel()
+            keep = free[A, B]
+            A, B = A[keep], B[keep]
+            if A.size == 0:
+                continue
+            ok = self.segments_ok(p, np.column_stack([self.xs[A], self.ys[B]]), blockers)
+            if ok.any():
+                return [(int(x), int(y)) for x, y in zip(A[ok], B[ok])]
+        return []
 
     def _shortcut(self, pts, blockers):
         out = [pts[0]]

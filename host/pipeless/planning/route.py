@@ -16,19 +16,20 @@ on one global time grid (travel.DT).
   stop, the AGV may wait while the stop is safe and then drive to a later stop on the same
   straight (one ramp profile) or through one turn in place.  Turning takes time (turn-rate
   and angular-acceleration limited); the 2015 plant-wide pause is gone.
-* If no timing exists: let an overlapping lower-priority transit go first (priority swap),
-  then ignore the nominal guesses, then detour around every place other AGVs visit, then
-  ignore standing AGVs.  What still fails is reported in Routes.failures (and
-  plan.make_plan re-schedules with more room).
+* If no timing exists: let an overlapping lower-priority transit go first (priority swap;
+  never one that arrives at the station this one leaves), then ignore the nominal guesses
+  and also try paths through side points of the station mouths (VIA_MM), then detour
+  around every place other AGVs visit, then ignore standing AGVs, and finally reverse the
+  priority against an already planned overlapping transit (_bump). What still fails is
+  reported in Routes.failures (and plan.make_plan re-schedules with more room); its
+  nominal move stays in the routes, so such a plan is never one to execute.
 * Separation on the grid: |p - q| ≥ footprint + margin + 2·(both AGVs' per-step motion),
   so that points the AGVs hold at the same time are never closer than footprint + margin.
-  That is what makes the dependency graph below delay-robust.
-Dependency graph: every AGV's whole timeline as a chain of grid positions (equal
-consecutive positions merged).  An AGV holds chain point i from leaving point i-1 until
-reaching point i+1; for every pair of conflicting holds of two AGVs (closer than
-footprint + margin + step lengths), which by construction never overlap in plan time, the
-later AGV may not leave the point before its hold until the earlier has moved on.
-Transitively implied edges are dropped.
+  That is what makes the dependency graph (depgraph.py) delay-robust.
+* Timing: each group (transits whose windows overlap, chained) is timed on its own — its
+  nominal moves and its transits, wall and thread-CPU time; the whole-plan work (set-up,
+  legs, dependency graph) is Routes.overhead_ms. Routes.router_ms_max_group counts all of
+  it against the slowest group.
 """
 
 from __future__ import annotations
@@ -40,11 +41,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .motion import Piece, line, wrap
+from .depgraph import add_dependencies
+from .motion import Piece, line
 from .plant import Plant, Pose
 from .roadmap import NoPath, place_pose
 from .schedule import Schedule
-from .travel import DT, TravelModel, param, ticks, transit_pieces
+from .travel import DT, TravelModel, ticks, transit_pieces
 
 STOP_MM = 250.0
 MAX_EXPANSIONS = 400  # SIPP states per search before giving up
@@ -98,13 +100,30 @@ class Routes:
     router_ms: float
     groups: list[dict]
     failures: list[str] = field(default_factory=list)
+    depgraph_ms: float = 0.0  # assembling the legs and building the dependency graph
+    overhead_ms: float = 0.0  # whole-plan work outside the groups: set-up + depgraph_ms
+    overhead_cpu_ms: float = 0.0  # the same as thread CPU time
+    attempts: list[dict] = field(default_factory=list)  # plan.make_plan: every routing attempt
 
     @property
     def router_ms_max_group(self) -> float:
-        return max((g["ms"] for g in self.groups), default=0.0)
+        """The slowest group's routing time (its nominal moves and its transits) plus all the
+        whole-plan work (set-up, leg assembly, dependency graph): done once for all groups,
+        so counting all of it against each group is an upper bound."""
+        return max((g["ms"] for g in self.groups), default=0.0) + self.overhead_ms
+
+    @property
+    def router_cpu_ms_max_group(self) -> float:
+        """router_ms_max_group in thread CPU time (not inflated by other load on the machine)."""
+        return max((g.get("cpu_ms", 0.0) for g in self.groups), default=0.0) + self.overhead_cpu_ms
 
     def to_dict(self) -> dict:
+        """The plan's routes. Of the measured durations only router_ms and each group's ms
+        are written (a plan file holds decisions; same inputs, same file but for those)."""
         d = asdict(self)
+        for k in ("depgraph_ms", "overhead_ms", "overhead_cpu_ms", "attempts"):
+            d.pop(k)
+        d["groups"] = [{k: v for k, v in g.items() if k != "cpu_ms"} for g in d["groups"]]
         return d
 
     @classmethod
@@ -115,7 +134,8 @@ class Routes:
                         [Dependency(**x) for x in l["deps"]]) for l in r["legs"]]
             agvs[name] = AgvRoute(r["name"], r["start"], legs)
         return cls(agvs, d["dt"], d["separation_mm"], d["footprint_mm"], d["horizon"], d["router_ms"], d["groups"],
-                   d.get("failures", []))
+                   d.get("failures", []), d.get("depgraph_ms", 0.0), d.get("overhead_ms", 0.0),
+                   d.get("overhead_cpu_ms", 0.0), d.get("attempts", []))
 
 
 # --- per-AGV timeline on the grid --------------------------------------------------------
@@ -360,9 +380,9 @@ def _sipp(stops, moves, ox, oy, ostep, sep, deadline):
 def route(sched: Schedule, plant: Plant, tm: TravelModel | None = None) -> Routes:
     """Collision-free trajectories and dependency graph for every AGV of the schedule."""
     tm = tm or TravelModel(plant)
+    t_setup, c_setup = time.perf_counter(), time.thread_time()
     lim = plant.limits
     sep = lim.footprint_mm + lim.safety_margin_mm
-    clear = ticks(param(plant, "clear_s"))
     # AGVs the schedule does not use stand at their start poses all along: obstacles.
     names = list(sched.agvs) + [a.name for a in plant.agvs if a.name not in sched.agvs]
     timelines = {a: _timeline(sched, plant, a) for a in names}
@@ -411,22 +431,26 @@ def route(sched: Schedule, plant: Plant, tm: TravelModel | None = None) -> Route
     def prio(item):
         return (key[id(item[2])], item[1])
     transits.sort(key=prio)
-    # Nominal trajectories go around the AGVs standing where the transit begins.
+    groups = _groups(transits)
+    gidx = {id(seg): g for g, members in enumerate(groups) for (_, _, seg) in members}
+    group_ms = [0.0] * len(groups)
+    group_cpu = [0.0] * len(groups)  # thread CPU time: what the machine's load does not inflate
+    overhead_ms = (time.perf_counter() - t_setup) * 1000
+    overhead_cpu = (time.thread_time() - c_setup) * 1000
+    # Nominal trajectories go around the AGVs standing where the transit begins. A nominal
+    # only matters to transits of its own group (groups do not overlap in time), so its
+    # cost counts towards that group.
     origin = {id(seg): {b: (float(tracks[b].x[seg.k0]), float(tracks[b].y[seg.k0])) for b in names} for k0, a, seg in transits}
     for k0, a, seg in transits:
+        t0, c0 = time.perf_counter(), time.thread_time()
         me = tracks[a]
         s0 = (me.x[seg.k0], me.y[seg.k0])
-        g = place_pose(plant, seg.b)
-        blk = []
-        for b, (bx, by) in origin[id(seg)].items():
-            if b != a:
-                blk.append((bx, by, sep + 45.0))
+        blk = [(bx, by, sep + 45.0) for b, (bx, by) in origin[id(seg)].items() if b != a]
         _render_nominal(me, seg, plant, tm, Pose(float(s0[0]), float(s0[1]), float(me.h[seg.k0])), blk)
-    groups = _groups(transits)
+        group_ms[gidx[id(seg)]] += (time.perf_counter() - t0) * 1000
+        group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
+        group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
     failures = []
-    total_ms = 0.0
-    group_ms = [0.0] * len(groups)
-    gidx = {id(seg): g for g, members in enumerate(groups) for (_, _, seg) in members}
     done: set[int] = set()
 
     def plan(a, seg, modes):
@@ -439,35 +463,74 @@ def route(sched: Schedule, plant: Plant, tm: TravelModel | None = None) -> Route
     for n, (k0, a, seg) in enumerate(transits):
         if id(seg) in done:
             continue
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         ok = plan(a, seg, ("all",))
         if not ok:
-            # Priority swap: let an overlapping later transit go first, then retry.
+            # Priority swap: let an overlapping later transit go first, then retry — but
+            # never one that arrives where this one leaves from: planned first, it would
+            # take the station mouth before this AGV has got out of the way.
             for _, b, other in transits[n + 1:]:
                 if other.k0 > seg.k1:
                     break
+                if other.b == seg.a and seg.a in plant.stations:
+                    continue
                 if b != a and id(other) not in done and plan(b, other, ("all",)):
                     if plan(a, seg, ("all",)):
                         ok = True
                         break
         if not ok:
             ok = plan(a, seg, ("firm", "detour", "free"))
-        ms = (time.perf_counter() - t0) * 1000
-        total_ms += ms
-        group_ms[gidx[id(seg)]] += ms
+        if not ok:
+            ok = _bump(a, seg, transits, done, tracks, tentative, plant, tm, sep)
+        group_ms[gidx[id(seg)]] += (time.perf_counter() - t0) * 1000
+        group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
         if not ok:
             failures.append(f"{a} {seg.task}: no collision-free timing from {seg.a} to {seg.b} "
                             f"within its window {seg.k0 * DT:.1f}–{seg.k1 * DT:.1f} s")
+    t0, c0 = time.perf_counter(), time.thread_time()
     routes = _assemble(timelines, tracks, plant, names, K)
-    routes.router_ms = total_ms
-    routes.groups = [{"t0": round(m[0][2].k0 * DT, 2), "t1": round(max(s.k1 for _, _, s in m) * DT, 2),
-                      "moves": [f"{a}:{s.task}" for _, a, s in m], "ms": round(ms, 2)}
-                     for m, ms in zip(groups, group_ms)]
     routes.failures = failures
-    t0 = time.perf_counter()
-    _dependencies(routes, tracks, names, sep, K)
-    routes.router_ms += (time.perf_counter() - t0) * 1000
+    add_dependencies(routes, names, sep, Dependency)
+    routes.depgraph_ms = round((time.perf_counter() - t0) * 1000, 2)
+    routes.overhead_ms = round(overhead_ms + routes.depgraph_ms, 2)
+    routes.overhead_cpu_ms = round(overhead_cpu + (time.thread_time() - c0) * 1000, 2)
+    routes.groups = [{"t0": round(m[0][2].k0 * DT, 2), "t1": round(max(s.k1 for _, _, s in m) * DT, 2),
+                      "moves": [f"{a}:{s.task}" for _, a, s in m], "ms": round(ms, 2), "cpu_ms": round(cpu, 2)}
+                     for m, ms, cpu in zip(groups, group_ms, group_cpu)]
+    routes.router_ms = round(sum(group_ms) + routes.overhead_ms, 2)
     return routes
+
+
+def _bump(a, seg, transits, done, tracks, tentative, plant, tm, sep) -> bool:
+    """Reverse a priority: an already planned transit of another AGV that overlaps this one
+    in time (say, one that passes the station mouth this AGV stands on when its window
+    opens, planned as if it would leave at once) is planned again *after* this one. Not the
+    transit that hands over the station this one arrives at (that one must go first). On
+    failure everything is restored."""
+    def save(b, sg):
+        tr, sl = tracks[b], slice(sg.k0, sg.k1 + 1)
+        return (tr.x[sl].copy(), tr.y[sl].copy(), tr.h[sl].copy(), tr.v[sl].copy(), tr.w[sl].copy())
+
+    def restore(b, sg, saved):
+        tr, sl = tracks[b], slice(sg.k0, sg.k1 + 1)
+        tr.x[sl], tr.y[sl], tr.h[sl], tr.v[sl], tr.w[sl] = saved
+        tentative[b][sg.k0:sg.k1 + 1] = False
+
+    mine = save(a, seg)
+    for _, b, other in transits:
+        if other.k0 > seg.k1:
+            break
+        if b == a or id(other) not in done or other.k1 < seg.k0 or (other.a == seg.b and seg.b in plant.stations):
+            continue
+        theirs = save(b, other)
+        tentative[b][other.k0 + 1:other.k1] = True  # its plan becomes a guess again
+        if _plan_transit(a, seg, tracks, tentative, plant, tm, sep, ("firm",)):
+            tentative[b][other.k0:other.k1 + 1] = False
+            if _plan_transit(b, other, tracks, tentative, plant, tm, sep, ("firm", "detour")):
+                return True
+        restore(b, other, theirs)
+        restore(a, seg, mine)
+    return False
 
 
 def _groups(transits):
@@ -607,29 +670,55 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
                         blk.append((float(ox[n, k]), float(oy[n, k]), sep + 45.0))
         else:
             blk = {"stand": blockers, "stand_firm": blockers_firm}.get(kind, ())
-        try:
-            pieces, stops, moves = _path_moves(plant, tm, seg.a, seg.b, blk)
-        except NoPath:
-            continue
-        if not pieces:
-            me.static(k0, k1 + 1, place_pose(plant, seg.b))
+        # With only firm obstacles, also try the paths through the side points of a busy
+        # station mouth (_vias): the shortest path into a mouth often runs down the very
+        # corridor the AGV handing the station over leaves by.
+        for via in (None,) + (_vias(plant, tm, seg) if kind == "stand_firm" else ()):
+            try:
+                pieces, stops, moves = _path_moves(plant, tm, seg.a, seg.b, blk, via)
+            except NoPath:
+                continue
+            if not pieces:
+                me.static(k0, k1 + 1, place_pose(plant, seg.b))
+                return True
+            plan = _sipp(stops, moves, oxx, oy, ostep, sep, k1 - k0)
+            if plan is None:
+                continue
+            _render_plan(me, k0, k1, stops, plan, start_pose)
             return True
-        plan = _sipp(stops, moves, oxx, oy, ostep, sep, k1 - k0)
-        if plan is None:
-            continue
-        _render_plan(me, k0, k1, stops, plan, start_pose)
-        return True
-    # Keep the nominal move (the checker will report the conflict) rather than a jump.
+    # No timing: the caller reports it in Routes.failures (make_plan re-schedules).
     return False
 
 
-def _path_moves(plant, tm, a, b, blockers):
-    """Pieces, stops and moves of the transit a → b. The path that ignores other AGVs is
-    computed once per pair of places and reused whenever the blockers leave it clear."""
+VIA_MM = 600.0  # side points this far from a station mouth: outside sep of an AGV on it
+VIA_DEG = (60.0, -60.0, 110.0, -110.0, 0.0)
+
+
+def _vias(plant, tm, seg) -> tuple:
+    """Points around the mouth of the station a transit arrives at or leaves from, at
+    VIA_MM from it, at VIA_DEG from its outward lane axis; only free ones, and only where
+    the straight between the point and the mouth is free."""
+    out = []
+    for place in (seg.b, seg.a):
+        if place not in plant.stations:
+            continue
+        m = plant.stations[place].approach
+        for deg in VIA_DEG:
+            ang = m.theta + math.pi + math.radians(deg)
+            p = (m.x + VIA_MM * math.cos(ang), m.y + VIA_MM * math.sin(ang))
+            if tm.rm.point_ok(p[0], p[1], ()) and tm.rm.segment_ok(p, (m.x, m.y), ()):
+                out.append(p)
+    return tuple(out)
+
+
+def _path_moves(plant, tm, a, b, blockers, via=None):
+    """Pieces, stops and moves of the transit a → b (through `via`). The path that ignores
+    other AGVs is computed once per pair of places and reused whenever the blockers leave
+    it clear."""
     cache = tm.__dict__.setdefault("_route_cache", {})
-    key = (a, b)
+    key = (a, b, via)
     if key not in cache:
-        pieces = transit_pieces(plant, tm.rm, a, b)
+        pieces = transit_pieces(plant, tm.rm, a, b, via=via)
         cache[key] = (pieces,) + (_moves(pieces, plant) if pieces else ([], []))
     pieces, stops, moves = cache[key]
     if blockers and pieces:
@@ -638,7 +727,7 @@ def _path_moves(plant, tm, a, b, blockers):
         shrunk = [(bx, by, br, math.hypot(s0[0] - bx, s0[1] - by) - 1.0, math.hypot(g0[0] - bx, g0[1] - by) - 1.0, s0, g0)
                   for bx, by, br in blockers]
         if not all(tm.rm.segment_ok(p, q, shrunk) for p, q in zip(pts, pts[1:]) if p != q):
-            pieces = transit_pieces(plant, tm.rm, a, b, blockers)
+            pieces = transit_pieces(plant, tm.rm, a, b, blockers, via)
             stops, moves = _moves(pieces, plant) if pieces else ([], [])
     return pieces, stops, moves
 
@@ -666,113 +755,11 @@ def _assemble(timelines, tracks, plant, names, K) -> Routes:
             kind = {"transit": "move", "dock": "dock", "undock": "undock"}.get(seg.kind)
             if kind is None:
                 continue
-            wps = [[round(float(tr.x[k]), 2), round(float(tr.y[k]), 2), round(float(wrap(tr.h[k])), 5), round(k * DT, 3),
-                    round(float(tr.v[k]), 2), round(float(tr.w[k]), 4)] for k in range(seg.k0, seg.k1 + 1)]
+            ks = np.arange(seg.k0, seg.k1 + 1)
+            h = tr.h[ks]
+            wps = np.column_stack([np.round(tr.x[ks], 2), np.round(tr.y[ks], 2), np.round(np.arctan2(np.sin(h), np.cos(h)), 5),
+                                   np.round(ks * DT, 3), np.round(tr.v[ks], 2), np.round(tr.w[ks], 4)]).tolist()
             legs.append(Leg(len(legs), kind, seg.task, seg.station if kind != "move" else seg.b, wps))
         p0 = plant.start_pose(plant.agv(a))
         agvs[a] = AgvRoute(a, [p0.x, p0.y, p0.theta], legs)
     return Routes(agvs, DT, lim.footprint_mm + lim.safety_margin_mm, lim.footprint_mm, round((K - 1) * DT, 3), 0.0, [])
-
-
-# --- action dependency graph -------------------------------------------------------------
-
-def _chain(route: AgvRoute):
-    """The AGV's whole timeline as merged positions: (xy (n,2), t_first (n,), refs)."""
-    pts, times, first, last = [], [], [], []
-    x0, y0 = route.start[0], route.start[1]
-    pts.append((x0, y0))
-    times.append(0.0)
-    first.append(None)
-    last.append(None)
-    for leg in route.legs:
-        for wi, w in enumerate(leg.waypoints):
-            if abs(w[0] - pts[-1][0]) < 1e-6 and abs(w[1] - pts[-1][1]) < 1e-6:
-                last[-1] = (leg.index, wi)
-                if first[-1] is None:
-                    first[-1] = (leg.index, wi)
-                continue
-            pts.append((w[0], w[1]))
-            times.append(w[3])
-            first.append((leg.index, wi))
-            last.append((leg.index, wi))
-    return np.array(pts), np.array(times), first, last
-
-
-def _dependencies(routes: Routes, tracks, names, sep, K):
-    """Type-2 edges of an action dependency graph on merged grid positions.
-
-    An AGV *holds* chain point i from leaving point i-1 until reaching point i+1. Two held
-    points closer than sep + both adjacent step lengths conflict; the router keeps such
-    holds apart in time, so each conflicting pair has an order in the plan: the later AGV
-    may not leave the point before the conflicting one until the earlier has moved on."""
-    chains = {a: _chain(routes.agvs[a]) for a in names}
-    dt = routes.dt
-    cell = sep + 100.0
-    cells = {a: _cells(chains[a][0], cell) for a in names}
-    for a in names:
-        pa, ta, fa, _ = chains[a]
-        if len(pa) < 2:
-            continue
-        la = _adjacent_len(pa)
-        reach_next = np.append(ta[1:], np.inf)  # when a stops holding point i
-        ca = cells[a]
-        for b in names:
-            if a == b:
-                continue
-            pb, tb, _, lastb = chains[b]
-            if len(pb) < 2:
-                continue
-            lb = _adjacent_len(pb)
-            hold_start = tb - dt  # b starts holding j when it leaves j-1
-            cb = cells[b]
-            best_arr = np.full(len(pb), -1, dtype=np.int64)
-            for c, ii_ in ca.items():
-                parts = [cb[k] for k in ((c[0] + dx, c[1] + dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)) if k in cb]
-                if not parts:
-                    continue
-                jj_ = np.concatenate(parts) if len(parts) > 1 else parts[0]
-                # Only pairs where a lets go of i before b takes j can be ordered edges.
-                if reach_next[ii_].min() > hold_start[jj_].max() + 1e-6:
-                    continue
-                d = np.hypot(pa[ii_, 0][:, None] - pb[jj_, 0][None, :], pa[ii_, 1][:, None] - pb[jj_, 1][None, :])
-                near = d < sep + la[ii_][:, None] + lb[jj_][None, :]
-                before = reach_next[ii_][:, None] <= hold_start[jj_][None, :] + 1e-6
-                I, J = np.nonzero(near & before & (jj_[None, :] >= 1))
-                if I.size:
-                    np.maximum.at(best_arr, jj_[J], ii_[I])
-            run = -1
-            legs_b = routes.agvs[b].legs
-            for j in np.flatnonzero(best_arr >= 0):
-                j, i = int(j), int(best_arr[j])
-                if i <= run:
-                    continue
-                run = i
-                reached, gate = fa[i + 1], lastb[j - 1]
-                if reached is None or gate is None:
-                    continue
-                leg_b, wp_b = gate
-                if wp_b == len(legs_b[leg_b].waypoints) - 1:
-                    if leg_b + 1 >= len(legs_b):
-                        continue
-                    leg_b, wp_b = leg_b + 1, 0
-                legs_b[leg_b].deps.append(Dependency(wp_b, a, reached[0], reached[1]))
-
-
-def _cells(p: np.ndarray, size: float) -> dict:
-    """Point indices bucketed by square cells of `size`."""
-    keys = np.floor(p / size).astype(np.int64)
-    order = np.lexsort((keys[:, 1], keys[:, 0]))
-    k = keys[order]
-    brk = np.flatnonzero(np.any(np.diff(k, axis=0) != 0, axis=1)) + 1
-    out = {}
-    for grp in np.split(order, brk):
-        out[(int(keys[grp[0], 0]), int(keys[grp[0], 1]))] = grp
-    return out
-
-
-def _adjacent_len(p: np.ndarray) -> np.ndarray:
-    seg = np.hypot(*(p[1:] - p[:-1]).T)
-    out = np.zeros(len(p))
-    out[1:] = seg
-    out[:-1] = np.maximum(out[:-1], seg)
-    return out

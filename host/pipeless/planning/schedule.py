@@ -13,16 +13,22 @@ Model (all times in whole steps of SDT = 1 s; the route grid travel.DT divides i
   of the way; visits at one station never overlap (no-overlap per station);
 * a transit takes exactly its window (travel.TravelModel), so waiting happens docked;
 * storage capacity bounds the pieces in progress (cumulative);
-* battery: after solving, each AGV's charge is estimated along its timeline; where it is
-  below `exchange_below_pct` at the end of a job (at storage, no vessel aboard) and the
-  AGV has more work, an exchange (to a charger and back) is added and the model re-solved.
-Warm start: a dispatching heuristic (jobs by layer then piece, each to the AGV that is free
-first) gives the assignment and sequence as solution hints.
+* battery (schedule_battery): after solving, each AGV's charge is estimated along its
+  timeline; where it is below `exchange_below_pct` at the end of a job (at storage, no
+  vessel aboard) and the AGV has more work, an exchange is added and the model re-solved:
+  a charged spare swaps in and takes over the remaining jobs of that schedule row while
+  the low AGV charges, or, with no spare left, a trip to a charger and back;
+* redundant constraints for a usable gap: an analytic lower bound (schedule_bound), at
+  most |AGVs| jobs in progress, and identical pieces started in recipe order.
+Warm start: the best of several list schedules (_list_schedule: dynamic dispatching with
+stays at storage, a few priority rules; and the older fixed-order _greedy) is given to
+CP-SAT as a complete hint, and kept if the solver finds nothing better in time.
 """
 
 from __future__ import annotations
 
 import math
+import random
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -31,6 +37,8 @@ from ortools.sat.python import cp_model
 from .plant import Plant
 from .recipe import Recipe
 from .roadmap import park_place
+from .schedule_battery import Exchange, physical_agv, plan_exchanges, start_place
+from .schedule_bound import agv_load_bound
 from .travel import DT, TravelModel, dock_s, param
 
 SDT = 1.0  # the scheduler's time unit, s (coarser than the route grid: smaller domains)
@@ -135,28 +143,47 @@ def _jobs(recipe: Recipe, plant: Plant) -> list[_Job]:
     return jobs
 
 
+# The warm start tries list scheduling with these priorities for pieces with work left.
+# (Measured on the six-by-three example and random 6×3 instances: no single rule is best.)
+LIST_TAIL_WEIGHTS = (0.0, 0.25, 0.5, 1.0, 2.0)
+
+# The warm start's improvement loop (_improve): rounds per second of time limit, a cap on
+# rounds × jobs², an absolute cap, and the size of the random nudges (s). Measured on
+# random 6×3 instances: 50 rounds of ±30 s take 1–4 s and gain up to 2.5 %; more gained little.
+IMPROVE_ROUNDS_PER_S = 10.0
+IMPROVE_WORK = 40000
+IMPROVE_ROUNDS_MAX = 60
+IMPROVE_NUDGE_S = 30.0
+IMPROVE_MIN_JOBS = 10
+# List scheduling lets an AGV stay docked at storage for its next layer only if that
+# layer is ready (hardened) within this many seconds: longer would block storage.
+STAY_WAIT_MAX_S = 30.0
+
 # Outer wall-clock cap, as a multiple of the deterministic budget (see _model).
 WALL_CAP_FACTOR = 4.0
 
 
 def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
-             workers: int = 2, log: bool = False, seed: int = 0) -> Schedule:
-    """Solve the recipe on the plant; see the module docstring for the model."""
+             workers: int = 2, log: bool = False, seed: int = 0, own_bound: bool = True) -> Schedule:
+    """Solve the recipe on the plant; see the module docstring for the model.
+    `own_bound=False` leaves out the analytic lower bound (schedule_bound), which the tests
+    use to check that bound against optima proven without it."""
     recipe.check_colours(plant)
     names = select_agvs(plant, agvs)
     tm = TravelModel(plant)
     jobs = _jobs(recipe, plant)
     if not jobs:
         raise ScheduleError("the recipe has no layers")
-    exchanges: list[tuple[int, str]] = []
+    exchanges: list[Exchange] = []
+    store_ids = {j.idx: f"{j.piece}.L{j.layer}.store" for j in jobs}
     t0 = time.perf_counter()
     hint = None
     for _round in range(4):
         # Each round gets the same deterministic budget (ARCHITECTURE rule 4: the result
         # must not depend on how fast the machine is); wall time is only a safety cap.
-        sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed)
+        sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed, own_bound)
         sched = _extract(sol, jobs, plant, names, tm, exchanges)
-        new = _plan_exchanges(sched, plant, sol, exchanges)
+        new = plan_exchanges(sched, plant, sol.order, store_ids, names, exchanges)
         if not new:
             break
         exchanges += new
@@ -175,14 +202,18 @@ class _Sol:
     raw: list = field(default_factory=list)  # every model variable, for a full hint
 
 
-def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed=0) -> _Sol:
-    """Warm start: the dispatching heuristic's assignment and order (or the previous
-    round's) are turned into a complete feasible schedule by list scheduling, which is
-    given to CP-SAT as its hint and kept if the solver finds nothing better in time."""
+def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed=0, own_bound=True) -> _Sol:
+    """Warm start: complete feasible schedules by list scheduling — dynamic dispatching
+    under several priority rules, and the fixed assignment and order of _dispatch (or of
+    the previous round) — the best of which is given to CP-SAT as its hint and kept if the
+    solver finds nothing better in time."""
     cap = plant.of_type("storage")[0].capacity or len(jobs)
     seq = hint.order if hint else _dispatch(jobs, names, cap)
-    greedy = _greedy(jobs, plant, names, tm, seq, exchanges, cap)
-    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log, seed)
+    starts = [_greedy(jobs, plant, names, tm, seq, exchanges, cap)]
+    starts.append(_improve(jobs, plant, names, tm, exchanges, cap, _improve_rounds(time_limit_s, len(jobs)), seed))
+    starts = [g for g in starts if g is not None]
+    greedy = min(starts, key=lambda g: g.makespan) if starts else None
+    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log, seed, own_bound)
     if full.values and (greedy is None or full.makespan <= greedy.makespan):
         return full
     if greedy is not None:
@@ -207,7 +238,7 @@ def _greedy(jobs, plant, names, tm, seq, exchanges, cap) -> "_Sol | None":
     pick, drop = ticks(st_t["pickup"]), ticks(st_t["dropoff"])
     mix_op = ticks(sum(plant.stations[mixer].times.values()))
     stagger = _stagger(plant, names)
-    exch_after = dict(exchanges)
+    exch_after = {e.job: e for e in exchanges}
     avail, home, first = {}, {}, {}
     for a in names:
         init, to_st, home[a] = _home_legs(plant, a, storage, d, W, stagger)
@@ -268,18 +299,232 @@ def _greedy(jobs, plant, names, tm, seq, exchanges, cap) -> "_Sol | None":
         if job.layer == last_layer[job.piece]:
             in_progress[job.piece] = h + H
         makespan = max(makespan, h + H)
-        extra = home[a]
+        extra, reach = home[a], 0
         if j in exch_after:
-            ch = exchange_charger(plant, names)
-            pk = park_place(plant, plant.agv(a))
-            extra = (W(storage, ch) + 2 * d[ch] + ticks(param(plant, "exchange_s")) + W(ch, pk)
-                     + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage))
-        avail[a] = lD + extra
+            extra, reach = _exchange_legs(plant, exch_after[j], storage, d, W)
+        avail[a] = max(lD + extra, reach)
         order[a].append(j)
     return _Sol("GREEDY", makespan, 0, vals, order)
 
 
-def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log, seed=0) -> _Sol:
+def _improve_rounds(time_limit_s: float, n_jobs: int) -> int:
+    """How many perturbed list schedules _improve tries: a fixed count (not a clock, so the
+    result does not depend on the machine), growing with the time limit, and fewer for big
+    instances, where one list schedule costs more (about n_jobs² station look-ups)."""
+    if n_jobs < IMPROVE_MIN_JOBS:
+        return 0  # CP-SAT proves these optimal quickly from the plain list schedule
+    return int(min(IMPROVE_ROUNDS_PER_S * time_limit_s, IMPROVE_WORK / max(1, n_jobs) ** 2, IMPROVE_ROUNDS_MAX))
+
+
+def _improve(jobs, plant, names, tm, exchanges, cap, rounds: int, seed: int) -> "_Sol | None":
+    """The best list schedule over the priority rules, then a simple improvement loop:
+    nudge every job's rank by a random amount around the best nudges so far and keep the
+    schedule when it is shorter (a seeded generator, so the result is reproducible)."""
+    best, rule = None, None
+    for w in LIST_TAIL_WEIGHTS:
+        for e in (False, True):
+            g = _list_schedule(jobs, plant, names, tm, exchanges, cap, w, e)
+            if g is not None and (best is None or g.makespan < best.makespan):
+                best, rule = g, (w, e)
+    if best is None:
+        return None
+    rng = random.Random(seed)
+    nudge = {j.idx: 0.0 for j in jobs}
+    for _ in range(rounds):
+        trial = {j: n + rng.uniform(-IMPROVE_NUDGE_S, IMPROVE_NUDGE_S) / SDT for j, n in nudge.items()}
+        g = _list_schedule(jobs, plant, names, tm, exchanges, cap, rule[0], rule[1], trial)
+        if g is not None and g.makespan <= best.makespan:  # equal: drift along plateaus
+            best, nudge = g, trial
+    return best
+
+
+class _Timeline:
+    """One station's reserved intervals [a, e) (a visit plus its hand-over margin)."""
+
+    def __init__(self):
+        self.ivs: list[tuple[int, int, object]] = []
+
+    def clash(self, a: int, e: int, ignore=None) -> int | None:
+        """The end of a reservation overlapping [a, e), or None when it is free."""
+        worst = None
+        for x, y, tag in self.ivs:
+            if tag is not ignore and x < e and a < y:
+                worst = y if worst is None else max(worst, y)
+        return worst
+
+    def earliest(self, a: int, length: int, ignore=None) -> int:
+        while True:
+            c = self.clash(a, a + length, ignore)
+            if c is None:
+                return a
+            a = c
+
+
+def _list_schedule(jobs, plant, names, tm, exchanges, cap, tail_weight: float = 0.0, by_end: bool = False,
+                   nudge: dict | None = None) -> "_Sol | None":
+    """Warm start by dynamic list scheduling: repeatedly place the (job, AGV, way in) that
+    can start its pick-up earliest — with the AGV coming from its park place or, when it is
+    still at storage after its last drop-off, staying docked there (the faster docked
+    pick-up). Each visit goes into the first gap of its station's timeline; an AGV waits
+    docked until the next station is free when it gets there (transits take exactly their
+    window, as in the model). `tail_weight` > 0 favours pieces with much work left (their
+    remaining layers and hardenings form a chain that must not be left to the end);
+    `by_end` ranks by the drop-off instead of the pick-up; `nudge` (job → steps) shifts
+    jobs' ranks, for the improvement loop in _improve."""
+    storage = plant.of_type("storage")[0].name
+    mixer = plant.of_type("mixing")[0].name
+    st_t = plant.stations[storage].times
+    H = ticks(plant.hardening_s)
+    clear = ticks(param(plant, "clear_s"))
+    d = {x: ticks(dock_s(plant, x)) for x in plant.stations}
+    W = _windows(tm)
+    pick, drop = ticks(st_t["pickup"]), ticks(st_t["dropoff"])
+    pick_docked = ticks(st_t.get("pickup_docked", st_t["pickup"]))
+    mix_op = ticks(sum(plant.stations[mixer].times.values()))
+    stagger = _stagger(plant, names)
+    exch_after = {e.job: e for e in exchanges}
+    owner = {e.job: e.role for e in exchanges}
+    home, first = {}, {}
+    for a in names:
+        init, to_st, home[a] = _home_legs(plant, a, storage, d, W, stagger)
+        first[a] = init + to_st
+    tl = {x: _Timeline() for x in plant.stations}
+    last: dict[str, tuple | None] = {a: None for a in names}  # (job, drop-off arrival, its reservation, may stay)
+    vals, order = {}, {a: [] for a in names}
+    ready: dict[str, int] = {}
+    next_layer: dict[str, int] = {}
+    piece_end: dict[str, int] = {}
+    started: list[str] = []
+    todo = {j.idx for j in jobs}
+    makespan = 0
+    est = {}
+    for job in jobs:
+        legs = sum(W(x, y) for x, y in zip([storage] + [f for f, _, _ in job.fills] + [mixer],
+                                            [f for f, _, _ in job.fills] + [mixer, storage]))
+        est[job.idx] = (2 * d[storage] + pick + legs + sum(2 * d[f] + ticks(op) for f, op, _ in job.fills)
+                        + 2 * d[mixer] + mix_op + d[storage] + drop + H)
+    tail = {job.idx: sum(est[x.idx] for x in jobs if x.piece == job.piece and x.layer >= job.layer) for job in jobs}
+
+    def chain(job, o, arr, p_dur, ignore):
+        """Visits of `job` (fill order o) from a pick-up arrival; None if the pick-up
+        cannot happen then. Returns [(key, station, arrive, leave)]."""
+        fills = list(enumerate(job.fills))
+        if len(fills) == 2 and not o:
+            fills = fills[::-1]
+        plan = [("P", storage, p_dur)] + [(f"F{k}", f, 2 * d[f] + ticks(op)) for k, (f, op, _) in fills] \
+            + [("M", mixer, 2 * d[mixer] + mix_op), ("D", storage, 2 * d[storage] + drop)]
+        if tl[storage].clash(arr, arr + p_dur + clear, ignore) is not None:
+            return None
+        out = []
+        for n, (key, st, dur) in enumerate(plan):
+            leave = arr + dur
+            if n + 1 < len(plan):
+                nkey, nst, ndur = plan[n + 1]
+                w = W(st, nst)
+                # Wait docked here until the next station is free on arrival — if this
+                # station is not due to anyone else meanwhile.
+                leave = tl[nst].earliest(leave + w, ndur + clear, ignore) - w
+                if tl[st].clash(arr, leave + clear, ignore) is not None:
+                    return None
+                out.append((key, st, arr, leave))
+                arr = leave + w
+            else:
+                out.append((key, st, arr, leave))
+        return out
+
+    while todo:
+        best = None
+        for j in sorted(todo):
+            job = jobs[j]
+            if next_layer.get(job.piece, 0) != job.layer:
+                continue
+            t_piece = ready.get(job.piece, 0)
+            if job.layer == 0 and job.piece not in started:
+                busy = sorted(piece_end.get(p, None) or 10 ** 9 for p in started)
+                if len(busy) >= cap:
+                    t_piece = max(t_piece, busy[len(busy) - cap])
+                    if t_piece >= 10 ** 9:
+                        continue
+            for a in names:
+                if j in owner and owner[j] != a:
+                    continue
+                lst = last[a]
+                options = []
+                if lst is None:
+                    options.append(("home", max(first[a], t_piece), 2 * d[storage] + pick, None))
+                else:
+                    lj, aD, tag, may_stay = lst
+                    e = exch_after.get(lj)
+                    if e is not None:
+                        extra, reach = _exchange_legs(plant, e, storage, d, W)
+                        options.append(("home", max(aD + 2 * d[storage] + drop + extra, reach, t_piece), 2 * d[storage] + pick, None))
+                    else:
+                        options.append(("home", max(aD + 2 * d[storage] + drop + home[a], t_piece), 2 * d[storage] + pick, None))
+                        if may_stay:
+                            options.append(("stay", max(aD + d[storage] + drop, t_piece), pick_docked + d[storage], tag))
+                for way, t0, p_dur, ignore in options:
+                    if way == "stay" and t0 - (aD + d[storage] + drop) > ticks(STAY_WAIT_MAX_S):
+                        continue  # do not block storage for long
+                    t = t0
+                    for _ in range(200):
+                        if way == "stay":
+                            res = []
+                            for o in ((1, 0) if len(job.fills) == 2 else (1,)):
+                                c = chain(job, o, t, p_dur, ignore)
+                                if c is not None and tl[storage].clash(aD, t, ignore) is None:
+                                    res.append((c[-1][3], o, c))
+                            if not res:
+                                break
+                        else:
+                            res = []
+                            for o in ((1, 0) if len(job.fills) == 2 else (1,)):
+                                c = chain(job, o, t, p_dur, None)
+                                if c is not None:
+                                    res.append((c[-1][3], o, c))
+                            if not res:
+                                nt = tl[storage].clash(t, t + p_dur + clear)
+                                t = (nt if nt is not None and nt > t else t + 1)
+                                continue
+                        endD, o, c = min(res)
+                        key = ((endD if by_end else t) - tail_weight * tail[j] + (nudge or {}).get(j, 0), endD, 0 if way == "stay" else 1, j, names.index(a))
+                        if best is None or key < best[0]:
+                            best = (key, j, a, way, o, c, ignore)
+                        break
+        if best is None:
+            return None
+        _, j, a, way, o, c, ignore = best
+        t = c[0][2]
+        job = jobs[j]
+        todo.discard(j)
+        next_layer[job.piece] = job.layer + 1
+        if job.piece not in started:
+            started.append(job.piece)
+        if way == "stay":
+            lj, aD, tag, _ = last[a]
+            tl[storage].ivs = [iv for iv in tl[storage].ivs if iv[2] is not tag]
+            vals[(lj, "D")] = (aD, t)
+            vals[("stay_out", lj)] = 1
+            tl[storage].ivs.append((aD, t, ("Dstay", lj)))
+        tag = ("D", j)
+        for key, st, arr, leave in c:
+            vals[(j, key)] = (arr, leave)
+            tl[st].ivs.append((arr, leave + clear, tag if key == "D" else (key, j)))
+        aD = vals[(j, "D")][0]
+        h = aD + d[storage] + drop
+        vals[("h", j)], vals[("stay_in", j)], vals[("stay_out", j)], vals[("order", j)] = h, int(way == "stay"), 0, o
+        ready[job.piece] = h + H
+        if job.layer == max(x.layer for x in jobs if x.piece == job.piece):
+            piece_end[job.piece] = h + H
+        makespan = max(makespan, h + H)
+        last[a] = (j, aD, tag, j not in exch_after)
+        order[a].append(j)
+    return _Sol("GREEDY", makespan, 0, vals, order)
+
+
+def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log, seed=0,
+           use_own_bound: bool = True, fix_hint: bool = False) -> _Sol:
+    """The CP-SAT model (module docstring). `fix_hint` fixes every hinted variable to the
+    hint (tests use it to check that a warm start is a feasible schedule of this model)."""
     storage = plant.of_type("storage")[0].name
     mixer = plant.of_type("mixing")[0].name
     st_t = plant.stations[storage].times
@@ -388,18 +633,22 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
         m.AddCumulative(piece_ivs, [1] * len(piece_ivs), cap)
     # Redundant: at most |AGVs| jobs in progress at once (strengthens the bound).
     m.AddCumulative(busy_ivs, [1] * n, len(names))
+    # Symmetry: pieces with the same layers are interchangeable (swap their whole
+    # schedules), so start them in recipe order — unless an exchange is tied to one.
+    exch_jobs = {e.job for e in exchanges}
+    for group in _identical_pieces(pieces, exch_jobs):
+        for p, q in zip(group, group[1:]):
+            m.Add(V[(p[0].idx, "P")][0] <= V[(q[0].idx, "P")][0])
 
-    exch_after = {i: a for i, a in exchanges}
-    exch_extra = {}
-    for i, a in exchanges:
-        ch = exchange_charger(plant, names)
-        pk = park_place(plant, plant.agv(a))
-        exch_extra[i] = (W(storage, ch) + 2 * d[ch] + ticks(param(plant, "exchange_s")) + W(ch, pk)
-                         + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage))
-        m.Add(stay_out[i] == 0)
+    exch_after = {e.job: e for e in exchanges}
+    exch_legs = {}
+    for e in exchanges:
+        exch_legs[e.job] = _exchange_legs(plant, e, storage, d, W)
+        m.Add(stay_out[e.job] == 0)  # the low AGV leaves storage
 
     stagger = _stagger(plant, names)
     arcs_all = {}
+    stay_arc = {}
     stay_lits_in = {j.idx: [] for j in jobs}
     stay_lits_out = {j.idx: [] for j in jobs}
     x = {}
@@ -417,7 +666,7 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
             arcs.append((0, j + 1, f))
             m.Add(V[(j, "P")][0] >= init + to_st).OnlyEnforceIf(f)
             arcs.append((j + 1, 0, m.NewBoolVar(f"last{j}_{a}")))
-            if j in exch_after and exch_after[j] != a:
+            if j in exch_after and exch_after[j].role != a:
                 m.Add(xa == 0)
         for ji in jobs:
             for jk in jobs:
@@ -429,29 +678,27 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
                 arcs_all[(a, i, k)] = lit
                 lD, aP = V[(i, "D")][1], V[(k, "P")][0]
                 if i in exch_after:
-                    m.Add(aP >= lD + exch_extra[i]).OnlyEnforceIf(lit)
+                    extra, reach = exch_legs[i]
+                    m.Add(aP >= lD + extra).OnlyEnforceIf(lit)
+                    if reach:
+                        m.Add(aP >= reach).OnlyEnforceIf(lit)
                     continue
                 s = m.NewBoolVar(f"stay{i}_{k}_{a}")
+                stay_arc[(a, i, k)] = s
                 m.AddImplication(s, lit)
                 stay_lits_in[k].append(s)
                 stay_lits_out[i].append(s)
                 m.Add(aP == lD).OnlyEnforceIf(s)
                 m.Add(aP >= lD + home).OnlyEnforceIf([lit, s.Not()])
         m.AddCircuit(arcs)
-    # A bound of our own: the AGV that finishes last did at least its share of all the
-    # busy time, after its start-up, and its last layer still has to harden.
-    inits = []
-    for a in names:
-        agv = plant.agv(a)
-        pk = park_place(plant, agv)
-        start = agv.start_docked or f"start:{a}"
-        i0 = W(pk, storage) + (d[pk] if pk in plant.stations else 0)
-        if start != pk:
-            i0 += stagger[a] + (d[start] if start in plant.stations else 0) + W(start, pk) + (d[pk] if pk in plant.stations else 0)
-        inits.append(i0)
-    total_busy = sum(min_busies)
-    own_bound = min(inits) + -(-total_busy // len(names)) - d[storage] + H
-    m.Add(makespan >= own_bound)
+    # A bound of our own (schedule_bound): the AGVs' busy time, their start-up through the
+    # one storage dock and their last drop-offs there, and the last hardening.
+    releases = [sum(_home_legs(plant, a, storage, d, W, stagger)[:2]) for a in names]
+    own_bound = agv_load_bound(releases, sum(min_busies), first_extra=d[storage] + pick - pick_docked,
+                               start_block=2 * d[storage] + pick + clear, end_block=2 * d[storage] + drop + clear,
+                               hardening=H)
+    if use_own_bound:
+        m.Add(makespan >= own_bound)
     # Alternatives: each job's busy interval is present on exactly the AGV that does it.
     for a in names:
         m.AddNoOverlap([m.NewOptionalIntervalVar(*busy[j.idx], x[(j.idx, a)], f"busy{j.idx}_{a}") for j in jobs])
@@ -479,8 +726,8 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
             m.AddHint(l_, hv[(j, key)][1])
         for j in harden:
             m.AddHint(harden[j], hv[("h", j)])
-            m.AddHint(stay_in[j], 0)
-            m.AddHint(stay_out[j], 0)
+            m.AddHint(stay_in[j], hv[("stay_in", j)])
+            m.AddHint(stay_out[j], hv[("stay_out", j)])
         for j, o in order.items():
             m.AddHint(o, hv[("order", j)])
         for a in names:
@@ -490,6 +737,8 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
             for i, k in zip(js, js[1:]):
                 if (a, i, k) in arcs_all:
                     m.AddHint(arcs_all[(a, i, k)], 1)
+                if (a, i, k) in stay_arc:
+                    m.AddHint(stay_arc[(a, i, k)], hv[("stay_in", k)])
         m.AddHint(makespan, full_hint.makespan)
     else:
         for o in order.values():
@@ -506,6 +755,7 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
     solver.parameters.interleave_search = True
     solver.parameters.log_search_progress = log
     solver.parameters.random_seed = seed
+    solver.parameters.fix_variables_to_their_hinted_value = fix_hint
     st = solver.Solve(m)
     bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
     if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
@@ -524,6 +774,31 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
     sol.raw = list(solver.ResponseProto().solution)
     return sol
 
+
+
+def _exchange_legs(plant: Plant, e: Exchange, storage: str, d, W) -> tuple[int, int]:
+    """(least steps from the exchange job's drop-off departure to the role's next pick-up
+    arrival, earliest step of that arrival). A trip: to the charger, exchange, to the
+    role's park place and to storage. A swap: no delay of its own (storage's hand-over
+    margin applies), but the spare has to get from its start place to storage."""
+    if e.spare is None:
+        ch, pk = e.charger, park_place(plant, plant.agv(e.role))
+        return (W(storage, ch) + 2 * d[ch] + ticks(param(plant, "exchange_s")) + W(ch, pk)
+                + (2 * d[pk] if pk in plant.stations else 0) + W(pk, storage)), 0
+    sp = start_place(plant, e.spare)
+    return 0, (d[sp] if sp in plant.stations else 0) + W(sp, storage)
+
+
+def _identical_pieces(pieces: dict[str, list[_Job]], skip_jobs: set[int]) -> list[list[list[_Job]]]:
+    """Groups (in recipe order) of pieces whose layers need the same stations for the same
+    times; pieces with a job in `skip_jobs` are left out."""
+    groups: dict[tuple, list[list[_Job]]] = {}
+    for pj in pieces.values():
+        if any(j.idx in skip_jobs for j in pj):
+            continue
+        sig = tuple(tuple(sorted((f, ticks(op)) for f, op, _ in j.fills)) for j in pj)
+        groups.setdefault(sig, []).append(pj)
+    return [g for g in groups.values() if len(g) > 1]
 
 
 def _home_legs(plant: Plant, a: str, storage: str, d, W, stagger) -> tuple[int, int, int]:
@@ -564,15 +839,6 @@ def _dispatch(jobs: list[_Job], names: list[str], capacity: int) -> dict[str, li
     return out
 
 
-def exchange_charger(plant: Plant, names: list[str]) -> str:
-    chargers = [s.name for s in plant.of_type("charging")]
-    if not chargers:
-        raise ScheduleError("a battery exchange is needed but the plant has no charging station")
-    held = {a.start_docked for a in plant.agvs if a.start_docked and a.name not in names}
-    free = [c for c in chargers if c not in held]
-    return (free or chargers)[0]
-
-
 def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -> Schedule:
     storage = plant.of_type("storage")[0].name
     mixer = plant.of_type("mixing")[0].name
@@ -583,7 +849,7 @@ def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -
     v = sol.values
     tasks: list[Task] = []
     S = lambda k: round(k * SDT, 3)  # noqa: E731
-    exch_after = dict(exchanges)
+    exch_after = {e.job: e for e in exchanges}
 
     def station_task(tid, job, kind, station, agv, a, l, dock, op, undock, extra=None):
         det = {"dock_s": S(dock), "op_s": S(op), "undock_s": S(undock)}
@@ -609,106 +875,75 @@ def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -
                 t += d[start]
             t = travel(f"{a}.to_park", None, a, start, pk, t)
         prev = None
+        phys = physical_agv(seq, exchanges, a)
         for j in seq:
             job = jobs[j]
             aP, lP = v[(j, "P")]
-            if prev is None or not v[("stay_in", j)]:
+            who = phys[j]
+            if prev is not None and phys[prev] != who:
+                # A spare takes over: from its start place (undocking) straight to storage.
+                sp = start_place(plant, who)
+                t = aP - W(sp, storage)
+                if sp in plant.stations:
+                    tasks.append(Task(f"{job.piece}.L{job.layer}.{who}_undock", job.piece, job.layer, "travel", None, who,
+                                      S(t - d[sp]), S(t), {"from": sp, "to": sp, "undock": True}))
+                travel(f"{job.piece}.L{job.layer}.{who}_to_storage", job, who, sp, storage, t)
+            elif prev is None or not v[("stay_in", j)]:
                 if pk in plant.stations:
                     und = aP - W(pk, storage) - d[pk]
-                    tasks.append(Task(f"{job.piece}.L{job.layer}.leave_park", job.piece, job.layer, "travel", None, a, S(und), S(und + d[pk]),
+                    tasks.append(Task(f"{job.piece}.L{job.layer}.leave_park", job.piece, job.layer, "travel", None, who, S(und), S(und + d[pk]),
                                       {"from": pk, "to": pk, "undock": True}))
-                travel(f"{job.piece}.L{job.layer}.from_park", job, a, pk, storage, aP - W(pk, storage))
+                travel(f"{job.piece}.L{job.layer}.from_park", job, who, pk, storage, aP - W(pk, storage))
             tid = f"{job.piece}.L{job.layer}"
             if v[("stay_in", j)]:
-                station_task(f"{tid}.pickup", job, "pickup", storage, a, aP, lP, 0, ticks(st_t.get("pickup_docked", st_t["pickup"])), d[storage], {"stayed_docked": True})
+                station_task(f"{tid}.pickup", job, "pickup", storage, who, aP, lP, 0, ticks(st_t.get("pickup_docked", st_t["pickup"])), d[storage], {"stayed_docked": True})
             else:
-                station_task(f"{tid}.pickup", job, "pickup", storage, a, aP, lP, d[storage], ticks(st_t["pickup"]), d[storage])
+                station_task(f"{tid}.pickup", job, "pickup", storage, who, aP, lP, d[storage], ticks(st_t["pickup"]), d[storage])
             fills = [(f, op, ml, k) for k, (f, op, ml) in enumerate(job.fills)]
             if len(fills) == 2 and not v[("order", j)]:
                 fills = fills[::-1]
             here, t = storage, lP
             for f, op, ml, k in fills:
-                t = travel(f"{tid}.to_{f}", job, a, here, f, t)
+                t = travel(f"{tid}.to_{f}", job, who, here, f, t)
                 af, lf = v[(j, f"F{k}")]
-                station_task(f"{tid}.fill_{f}", job, "fill", f, a, af, lf, d[f], ticks(op), d[f], {"ml": ml})
+                station_task(f"{tid}.fill_{f}", job, "fill", f, who, af, lf, d[f], ticks(op), d[f], {"ml": ml})
                 here, t = f, lf
-            travel(f"{tid}.to_mixer", job, a, here, mixer, t)
+            travel(f"{tid}.to_mixer", job, who, here, mixer, t)
             aM, lM = v[(j, "M")]
-            station_task(f"{tid}.mix", job, "mix", mixer, a, aM, lM, d[mixer], ticks(sum(plant.stations[mixer].times.values())), d[mixer])
-            travel(f"{tid}.to_storage", job, a, mixer, storage, lM)
+            station_task(f"{tid}.mix", job, "mix", mixer, who, aM, lM, d[mixer], ticks(sum(plant.stations[mixer].times.values())), d[mixer])
+            travel(f"{tid}.to_storage", job, who, mixer, storage, lM)
             aD, lD = v[(j, "D")]
             stays = bool(v[("stay_out", j)])
-            station_task(f"{tid}.store", job, "store", storage, a, aD, lD, d[storage], ticks(st_t["dropoff"]), 0 if stays else d[storage],
+            station_task(f"{tid}.store", job, "store", storage, who, aD, lD, d[storage], ticks(st_t["dropoff"]), 0 if stays else d[storage],
                          {"stays_docked": stays})
             h = v[("h", j)]
             tasks.append(Task(f"{tid}.harden", job.piece, job.layer, "harden", None, None, S(h), S(h + H), {}))
             if not stays:
                 t = lD
-                if j in exch_after:
-                    ch = exchange_charger(plant, names)
-                    t = travel(f"{tid}.to_charger", job, a, storage, ch, t)
+                ex = exch_after.get(j)
+                if ex is not None and ex.spare:
+                    # Swap: the low AGV goes to a free charger and stays there, charging.
+                    ch, xs = ex.charger, ticks(param(plant, "exchange_s"))
+                    t = travel(f"{tid}.to_charger", job, who, storage, ch, t)
+                    station_task(f"{tid}.exchange", job, "exchange", ch, who, t, t + d[ch] + xs, d[ch], xs, 0,
+                                 {"charging": True, "swap_with": ex.spare, "role": a})
+                    prev = j
+                    continue
+                if ex is not None:
+                    ch = ex.charger
+                    t = travel(f"{tid}.to_charger", job, who, storage, ch, t)
                     e = t + 2 * d[ch] + ticks(param(plant, "exchange_s"))
-                    station_task(f"{tid}.exchange", job, "exchange", ch, a, t, e, d[ch], ticks(param(plant, "exchange_s")), d[ch])
-                    t = travel(f"{tid}.charger_to_park", job, a, ch, pk, e)
+                    station_task(f"{tid}.exchange", job, "exchange", ch, who, t, e, d[ch], ticks(param(plant, "exchange_s")), d[ch])
+                    t = travel(f"{tid}.charger_to_park", job, who, ch, pk, e)
                 else:
-                    t = travel(f"{tid}.to_park", job, a, storage, pk, t)
+                    t = travel(f"{tid}.to_park", job, who, storage, pk, t)
                 if pk in plant.stations:
-                    tasks.append(Task(f"{tid}.dock_park", job.piece, job.layer, "travel", None, a, S(t), S(t + d[pk]),
+                    tasks.append(Task(f"{tid}.dock_park", job.piece, job.layer, "travel", None, who, S(t), S(t + d[pk]),
                                       {"from": pk, "to": pk, "dock": True}))
             prev = j
     tasks.sort(key=lambda t: (t.start, t.end, t.id))
     ms = sol.makespan
     gap = (ms - sol.bound) / ms if ms > 0 else 0.0
-    sched = Schedule(tasks, S(ms), S(sol.bound), max(0.0, gap), sol.status == "OPTIMAL", sol.status, 0.0, list(names))
+    spares = [e.spare for e in exchanges if e.spare]
+    sched = Schedule(tasks, S(ms), S(sol.bound), max(0.0, gap), sol.status == "OPTIMAL", sol.status, 0.0, list(names) + spares)
     return sched
-
-
-def battery_profile(sched: Schedule, plant: Plant) -> dict[str, list[tuple[float, float]]]:
-    """Estimated charge (%) of each AGV after each of its tasks: moving (travel, dock and
-    undock) draws battery_moving_ma, everything else battery_idle_ma."""
-    out = {}
-    for a in sched.agvs:
-        agv = plant.agv(a)
-        pct = agv.battery_pct
-        t = 0.0
-        pts = [(0.0, pct)]
-        for task in sched.of_agv(a):
-            idle = max(0.0, task.start - t)
-            if task.kind == "travel":
-                moving = task.end - task.start
-            else:
-                moving = task.detail.get("dock_s", 0) + task.detail.get("undock_s", 0)
-                idle += task.end - task.start - moving
-            mah = (moving * plant.battery_moving_ma + idle * plant.battery_idle_ma) / 3600.0
-            pct -= 100.0 * mah / plant.battery_capacity_mah
-            if task.kind == "exchange":
-                pct = 100.0
-            t = task.end
-            pts.append((round(task.end, 3), round(pct, 2)))
-        out[a] = pts
-    return out
-
-
-def _plan_exchanges(sched: Schedule, plant: Plant, sol: _Sol, exchanges) -> list[tuple[int, str]]:
-    """New exchanges: the first job end (drop-off at storage, no vessel aboard) where an
-    AGV is below the threshold and still has work to do."""
-    sched.battery = battery_profile(sched, plant)
-    done = {i for i, _ in exchanges}
-    new = []
-    for a in sched.agvs:
-        seq = sol.order[a]
-        stores = [t for t in sched.of_agv(a) if t.kind == "store"]  # same order as seq
-        level = dict(sched.battery[a])
-        for j, store in list(zip(seq, stores))[:-1]:
-            if j in done:
-                continue
-            if level.get(store.end, 100.0) < plant.exchange_below_pct:
-                new.append((j, a))
-                break
-    if new and not plant.of_type("charging"):
-        sched.warnings.append("battery below threshold but no charging station for an exchange")
-        return []
-    if new and len(exchanges) + len(new) > 3 * len(sched.agvs):
-        sched.warnings.append("too many battery exchanges; check battery.* in the plant file")
-        return []
-    return new

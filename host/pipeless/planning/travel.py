@@ -14,7 +14,7 @@ import math
 from .motion import Piece, line, pieces_duration, polyline_pieces
 from .plant import Plant
 from .plant_check import HOME
-from .roadmap import Roadmap, pre_approach, place_pose
+from .roadmap import Roadmap, entry_straight_mm, place_pose, pre_approach
 
 DT = 0.1  # the global time grid of schedule and routes, s
 DEFAULTS = {"travel_slack": 1.5, "travel_extra_s": 6.0, "dock_speed_mm_s": 100.0,
@@ -41,21 +41,28 @@ def is_station(plant: Plant, place: str) -> bool:
     return place in plant.stations
 
 
-def transit_pieces(plant: Plant, rm: Roadmap, a: str, b: str, blockers=()) -> list[Piece]:
-    """Rest-to-rest pieces from place a to place b (turn, line, ..., straight lane entry)."""
+def transit_pieces(plant: Plant, rm: Roadmap, a: str, b: str, blockers=(), via=None) -> list[Piece]:
+    """Rest-to-rest pieces from place a to place b (turn, line, ..., straight lane entry;
+    on the planning view the lane mouth is the straight entry, and the move ends with a
+    turn in place onto the lane heading at the mouth). `via`: a point (x, y) the path must
+    pass (the router's alternative paths around a busy station mouth)."""
     lim = plant.limits
     vmax, acc = lim.speed_mm_s, lim.accel_mm_s2
     wmax, alpha = lim.turn_rate_rad_s, 2.0 * lim.turn_rate_rad_s
     s = place_pose(plant, a)
     g = place_pose(plant, b)
-    if is_station(plant, b):
-        pre = pre_approach(plant.stations[b])
-        pts = rm.path((s.x, s.y), pre, blockers)
-        pieces = polyline_pieces(pts, s.theta, g.theta, vmax, acc, wmax, alpha)
+    pre = None
+    if is_station(plant, b) and entry_straight_mm(plant) > 0:
+        pre = pre_approach(plant.stations[b], entry_straight_mm(plant))
+    end = pre if pre is not None else (g.x, g.y)
+    if via is None:
+        pts = rm.path((s.x, s.y), end, blockers)
+    else:
+        pts = rm.path((s.x, s.y), via, blockers) + rm.path(via, end, blockers)[1:]
+    pieces = polyline_pieces(pts, s.theta, g.theta, vmax, acc, wmax, alpha)
+    if pre is not None:
         pieces.append(line(pre[0], pre[1], g.x, g.y, vmax, acc, heading=g.theta))
-        return pieces
-    pts = rm.path((s.x, s.y), (g.x, g.y), blockers)
-    return polyline_pieces(pts, s.theta, g.theta, vmax, acc, wmax, alpha)
+    return pieces
 
 
 class TravelModel:

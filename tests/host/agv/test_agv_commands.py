@@ -6,6 +6,7 @@ import math
 import pytest
 
 from pipeless.agv import CommandError
+from pipeless.protocol import PARAMS
 
 
 def _pose(s):
@@ -57,7 +58,8 @@ def test_drive_then_stop(sim_session):
 def test_param_get_set_and_out_of_range_nack(sim_session):
     s = sim_session
     c = s.client("agv1")
-    assert s.execute(c.get_param("watchdog_ms"), 2).value == 500
+    # the default comes from protocol/messages.yaml through the generated firmware table
+    assert s.execute(c.get_param("watchdog_ms"), 2).value == PARAMS["WATCHDOG_MS"].default == 250
     s.execute(c.set_param("WATCHDOG_MS", 800), 2)
     assert s.execute(c.get_param("WATCHDOG_MS"), 2).value == 800
     assert c.params["WATCHDOG_MS"] == 800

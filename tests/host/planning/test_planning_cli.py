@@ -28,7 +28,7 @@ def test_schedule_json():
 
 def test_plan_writes_report_and_plan(tmp_path):
     out = tmp_path / "plan.json"
-    r = _run("plan", SMALL, "--time-limit", "3", "--agvs", "2", "--out", str(out), "--report", str(tmp_path / "rep"), "--json")
+    r = _run("plan", SMALL, "--time-limit", "3", "--out", str(out), "--report", str(tmp_path / "rep"), "--json")
     assert r.exit_code == 0, r.stderr + r.stdout
     d = json.loads(r.stdout)
     assert d["check"]["ok"] and d["check"]["acyclic"]

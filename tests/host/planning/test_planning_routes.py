@@ -13,6 +13,7 @@ from pipeless.planning.plan import Plan, make_plan
 from pipeless.planning.plant import load_plant
 from pipeless.planning.recipe import load_recipe
 from pipeless.planning.route import Dependency, Routes
+from pipeless.planning.view import MOUTH_MM, planning_view
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -25,7 +26,7 @@ def plant():
 @pytest.fixture(scope="module")
 def plan(plant):
     rec = load_recipe(ROOT / "examples/recipes/demo.yaml", plant)
-    return make_plan(rec, plant, time_limit_s=5)
+    return make_plan(rec, plant, time_limit_s=5, view=True)  # what `pipeless run` plans
 
 
 def test_demo_plan_is_collision_free_and_robust(plan, plant):
@@ -38,7 +39,12 @@ def test_demo_plan_is_collision_free_and_robust(plan, plant):
 
 
 def test_moves_run_between_approach_poses_and_enter_lanes_straight(plan, plant):
-    approaches = {(round(s.approach.x), round(s.approach.y)): s for s in plant.stations.values()}
+    # Plans are made on the planning view: moves end on each lane's mouth (MOUTH_MM outside
+    # the real approach pose, facing into the lane), from where the executor drives the
+    # straight lane entry onto the real approach pose.
+    view = planning_view(plant)
+    assert MOUTH_MM >= 150
+    approaches = {(round(s.approach.x), round(s.approach.y)): s for s in view.stations.values()}
     for name, r in plan.routes.agvs.items():
         legs = r.legs
         for a, b in zip(legs, legs[1:]):
@@ -46,22 +52,39 @@ def test_moves_run_between_approach_poses_and_enter_lanes_straight(plan, plant):
             assert math.hypot(b.waypoints[0][0] - a.waypoints[-1][0], b.waypoints[0][1] - a.waypoints[-1][1]) < 1e-6
         for leg in legs:
             if leg.kind == "dock":
-                st = plant.stations[leg.station]
+                st = view.stations[leg.station]
                 assert leg.waypoints[0][:2] == pytest.approx([st.approach.x, st.approach.y], abs=0.01)
                 assert leg.waypoints[-1][:2] == pytest.approx([st.docked_pose.x, st.docked_pose.y], abs=0.01)
-            if leg.kind == "move" and leg.station in plant.stations:
-                st = plant.stations[leg.station]
+                assert st.docked_pose.x == pytest.approx(plant.stations[leg.station].docked_pose.x)
+            if leg.kind == "move" and leg.station in view.stations:
+                st = view.stations[leg.station]
                 end = leg.waypoints[-1]
                 assert (round(end[0]), round(end[1])) in approaches
                 assert math.cos(end[2] - st.approach.theta) > 0.9999  # facing into the lane
-                # The last 150 mm are driven straight along the lane axis.
-                for w in leg.waypoints[::-1]:
-                    d = math.hypot(w[0] - end[0], w[1] - end[1])
-                    if d > 150:
-                        break
-                    assert math.cos(w[2] - st.approach.theta) > 0.9999
             for w in leg.waypoints:
                 assert abs(w[4]) <= plant.limits.speed_mm_s + 1e-6
+
+
+def test_raw_plant_routes_enter_lanes_straight(plant):
+    """Routed on the raw plant (no mouth), the last PRE_APPROACH_MM run along the lane axis."""
+    from pipeless.planning.route import route
+    from pipeless.planning.schedule import schedule
+
+    rec = load_recipe(ROOT / "examples/recipes/small.yaml", plant)
+    routes = route(schedule(rec, plant, time_limit_s=3), plant)
+    n = 0
+    for r in routes.agvs.values():
+        for leg in r.legs:
+            if leg.kind == "move" and leg.station in plant.stations:
+                st = plant.stations[leg.station]
+                end = leg.waypoints[-1]
+                assert math.hypot(end[0] - st.approach.x, end[1] - st.approach.y) < 0.01
+                for w in leg.waypoints[::-1]:
+                    if math.hypot(w[0] - end[0], w[1] - end[1]) > 150:
+                        break
+                    assert math.cos(w[2] - st.approach.theta) > 0.9999
+                n += 1
+    assert n > 0
 
 
 def test_rotations_take_time(plan, plant):

@@ -103,18 +103,17 @@ def test_more_agvs_never_hurt(plant):
     assert three.makespan <= one.makespan + 1e-6
 
 
-def test_low_battery_plans_an_exchange_at_a_charger(plant):
+def test_low_battery_plans_an_exchange_after_a_drop_off(plant):
+    """(The swap with a spare and the trip to a charger: test_schedule_battery.py.)"""
     agvs = [replace(a, battery_pct=31.0) if a.name == "agv1" else a for a in plant.agvs]
     p = replace(plant, agvs=agvs)
     rec = Recipe("r", [Piece("p", (Layer({"yellow": 50.0}), Layer({"red": 50.0}), Layer({"blue": 50.0})))])
     sched = schedule(rec, p, time_limit_s=5, agvs=["agv1"])
     ex = [t for t in sched.tasks if t.kind == "exchange"]
-    assert len(ex) == 1 and ex[0].station in {s.name for s in p.of_type("charging")}
-    # Only after a drop-off at storage (no vessel aboard), and the level is back to 100 %.
+    assert len(ex) == 1 and ex[0].station in {s.name for s in p.of_type("charging")} and ex[0].agv == "agv1"
+    # Only after a drop-off at storage (no vessel aboard).
     store = max((t for t in sched.tasks if t.kind == "store" and t.end <= ex[0].start), key=lambda t: t.end)
     assert store.agv == "agv1"
-    levels = dict(sched.battery["agv1"])
-    assert levels[ex[0].end] == 100.0
     assert min(v for _, v in sched.battery["agv1"]) > 0
 
 

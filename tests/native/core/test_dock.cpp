@@ -169,6 +169,33 @@ TEST(Dock, UndockReversesTheSetDistance)
     EXPECT_FALSE(rig.has_event(PL_EVENT_BUMP)); // the bumper pressed at the start is ignored
 }
 
+TEST(Dock, UndockFromIdleAgainstTheEndStop)
+{
+    // Booted on a charger (never docked since boot): the bumper pressed against the end
+    // stop is the evidence UNDOCK needs; the firmware backs out as from DOCKED.
+    for (int model : {1, 2}) {
+        Rig rig(model);
+        lane(rig, 0.0);
+        rig.bot.x = 615.0 - 165.0 + 1.0;
+        rig.boot();
+        rig.run(300); // a sensor poll has seen the bumper
+        ASSERT_EQ(pl_core_state(&rig.core), PL_FW_STATE_IDLE);
+        double x0 = rig.bot.x;
+        uint8_t s = rig.undock(300, 100);
+        ASSERT_TRUE(rig.acked(s, PL_MSG_UNDOCK)) << "model " << model;
+        ASSERT_TRUE(rig.run_until([&] { return rig.has_event(PL_EVENT_UNDOCKED); }, 20000));
+        EXPECT_NEAR(x0 - rig.bot.x, 300.0, 3.0);
+        EXPECT_FALSE(rig.has_event(PL_EVENT_BUMP));
+        rig.run(300);
+        EXPECT_EQ(pl_core_state(&rig.core), PL_FW_STATE_IDLE);
+        // Out of the lane and off the end stop, UNDOCK is refused again.
+        int err = 0;
+        s = rig.undock(300, 100);
+        EXPECT_FALSE(rig.acked(s, PL_MSG_UNDOCK, &err));
+        EXPECT_EQ(err, PL_ERROR_BAD_STATE);
+    }
+}
+
 TEST(DockSteer, SteersAwayFromTheSensorOnTape)
 {
     pl_dock_track t;

@@ -122,7 +122,7 @@ TEST(Link, ParamLimits)
     EXPECT_TRUE(rig.acked(s, PL_MSG_GET_PARAM));
     pl_param_t pm;
     pl_unpack_param(rig.frames.back().payload, rig.frames.back().len, &pm);
-    EXPECT_EQ(pm.value, 500);
+    EXPECT_EQ(pm.value, 250);
     EXPECT_EQ(pl_core_param(&rig.core, PL_PARAM_WHEELBASE_UM), 258000);
     Rig rig2(2);
     EXPECT_EQ(pl_core_param(&rig2.core, PL_PARAM_WHEELBASE_UM), 235000);
@@ -140,8 +140,8 @@ TEST(Watchdog, StopsWheelsWhenHostIsSilentWhileMoving)
     ASSERT_TRUE(rig.run_until([&] { return rig.has_event(PL_EVENT_WATCHDOG_STOP); }, 2000));
     auto ev = rig.events(PL_EVENT_WATCHDOG_STOP);
     EXPECT_EQ(ev[0].ref_seq, s);
-    EXPECT_GE(ev[0].detail, 500);
-    EXPECT_LE(rig.now - silent_from, 560u); // last frame was <= 100 ms before silence
+    EXPECT_GE(ev[0].detail, 250);
+    EXPECT_LE(rig.now - silent_from, 310u); // last frame was <= 100 ms before silence
     rig.run(5);
     EXPECT_EQ(rig.bot.vl, 0);
     EXPECT_EQ(pl_core_state(&rig.core), PL_FW_STATE_IDLE);

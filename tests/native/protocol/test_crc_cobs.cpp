@@ -185,7 +185,7 @@ TEST(Params, TableMatchesDefines)
     EXPECT_EQ(p.min, 15);
     EXPECT_EQ(p.max, 2000);
     ASSERT_TRUE(pl_param_info_get(PL_PARAM_WATCHDOG_MS, &p));
-    EXPECT_EQ(p.def, 500);
+    EXPECT_EQ(p.def, 250);
     ASSERT_TRUE(pl_param_info_get(PL_PARAM_BATTERY_LOW_PCT, &p));
     EXPECT_EQ(p.def, 30);
     EXPECT_FALSE(pl_param_info_get(0, &p));

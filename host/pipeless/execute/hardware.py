@@ -1,0 +1,332 @@
+"""The hardware side of `pipeless run`: open what a hardware plant file names, or say why not.
+
+    hw = open_hardware(plant, on_command=..., dt=0.01)    # raises HardwareError
+    hw.session, hw.agvs, hw.vision_loop, hw.driver ...    # the same parts the sim run builds
+    hw.close()
+
+Each resource is checked before any robot moves, cheapest first, and every failure names
+the resource and the plant-file line that configures it:
+
+1. the stations driver — for plc-tcp, one status request to the PLC (is it reachable, does
+   it answer in the configured framing);
+2. the camera — the calibration file loads and has a floor pose, the source opens and
+   delivers a first frame of the calibrated size;
+3. every AGV link — the transport opens (serial port present, TCP bridge listening) and the
+   firmware answers the handshake.
+
+The plant file's camera section (all keys but `source` optional)::
+
+    camera:
+      source: http://192.168.1.20:8080/stream.mjpg   # or 0, /dev/video0, rtsp://…, a video file
+      calibration: calibration/camera.yaml           # written by `pipeless calibrate`
+      latency_s: 0.12      # exposure → frame arrival at the host (camera + network)
+      rate_hz: 5           # frames per second (used by `sim serve` to render the stand-in)
+
+`camera: FILE.yaml` (a string other than `sim`) is short for {source: 0, calibration: FILE}.
+Relative paths are looked up next to the plant file, then from the repository root.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from ..planning.plant import Plant
+
+DEFAULT_CAMERA_LATENCY_S = 0.12
+DEFAULT_CAMERA_RATE_HZ = 5.0
+CAMERA_OPEN_S = 5.0
+PLC_CHECK_S = 2.0
+
+
+class HardwareError(RuntimeError):
+    """A hardware resource is missing or misconfigured; the message names it and its line."""
+
+
+# --------------------------------------------------------------------------- locations
+def plant_line(plant: Plant, path: tuple, label: str | None = None) -> str:
+    """'FILE:LINE (label)' for a value of the plant file, e.g. ('agvs', 0, 'uri')."""
+    label = label or _dotted(path)
+    if plant.source is None:
+        return f"plant {plant.name!r} ({label})"
+    try:
+        from ..planning.yamlcheck import Problems, parse_yaml
+
+        _doc, locs, _ = parse_yaml(plant.source)
+        line, _col = Problems(str(plant.source), locs).loc(path)
+        return f"{plant.source}:{line} ({label})"
+    except Exception:  # the file was valid a moment ago; a location is a courtesy only
+        return f"{plant.source} ({label})"
+
+
+def _dotted(path: tuple) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (("." if out else "") + str(p))
+    return out
+
+
+# --------------------------------------------------------------------------- camera config
+@dataclass(frozen=True)
+class CameraConfig:
+    source: Any
+    calibration: Path | None
+    latency_s: float = DEFAULT_CAMERA_LATENCY_S
+    rate_hz: float = DEFAULT_CAMERA_RATE_HZ
+
+
+def resolve_plant_path(plant: Plant, value: str) -> Path:
+    """A file named in the plant file: next to the plant file, else from the repo root."""
+    from .. import REPO_ROOT
+
+    p = Path(value).expanduser()
+    if p.is_absolute():
+        return p
+    if plant.source is not None:
+        near = Path(plant.source).parent / p
+        if near.exists():
+            return near
+    return REPO_ROOT / p
+
+
+def camera_config(plant: Plant) -> CameraConfig:
+    """The plant's camera section as a CameraConfig (see the module docstring)."""
+    cam = plant.camera
+    if cam in (None, "sim"):
+        raise HardwareError(f"{plant_line(plant, ('camera',))}: camera 'sim' is the simulator's "
+                            f"camera, and this plant's AGVs are real; give camera: {{source: …, "
+                            f"calibration: …}} (see examples/plants/lab-hardware.yaml)")
+    if isinstance(cam, str):
+        return CameraConfig(0, resolve_plant_path(plant, cam))
+    if not isinstance(cam, dict) or "source" not in cam:
+        raise HardwareError(f"{plant_line(plant, ('camera',))}: camera needs a 'source' "
+                            f"(device index, /dev/videoN, http://… or rtsp://… URL, video file)")
+    calib = cam.get("calibration")
+    return CameraConfig(cam["source"], resolve_plant_path(plant, str(calib)) if calib else None,
+                        float(cam.get("latency_s", DEFAULT_CAMERA_LATENCY_S)),
+                        float(cam.get("rate_hz", DEFAULT_CAMERA_RATE_HZ)))
+
+
+# --------------------------------------------------------------------------- the parts
+@dataclass
+class Hardware:
+    session: Any            # pipeless.session.Session on the wall clock
+    agvs: dict              # name -> AgvRuntime
+    vision_loop: Any        # VisionLoop or None (vision off)
+    driver: Any             # StationDriver
+    camera: CameraConfig | None = None
+
+    def close_devices(self) -> None:
+        """Camera and PLC connections (the caller closes the session, which stops robots)."""
+        if self.vision_loop is not None:
+            self.vision_loop.source.close()
+        self.driver.close()
+
+    def close(self) -> None:
+        try:
+            self.session.close()
+        finally:
+            self.close_devices()
+
+
+def open_hardware(plant: Plant, *, on_command: Callable | None = None, dt: float = 0.01,
+                  vision: bool = True, handshake_s: float | None = None) -> Hardware:
+    """Check and open every resource of a hardware plant (module docstring)."""
+    driver = open_stations(plant)
+    vision_loop = None
+    cam = None
+    try:
+        if vision:
+            cam = camera_config(plant)
+            vision_loop = open_camera(plant, cam)
+        session, agvs = open_agvs(plant, on_command=on_command, dt=dt, handshake_s=handshake_s)
+    except BaseException:
+        if vision_loop is not None:
+            vision_loop.source.close()
+        driver.close()
+        raise
+    return Hardware(session, agvs, vision_loop, driver, cam)
+
+
+def open_stations(plant: Plant):
+    """The stations driver, with the PLC proven reachable (plc-tcp)."""
+    from ..stations import StationError, make_driver
+
+    spec = plant.stations_driver
+    try:
+        driver = make_driver(spec)
+    except StationError as exc:
+        raise HardwareError(f"{plant_line(plant, ('stations_driver',))}: {exc}") from None
+    if isinstance(spec, dict) and spec.get("type") == "plc-tcp":
+        where = plant_line(plant, ("stations_driver", "host"), "stations_driver")
+        try:
+            check_plc(driver)
+        except HardwareError as exc:
+            driver.close()
+            raise HardwareError(f"{exc} — configured at {where}") from None
+    return driver
+
+
+def check_plc(driver, timeout_s: float = PLC_CHECK_S) -> None:
+    """One blocking status request (device 1) in the driver's framing: reachable and sane."""
+    from ..stations.framing import OK, STATUS_TEXT, Request, StationError
+
+    addr = f"{driver.host}:{driver.port}"
+    try:
+        with socket.create_connection((driver.host, driver.port), timeout=timeout_s) as s:
+            s.sendall(driver.framing.encode_request(Request(1, "status")))
+            buf, deadline = b"", time.monotonic() + timeout_s
+            while not driver.framing.reply_complete(buf):
+                s.settimeout(max(0.01, deadline - time.monotonic()))
+                chunk = s.recv(256)
+                if not chunk:
+                    break
+                buf += chunk
+    except socket.timeout:
+        raise HardwareError(f"PLC at {addr} unreachable: no answer within {timeout_s:g} s") from None
+    except OSError as exc:
+        raise HardwareError(f"PLC at {addr} unreachable: {exc.strerror or exc}") from None
+    try:
+        reply = driver.framing.decode_reply(buf)
+    except StationError as exc:
+        raise HardwareError(f"PLC at {addr} answered, but not in the configured framing "
+                            f"({driver.framing.kind}): {exc}") from None
+    if reply.status not in STATUS_TEXT:
+        raise HardwareError(f"PLC at {addr}: something answered, but not a PLC in the configured "
+                            f"framing ({driver.framing.kind}): reply bytes {buf[:16].hex(' ')}")
+    if reply.status != OK:
+        raise HardwareError(f"PLC at {addr} answered a status request with error {reply.status} "
+                            f"({reply.text or STATUS_TEXT[reply.status]})")
+
+
+def open_camera(plant: Plant, cam: CameraConfig):
+    """Calibration + source + localizer → VisionLoop, with a first frame proven."""
+    from ..vision import CameraModel, CameraModelError, Localizer
+    from ..vision.sources import SourceError, open_source
+    from .vision_loop import VisionLoop
+
+    if cam.calibration is None:
+        raise HardwareError(f"{plant_line(plant, ('camera',))}: camera needs 'calibration' "
+                            f"(a camera model from `pipeless calibrate`, e.g. calibration/camera.yaml)")
+    cal_where = plant_line(plant, ("camera", "calibration") if isinstance(plant.camera, dict)
+                           else ("camera",), "camera.calibration")
+    try:
+        model = CameraModel.load(cam.calibration)
+    except CameraModelError as exc:
+        raise HardwareError(f"{cal_where}: {exc}") from None
+    if not model.has_pose:
+        raise HardwareError(f"{cal_where}: {cam.calibration} has no floor pose; run the floor-mapping "
+                            f"step of `pipeless calibrate` (--floor-board or --floor-points)")
+    src_where = plant_line(plant, ("camera", "source") if isinstance(plant.camera, dict)
+                           else ("camera",), "camera.source")
+    spec = cam.source
+    try:
+        if isinstance(spec, str) and spec.startswith("http://"):
+            from ..vision.mjpeg import MjpegStreamSource
+
+            source = MjpegStreamSource(spec, latency_s=cam.latency_s).open(CAMERA_OPEN_S)
+            first = None
+        else:
+            source = open_source(spec)
+            first = _first_frame(source, spec)
+            source = _Restamped(source, cam.latency_s, 1.0 / cam.rate_hz)
+    except SourceError as exc:
+        raise HardwareError(f"{src_where}: {exc}") from None
+    if first is not None and (first.shape[1], first.shape[0]) != (model.width, model.height):
+        source.close()
+        raise HardwareError(f"{src_where}: the camera gives {first.shape[1]}×{first.shape[0]} frames, "
+                            f"but {cam.calibration} is for {model.width}×{model.height}")
+    ids = {a.robot_id: a.name for a in plant.agvs}
+    try:
+        localizer = Localizer(model, known_ids=set(ids))
+    except ValueError as exc:
+        source.close()
+        raise HardwareError(f"{cal_where}: {exc}") from None
+    # Both kinds of source stamp frames with their capture instant (arrival − latency), and
+    # a frame is here when it is read: fixes are handed over as soon as they are localized.
+    return VisionLoop(source, localizer, ids, latency_s=0.0)
+
+
+class _Restamped:
+    """A live OpenCV source (V4L2, RTSP), read once per camera period, its frames stamped
+    `now − latency` (the capture instant). cv2.VideoCapture.read() blocks until the next
+    frame, so reading it on every control tick would pace the whole loop by the camera;
+    reading only when a frame is due bounds that wait to once per period."""
+
+    def __init__(self, source, latency_s: float, period_s: float) -> None:
+        self.source, self.latency_s, self.period_s = source, latency_s, period_s
+        self._due = 0.0
+
+    def read(self, now: float | None = None):
+        if now is not None and now < self._due:
+            return None
+        frame = self.source.read(now)
+        if frame is not None and now is not None:
+            self._due = now + 0.9 * self.period_s
+            frame.t = now - self.latency_s
+        return frame
+
+    def close(self) -> None:
+        self.source.close()
+
+
+def _first_frame(source, spec):
+    from ..vision.sources import SourceError
+
+    deadline = time.monotonic() + CAMERA_OPEN_S
+    while time.monotonic() < deadline:
+        frame = source.read(time.monotonic())
+        if frame is not None:
+            return frame.image
+        time.sleep(0.02)
+    source.close()
+    raise SourceError(f"camera source {spec!r}: opened, but no frame within {CAMERA_OPEN_S:g} s")
+
+
+def open_agvs(plant: Plant, *, on_command: Callable | None, dt: float,
+              handshake_s: float | None = None):
+    """A wall-clock Session over every AGV's link, handshaken, and one AgvRuntime each."""
+    from ..agv import AgvError
+    from ..link import LinkError
+    from ..session import Session
+    from .agv_runtime import AgvRuntime
+
+    uris = [a.uri for a in plant.agvs]
+
+    def located(exc: Exception) -> HardwareError:
+        text = str(exc)
+        for i, a in enumerate(plant.agvs):
+            if a.uri in text or a.name in text:
+                return HardwareError(f"AGV {a.name}: {text} — link configured at "
+                                     f"{plant_line(plant, ('agvs', i, 'uri'))}")
+        return HardwareError(f"{text} — links configured at {plant_line(plant, ('agvs',))}")
+
+    try:
+        session = Session(uris, dt=dt)
+    except (LinkError, ValueError) as exc:
+        raise located(exc) from None
+    try:
+        session.connect(timeout=handshake_s)
+    except (AgvError, LinkError) as exc:
+        session.close()
+        raise located(exc) from None
+    except BaseException:
+        session.close()
+        raise
+
+    def cmd_hook(agv: str, name: str, fields: dict) -> None:
+        if on_command is not None:
+            on_command(agv, name, fields)
+
+    agvs = {}
+    for spec in plant.agvs:
+        start = plant.start_pose(spec)
+        rt = AgvRuntime(spec.name, spec.robot_id, spec.model, session.client(spec.uri),
+                        plant.limits.speed_mm_s, plant.limits.accel_mm_s2, cmd_hook,
+                        initial_pose=(start.x, start.y, start.theta))
+        rt.docked_at = spec.start_docked
+        agvs[spec.name] = rt
+    return session, agvs

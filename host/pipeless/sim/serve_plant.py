@@ -1,0 +1,398 @@
+"""Serve a whole simulated plant where a *hardware* plant file says the hardware is.
+
+`pipeless sim serve --plant HW.yaml` reads a plant file written for real hardware and puts
+a simulated stand-in behind every resource it names, in REAL time:
+
+* every AGV (the real firmware on a simulated Create) behind its link URI:
+  ``serial://socket://HOST:PORT`` → a TCP listener on HOST:PORT (one client at a time, like
+  a serial cable); ``serial:///some/path`` → a pseudo-terminal with a symlink at that path;
+  ``udp://HOST:PORT`` → a UDP socket bound there, answering whoever last wrote to it (an
+  XBee Wi-Fi module);
+* the plant PLC (``stations_driver: {type: plc-tcp, host, port, framing}``) → PlcSimServer
+  on that address with that framing;
+* the ceiling camera (``camera: {source: http://HOST:PORT/PATH, calibration: FILE}``) →
+  frames rendered from the simulator's ground truth through that calibration, streamed as
+  MJPEG over HTTP at ``rate_hz`` (what IP cameras serve; cv2.VideoCapture reads it too).
+
+Then `pipeless run RECIPE --plant HW.yaml` in another process drives it exactly as it would
+drive the real plant: the loopback proof of the hardware path. This is a real-time server,
+one of the few places allowed its own loop and threads (camera rendering runs in a worker
+thread so that a 30 ms render never delays the AGV links).
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import queue
+import select
+import socket
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Callable
+
+from ..link import LinkError, parse_uri
+from ..planning.plant import Plant, load_plant
+
+
+class ServeError(RuntimeError):
+    """A resource of the plant file cannot be served (names it and why)."""
+
+
+# --------------------------------------------------------------------------- AGV bridges
+class _TcpBridge:
+    """socket://HOST:PORT — the AGV's serial line as a TCP server, one client at a time."""
+
+    def __init__(self, name: str, host: str, port: int, transport) -> None:
+        self.name, self.transport = name, transport
+        self.label = f"tcp {host}:{port}"
+        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self.listener.bind((host, port))
+        except OSError as exc:
+            self.listener.close()
+            raise ServeError(f"AGV {name}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+        self.listener.listen(1)
+        self.listener.setblocking(False)
+        self.conn: socket.socket | None = None
+        self.bytes_in = self.bytes_out = self.dropped = self.clients = 0
+
+    def fds(self) -> list:
+        return [self.listener] + ([self.conn] if self.conn is not None else [])
+
+    def pump(self) -> None:
+        try:
+            conn, _ = self.listener.accept()
+            if self.conn is not None:  # a new client takes over the line (the old one left)
+                self.conn.close()
+            conn.setblocking(False)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.conn = conn
+            self.clients += 1
+        except (BlockingIOError, InterruptedError):
+            pass
+        if self.conn is not None:
+            while True:
+                try:
+                    data = self.conn.recv(4096)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    data = b""
+                if not data:
+                    self.conn.close()
+                    self.conn = None
+                    break
+                self.bytes_in += len(data)
+                self.transport.write(data)
+        out = self.transport.read()
+        if out:
+            if self.conn is None:
+                self.dropped += len(out)   # nobody listening: the bytes are lost, as on air
+                return
+            try:
+                n = self.conn.send(out)
+            except (BlockingIOError, InterruptedError):
+                n = 0
+            except OSError:
+                n = 0
+                self.conn.close()
+                self.conn = None
+            self.bytes_out += n
+            self.dropped += len(out) - n
+
+    def close(self) -> None:
+        if self.conn is not None:
+            self.conn.close()
+        self.listener.close()
+
+
+class _UdpBridge:
+    """udp://HOST:PORT — an XBee Wi-Fi module: datagrams in, answers to the last sender."""
+
+    def __init__(self, name: str, host: str, port: int, transport) -> None:
+        self.name, self.transport = name, transport
+        self.label = f"udp {host}:{port}"
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, port))
+        except OSError as exc:
+            self.sock.close()
+            raise ServeError(f"AGV {name}: cannot bind UDP {host}:{port}: {exc.strerror or exc}") from None
+        self.sock.setblocking(False)
+        self.peer: tuple | None = None
+        self.bytes_in = self.bytes_out = self.dropped = self.clients = 0
+
+    def fds(self) -> list:
+        return [self.sock]
+
+    def pump(self) -> None:
+        while True:
+            try:
+                data, src = self.sock.recvfrom(2048)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                break
+            if src != self.peer:
+                self.clients += 1
+            self.peer = src
+            self.bytes_in += len(data)
+            self.transport.write(data)
+        out = self.transport.read()
+        if out:
+            if self.peer is None:
+                self.dropped += len(out)
+                return
+            for i in range(0, len(out), 1024):   # XBee datagrams are small
+                try:
+                    self.sock.sendto(out[i:i + 1024], self.peer)
+                    self.bytes_out += len(out[i:i + 1024])
+                except OSError:
+                    self.dropped += len(out[i:i + 1024])
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class _PtyLinkBridge:
+    """serial:///path — a pseudo-terminal, with a symlink at the path the plant file names."""
+
+    def __init__(self, name: str, path: str, transport) -> None:
+        from ..link.pty_bridge import PtyBridge
+
+        self.name, self.transport = name, transport
+        self.link = Path(path)
+        if self.link.parts[:2] == ("/", "dev"):
+            raise ServeError(f"AGV {name}: will not put a simulated robot at {path} (under /dev, "
+                             f"where real devices live); use a path such as /tmp/pipeless/{name}")
+        if self.link.exists() and not self.link.is_symlink():
+            raise ServeError(f"AGV {name}: {path} exists and is not a symlink; refusing to replace "
+                             f"a real device (use a path such as /tmp/pipeless/{name})")
+        self.bridge = PtyBridge()
+        try:
+            self.link.parent.mkdir(parents=True, exist_ok=True)
+            if self.link.is_symlink():
+                self.link.unlink()
+            self.link.symlink_to(self.bridge.path)
+        except OSError as exc:
+            self.bridge.close()
+            raise ServeError(f"AGV {name}: cannot create {path} → {self.bridge.path}: "
+                             f"{exc.strerror or exc}") from None
+        self.label = f"pty {path} → {self.bridge.path}"
+        self.clients = 0
+
+    @property
+    def bytes_in(self) -> int:
+        return self.bridge.bytes_to_agv
+
+    @property
+    def bytes_out(self) -> int:
+        return self.bridge.bytes_from_agv
+
+    @property
+    def dropped(self) -> int:
+        return self.bridge.dropped_from_agv
+
+    def fds(self) -> list:
+        return [self.bridge.master]
+
+    def pump(self) -> None:
+        self.bridge.pump(self.transport)
+
+    def close(self) -> None:
+        try:
+            if self.link.is_symlink():
+                self.link.unlink()
+        except OSError:
+            pass
+        self.bridge.close()
+
+
+def _bridge_for(spec, transport):
+    try:
+        lk = parse_uri(spec.uri)
+    except LinkError as exc:
+        raise ServeError(f"AGV {spec.name}: {exc}") from None
+    if lk.scheme == "sim":
+        raise ServeError(f"AGV {spec.name}: uri {spec.uri} is simulated already; sim serve --plant "
+                         f"serves hardware plant files (serial://socket://…, serial:///path, udp://…)")
+    if lk.scheme == "udp":
+        return _UdpBridge(spec.name, lk.target, int(lk.port or 0), transport)
+    if lk.is_pyserial_url:
+        inner, _, rest = lk.target.partition("://")
+        if inner.lower() != "socket":
+            raise ServeError(f"AGV {spec.name}: cannot serve {inner}:// links; use "
+                             f"serial://socket://HOST:PORT, serial:///path or udp://HOST:PORT")
+        host, _, port = rest.split("?")[0].rpartition(":")
+        return _TcpBridge(spec.name, host, int(port), transport)
+    return _PtyLinkBridge(spec.name, lk.target, transport)
+
+
+# --------------------------------------------------------------------------- camera
+class _CameraServer:
+    """Renders the ground truth through the plant's calibration and streams MJPEG."""
+
+    def __init__(self, plant: Plant, seed: int) -> None:
+        from ..execute.hardware import camera_config
+        from ..vision import CameraModel, CameraModelError, Realism, SceneRenderer
+        from ..vision.mjpeg import MjpegServer, parse_http_url
+        from ..vision.sources import SourceError
+
+        cam = camera_config(plant)
+        if not str(cam.source).startswith("http://"):
+            raise ServeError(f"camera: can only serve an http:// MJPEG source, the plant file has "
+                             f"{cam.source!r}")
+        try:
+            host, port, path = parse_http_url(str(cam.source))
+            self.model = CameraModel.load(cam.calibration)
+            self.server = MjpegServer(host, port, path.split("?")[0])
+        except (SourceError, CameraModelError) as exc:
+            raise ServeError(f"camera: {exc}") from None
+        import numpy as np
+
+        self.renderer = SceneRenderer(plant, self.model, Realism(), seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.period = 1.0 / cam.rate_hz
+        self.next_t = 0.0
+        self.frames = 0
+        self.jobs: queue.Queue = queue.Queue(maxsize=1)
+        self._thread = threading.Thread(target=self._work, name="camera-render", daemon=True)
+        self._thread.start()
+
+    @property
+    def label(self) -> str:
+        return self.server.url
+
+    def capture(self, now: float, poses: dict) -> None:
+        """Called by the server loop: a frame is due every period (skipped while busy)."""
+        if now < self.next_t:
+            return
+        self.next_t = max(self.next_t + self.period, now)
+        try:
+            self.jobs.put_nowait((now, time.time(), poses))
+        except queue.Full:
+            pass  # the renderer is behind: drop this frame, as a busy camera would
+
+    def _work(self) -> None:
+        while True:
+            job = self.jobs.get()
+            if job is None:
+                return
+            t, wall, poses = job
+            img, _truth = self.renderer.render(poses, self.rng, t)
+            self.server.publish_image(img, captured=wall)   # stamped with the capture instant
+            self.frames += 1
+
+    def close(self) -> None:
+        try:
+            self.jobs.put(None, timeout=1.0)
+        except queue.Full:
+            pass
+        self._thread.join(timeout=2)
+        self.server.close()
+
+
+# --------------------------------------------------------------------------- the server
+def sim_plant_of(plant: Plant) -> Plant:
+    """The same plant with every AGV simulated (sim://NAME) and the stations simulated."""
+    return replace(plant, agvs=[replace(a, uri=f"sim://{a.name}") for a in plant.agvs],
+                   camera="sim", stations_driver="sim")
+
+
+def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
+                duration: float | None = None, motor_speed: float = 200.0,
+                on_ready: Callable[[dict], None] = print,
+                should_stop: Callable[[], bool] = lambda: False, tick: float = 0.002,
+                truth_path: str | Path | None = None, truth_period_s: float = 0.1) -> dict[str, Any]:
+    """Serve every resource of a hardware plant file in real time (module docstring).
+
+    Calls on_ready({resource: where}) once everything listens; serves until `duration`
+    seconds or should_stop(); returns per-resource statistics. With `truth_path`, writes
+    the simulator's ground truth as JSON lines {"wall": epoch s, "sim_t", "lag_s" (how far
+    the simulation is behind real time), "poses": {agv: [x, y, heading_rad]}} every
+    truth_period_s — what a motion-capture system would give a lab, and
+    what lets a loopback test measure real hand-over errors of the host's run."""
+    from ..session import make_sim
+    from ..stations import Framing, PlcSimServer, StationError
+
+    plant = load_plant(plant_path)
+    sim = make_sim([a.name for a in plant.agvs], plant=sim_plant_of(plant), seed=seed,
+                   firmware=firmware)
+    bridges: list = []
+    plc = camera = None
+    try:
+        for spec in plant.agvs:
+            bridges.append(_bridge_for(spec, sim.transport(spec.name)))
+        drv = plant.stations_driver
+        if isinstance(drv, dict) and drv.get("type") == "plc-tcp":
+            try:
+                plc = PlcSimServer(framing=Framing(drv.get("framing"), "stations_driver.framing"),
+                                   host=str(drv.get("host", "127.0.0.1")), port=int(drv.get("port", 8000)),
+                                   motor_speed=motor_speed)
+                plc.start()
+            except OSError as exc:
+                raise ServeError(f"PLC: cannot listen on {drv.get('host')}:{drv.get('port')}: "
+                                 f"{exc.strerror or exc}") from None
+            except StationError as exc:
+                raise ServeError(f"PLC: {exc}") from None
+        if plant.camera not in (None, "sim"):
+            camera = _CameraServer(plant, seed)
+        id_of = {a.name: a.robot_id for a in plant.agvs}
+        ready = {b.name: b.label for b in bridges}
+        if plc is not None:
+            ready["plc"] = f"tcp {plc.host}:{plc.port}"
+        if camera is not None:
+            ready["camera"] = camera.label
+        truth = open(truth_path, "w", encoding="utf-8") if truth_path else None
+        next_truth = 0.0
+        max_lag = 0.0
+        on_ready(ready)
+        t0 = time.monotonic()
+        while True:
+            now = time.monotonic() - t0
+            if (duration is not None and now >= duration) or should_stop():
+                break
+            for b in bridges:
+                b.pump()                 # host bytes in before the step, so they arrive in it
+            lag = now - sim.now          # how far the simulation fell behind real time
+            max_lag = max(max_lag, lag)
+            sim.advance_to(now)
+            for b in bridges:
+                b.pump()                 # and the AGVs' answers out at once
+            if camera is not None:
+                camera.capture(now, {id_of[n]: p for n, p in sim.ground_truth().items()})
+            if truth is not None and now >= next_truth:
+                next_truth = now + truth_period_s
+                poses = {n: [round(p.x, 2), round(p.y, 2), round(p.theta, 5)]
+                         for n, p in sim.ground_truth().items()}
+                truth.write(json.dumps({"wall": round(time.time(), 4), "sim_t": round(sim.now, 4),
+                                        "lag_s": round(lag, 4), "poses": poses}) + "\n")
+                truth.flush()
+            fds = [fd for b in bridges for fd in b.fds()]
+            try:
+                select.select(fds, [], [], tick)
+            except (OSError, ValueError) as exc:  # a descriptor closed under us: next round
+                if getattr(exc, "errno", None) not in (None, errno.EBADF, errno.EINTR):
+                    raise
+        served = time.monotonic() - t0
+        if truth is not None:
+            truth.close()
+        out: dict[str, Any] = {"served_s": round(served, 3), "plant": plant.name,
+                               "max_lag_s": round(max_lag, 4), "agvs": {
+            b.name: {"where": b.label, "clients": b.clients, "bytes_to_agv": b.bytes_in,
+                     "bytes_from_agv": b.bytes_out, "dropped_from_agv": b.dropped} for b in bridges}}
+        if plc is not None:
+            out["plc"] = {"connections": plc.connections, "commands": len(plc.log)}
+        if camera is not None:
+            out["camera"] = {"frames": camera.frames, "clients": camera.server.clients}
+        return out
+    finally:
+        for b in bridges:
+            b.close()
+        if plc is not None:
+            plc.stop()
+        if camera is not None:
+            camera.close()
+        sim.close()
