@@ -83,11 +83,13 @@ def link_death_meter(monkeypatch):
 
 def test_link_death_stops_the_agv_and_ends_resumable(tmp_path, link_death_meter):
     j = tmp_path / "j.jsonl"
-    res = run_recipe(SMALL, journal_path=j, time_limit_s=2, faults="kill-link=agv1@40")
+    # at t=27 s agv1 drives its first long leg at full speed (~185 mm/s)
+    res = run_recipe(SMALL, journal_path=j, time_limit_s=2, faults="kill-link=agv1@27")
     assert res.status == "stopped" and "link lost to agv1" in res.message and "--resume" in res.message
+    f = link_death_meter.figures()["agv1"]
+    assert f["speed_at_kill_mm_s"] > 150, f"agv1 was not driving fast when its link died: {f}"
     # Issue 6: the AGV stops within 0.6 s of its link dying. "Stopped" = both true wheel
     # speeds <= 10 mm/s (execute/result.py STOPPED_BELOW_MM_S), which leaves < 1 mm to go.
-    f = link_death_meter.figures()["agv1"]
     assert f["stopped_s"] is not None and f["stopped_s"] <= 0.6, f
     assert f["travelled_after_stopped_mm"] < 1.0, f
     # the firmware watchdog (250 ms) commanded the Create to 0 first; exact 0 comes ~0.2 s

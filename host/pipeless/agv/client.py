@@ -44,10 +44,11 @@ NEW, HANDSHAKE, SYNCING, READY, DEAD = "new", "handshake", "syncing", "ready", "
 # protocol/messages.yaml) stops the wheels after 250 ms without a valid frame, so a false
 # trip needs about 5 frames in a row lost: on the faulted radio of issue 6 (5 % loss,
 # +50 ms jitter) that is ~3e-6 trips per second of motion (computed in the issue-6 report:
-# gap (k+1)*40 ms + jitter difference >= 250 ms). 25 frames/s of 7 bytes = 175 B/s per
-# moving AGV toward it, 4 AGVs 12 % of a 57600 baud line; their ACKs (9 B) add 225 B/s
-# per AGV on the way back. The watchdog then stops a robot whose link died <= 250 ms after
-# the last frame it got, and the servo brakes 200 mm/s to "stopped" (result.py) in 0.32 s.
+# gap (k+1)*40 ms + jitter difference >= 250 ms). 25 frames/s of 7 (PING) to 11 (DRIVE)
+# bytes = 175..275 B/s per moving AGV toward it, 4 AGVs 12..19 % of a 57600 baud line;
+# their ACKs (9 B) add 225 B/s per AGV on the way back (protocol/SPEC.md, section 3).
+# The watchdog then stops a robot whose link died <= 250 ms after the last frame it got,
+# and the servo brakes 200 mm/s to "stopped" (execute/result.py) in 0.32 s: < 0.6 s.
 KEEPALIVE_MOVING_S = 0.04
 KEEPALIVE_IDLE_S = 0.5
 # Periods are compared with this slack so that a period that is a whole number of ticks

@@ -7,9 +7,19 @@
    frame). The reference clock runs at a rate r ∈ [0, 1] of plan time: it slows when the
    robot lags, and it decelerates smoothly to a stop in front of a *hold point* (an arc
    length the executor does not yet allow the AGV to pass, from the dependency graph).
-2. FINAL — a polar-coordinate pose controller (ρ, α, β; Astolfi / Siegwart) brings the
-   AGV toward the goal pose at low speed, reversing if the goal is behind it; within
-   `fine_radius_mm` it turns to face the goal point and then drives straight onto it.
+   Planned waits are skipped (the reference jumps to where it moves again) once the robot
+   has caught up with it: only the holds enforce waiting (see `step`).
+2. LANE — for a move that ends at a dock lane's mouth (`lane` given): the AGV aligns its
+   heading at the mouth (turning there cannot reach a tape), drives the straight onto the
+   approach pose steering its lateral error out while driving (pure pursuit on the lane
+   line), backs an overshoot out straight, and backs up to drive in again when a lateral
+   error is left or a turn in place would sweep a cliff sensor over a tape (in Safe mode
+   that drops the Create to Passive); after a MODE_CHANGE it backs straight off the tape.
+   Then ALIGN (only where `Lane.turn_safe`) and SETTLE as below.
+2'. FINAL (no lane: park places) — a polar-coordinate pose controller (ρ, α, β;
+   Astolfi / Siegwart) brings the AGV toward the goal pose at low speed, reversing if
+   the goal is behind it; within `fine_radius_mm` it turns to face the goal point and
+   then drives straight onto it.
 3. ALIGN — in-place rotation to the goal heading once the position is within tolerance.
 4. SETTLE — wheels stopped while the estimator collects fresh camera fixes; then the pose
    is checked against the tolerance (10 mm / 1° by default) and FINAL is retried (bounded)
@@ -68,6 +78,7 @@ class FollowerConfig:
     lane_mouth_heading_stop_rad: float = math.radians(1.0)
     lane_max_turn_rad_s: float = 0.5
     lane_mouth_heading_rad: float = math.radians(4.0)
+    lane_max_bearing_rad: float = math.radians(8.0)
     lane_backoff_mm: float = 150.0
     tape_margin_mm: float = 4.0
 
@@ -277,11 +288,13 @@ class MoveFollower:
         of the robot along the line, behind it when reversing), small enough that both
         wheels keep v's sign (a reversing Create never trips the cliff reflex)."""
         cfg = self.cfg
-        L = cfg.lane_lookahead_mm
+        # Reversing steers from the far end of the body: a longer look-ahead keeps it calm.
+        L = cfg.lane_lookahead_mm if v >= 0 else 2.0 * cfg.lane_lookahead_mm
         aim = (g[0] + (L if v >= 0 else -L), 0.0, 0.0)
         ax, ay, _ = relative(g, aim)
         w = v * 2.0 * ay / max(ax * ax + ay * ay, 1.0)
-        cap = min(cfg.lane_max_turn_rad_s, 0.9 * abs(v) * 2.0 / self.limiter.wheelbase_mm)
+        share = 0.9 if v >= 0 else 0.5
+        cap = min(cfg.lane_max_turn_rad_s, share * abs(v) * 2.0 / self.limiter.wheelbase_mm)
         return max(-cap, min(cap, w))
 
     def _lane_step(self, now: float, pose: Pose2, dt: float, entry_ok: bool) -> tuple[float, float]:
@@ -300,7 +313,8 @@ class MoveFollower:
             if not entry_ok:
                 self._final_started = now  # waiting for the lane is not approach time
                 return self.limiter.command(0.0, 0.0, dt)
-            bearing = math.atan2(-gy, cfg.lane_lookahead_mm)
+            bearing = max(-cfg.lane_max_bearing_rad, min(cfg.lane_max_bearing_rad,
+                                                           math.atan2(-gy, cfg.lane_lookahead_mm)))
             err = wrap(bearing - gth)
             limit = cfg.lane_mouth_heading_stop_rad if self._fine_turning else cfg.lane_mouth_heading_rad
             self._fine_turning = abs(err) > limit and lane.turn_safe(g, err, cfg.tape_margin_mm)
@@ -316,8 +330,10 @@ class MoveFollower:
             else:
                 v = min(cfg.lane_speed_mm_s, math.sqrt(2 * cfg.lane_decel_mm_s2 * d), 1.5 * d + cfg.fine_min_mm_s)
                 ax, ay, _ = relative(g, (gx + cfg.lane_lookahead_mm, 0.0, 0.0))
-                off = abs(math.atan2(ay, ax))  # slow down until the heading points along the line
-                v *= max(0.15, min(1.0, 1.0 - off / 0.25))
+                # Slow while the heading does not point along the lane (or at the line):
+                # a fast approach at an angle overshoots the line towards the other tape.
+                off = max(abs(math.atan2(ay, ax)), abs(gth))
+                v *= max(0.15, min(1.0, 1.0 - off / 0.2))
                 return self.limiter.command(v, self._pursuit(g, v), dt)
         if ph == "reverse":
             d = gx

@@ -111,6 +111,26 @@ class AgvRuntime:
         self.limiter.reset()
         self.drive(now, 0, 0)
 
+    def drive_dropped(self, now: float, grace_s: float = 0.4) -> bool:
+        """The firmware stopped driving on its own (the Create left Safe mode on a cliff,
+        or the watchdog) and the EVENT saying so was lost on the radio: telemetry received
+        `grace_s` after our last non-zero DRIVE was acknowledged still shows IDLE. The
+        wanted speeds are unchanged, so without this nothing would be sent again."""
+        d = self._drive
+        if self._sent == (0, 0) or d is None or not d.finished or not d.ok:
+            return False
+        tel = self.client.telemetry
+        t_ack = getattr(d, "finished_at", None)
+        return (tel is not None and t_ack is not None and tel.state == "IDLE"
+                and tel.received_at >= t_ack + grace_s)
+
+    @property
+    def stop_delivered(self) -> bool:
+        """The wheels were last set to zero and the firmware has acknowledged it (a motion
+        command sent before that would be refused BUSY while it still drives)."""
+        d = self._drive
+        return self._sent == (0, 0) and (d is None or d.finished)
+
     @property
     def wheels_idle(self) -> bool:
         return self._want == (0, 0) and self._sent == (0, 0)

@@ -101,34 +101,6 @@ def motion_end(pieces: list[ProfilePiece]) -> float:
     return moving[-1].t1 if moving else 0.0
 
 
-def corner_points(action: Action) -> tuple[list[tuple[float, float]], list[int]]:
-    """The planned path's vertices (where its direction changes, and its end), each with the
-    index of the route waypoint it corresponds to — the seed's intermediate points (line 468)."""
-    pts = [(p[0], p[1]) for p in action.path.poses]
-    s_of = action.path.s
-    out: list[tuple[tuple[float, float], float]] = []
-    last_dir = None
-    for i, (a, b) in enumerate(zip(pts, pts[1:])):
-        dx, dy = b[0] - a[0], b[1] - a[1]
-        if math.hypot(dx, dy) < 1.0:
-            continue
-        d = math.atan2(dy, dx)
-        if last_dir is not None and abs(wrap(d - last_dir)) > math.radians(3):
-            out.append((a, s_of[i]))
-        last_dir = d
-    out.append((pts[-1], s_of[-1]))
-    pruned: list[tuple[tuple[float, float], float]] = []
-    for p, s in out:
-        if not pruned or math.hypot(p[0] - pruned[-1][0][0], p[1] - pruned[-1][0][1]) > 80.0:
-            pruned.append((p, s))
-    corners = [p for p, _ in pruned]
-    wps = []
-    for _, s in pruned:
-        k = max([i for i, ws in enumerate(action.waypoint_s) if ws <= s + 1e-6], default=0)
-        wps.append(k)
-    return corners, wps
-
-
 class ClassicMove:
     """One move leg the 2015 way: correct_start → track (feed-forward) → correct_end → done.
 
@@ -370,5 +342,5 @@ class ClassicExecutor(Executor):
         phys.drive(now, *phys.limiter.command(v, 0.0, dt))
 
 
-__all__ = ["ClassicExecutor", "ClassicMove", "ProfilePiece", "corner_points", "motion_end", "profile_pieces",
+__all__ = ["ClassicExecutor", "ClassicMove", "ProfilePiece", "motion_end", "profile_pieces",
            "FF_STEP_S"]

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 from ..control import MoveFollower, TimedPath
 from ..planning.motion import line, polyline_pieces
 from ..planning.roadmap import NoPath, Roadmap, pre_approach
-from .departure import undock_distance, with_entry
+from .departure import lane_of, undock_distance
 
 if TYPE_CHECKING:  # pragma: no cover
     from .agv_runtime import AgvRuntime
@@ -167,10 +167,12 @@ class Exchange:
             goal = self.charger if rt is self.low else self.storage
             try:
                 path = timed_path_to(self.view, self.rm, rt.pose(now), goal, self._blockers(rt, now))
-                path = with_entry(path, ex.plant.stations[goal], ex.plant.limits.accel_mm_s2)
             except NoPath as exc:
                 return self._fail(now, f"no free path for {rt.name} to {goal}: {exc}")
-            self.follower = MoveFollower(path, rt.limiter, ex.cfg.follower)
+            # The path ends at the lane mouth; the follower's lane approach drives the last
+            # straight onto the real approach pose without spinning over the tapes.
+            self.follower = MoveFollower(path, rt.limiter, ex._for_link(ex.cfg.follower, rt),
+                                         lane=lane_of(ex.plant.stations[goal]))
             self.phase = "low_move" if rt is self.low else "spare_move"
             j.write("event", now, agv=rt.name, code="EXCHANGE_MOVE", to=goal)
             return

@@ -38,6 +38,7 @@ from ..control import FollowerConfig, MoveFollower, TimedPath
 from ..control.geometry import Pose2, distance, wrap
 from ..planning.plant import Plant
 from ..stations import StationDriver, StationRun, build_steps
+from .result import LinkDeathMeter
 from ..stations.base import OpStatus
 from .actions import Action
 from .agv_runtime import AgvRuntime, ground_truth_error
@@ -84,7 +85,8 @@ class Agent:
     cmd: Any = None                   # firmware command in progress
     station_run: StationRun | None = None
     dock_attempts: int = 0
-    substate: str = ""                # dock: "" | backing | reapproach
+    substate: str = ""                # dock: "" | wait_stop | backing | reapproach
+    wait_since: float = 0.0           # dock: since when it waits for the stop to arrive
     waiting_for: str = ""             # why the next action has not started (display)
     held: bool = False                # a move is held at a dependency
     blocked_by: str | None = None     # role whose progress the current action waits for
@@ -181,6 +183,7 @@ class Executor:
         self.rest_latency: dict[str, float] = {}
         self.killed: dict[str, float] = {}        # AGV -> plant time its link was killed (faults)
         self._kill_truth: dict[str, tuple] = {}   # AGV -> (true wheel speed, pose) when killed
+        self.link_death = LinkDeathMeter()        # "stopped" (issue 6) and its figures, truth
         for agent in self.agents.values():
             agent.vessel = next((p for p, v in self.vessels.items() if v.get("at") == f"agv:{agent.phys.name}"), None)
         self.storage_slots = self._storage_slots()
@@ -240,8 +243,9 @@ class Executor:
         follower in a lane backs straight off the tape instead of pushing on (see
         MoveFollower.on_mode_change)."""
         for agent in self.agents.values():
-            if agent.phys is phys and agent.follower is not None:
-                agent.follower.on_mode_change(now)
+            react = getattr(agent.follower, "on_mode_change", None)
+            if agent.phys is phys and react is not None:
+                react(now)
                 phys.halt(now)
 
     def on_camera(self, agv: str, t_capture: float, pose: Pose2) -> None:
@@ -435,7 +439,7 @@ class Executor:
         elif a.kind == "dock":
             agent.dock_attempts = 1
             self._handover(agent, a, now)
-            self._send_dock(agent, a, now)
+            self._dock_when_stopped(agent, a, now)
         elif a.kind == "undock":
             st = self.plant.stations[a.station]
             # Back out to the lane mouth, where the plan's next move starts (departure.py).
@@ -480,7 +484,19 @@ class Executor:
         k = min(1.0, 0.12 / rtt)
         return _r(cfg, k_theta=cfg.k_theta * k, k_x=cfg.k_x * k, align_gain=cfg.align_gain * k,
                   final_speed_mm_s=max(25.0, cfg.final_speed_mm_s * k), final_turn_rad_s=cfg.final_turn_rad_s * k,
-                  settle_s=cfg.settle_s + 2 * rtt, final_timeout_s=cfg.final_timeout_s * 2)
+                  settle_s=cfg.settle_s + 2 * rtt, final_timeout_s=cfg.final_timeout_s * 2,
+                  lane_speed_mm_s=max(60.0, cfg.lane_speed_mm_s * k), lane_slow_mm_s=max(30.0, cfg.lane_slow_mm_s * k),
+                  lane_max_turn_rad_s=cfg.lane_max_turn_rad_s * k)
+
+    def _dock_when_stopped(self, agent: Agent, a: Action, now: float) -> None:
+        """DOCK once the firmware has the wheels-zero DRIVE: sent earlier (a slow radio),
+        it would be refused BUSY while the firmware still drives."""
+        if agent.phys.stop_delivered:
+            self._send_dock(agent, a, now)
+        else:
+            agent.cmd = None
+            agent.substate = "wait_stop"
+            agent.wait_since = now
 
     def _send_dock(self, agent: Agent, a: Action, now: float) -> None:
         st = self.plant.stations[a.station]
@@ -558,6 +574,11 @@ class Executor:
         if pose is None or phys.est.stale(now):
             phys.halt(now)  # no trustworthy pose: stand still rather than drive blind
             agent.waiting_for = "pose estimate"
+            return
+        if phys.drive_dropped(now):
+            self.journal.write("event", now, agv=phys.name, code="DRIVE_DROPPED", fw_state=phys.fw_state,
+                               why="the firmware stopped the wheels without an event (lost on the radio?)")
+            self._on_mode_change(phys, now)
             return
         if a.exclusive:
             if not getattr(a, "_alone", False):
@@ -646,6 +667,10 @@ class Executor:
     def _run_dock(self, agent: Agent, a: Action, now: float) -> None:
         phys = agent.phys
         st = self.plant.stations[a.station]
+        if agent.substate == "wait_stop":
+            if phys.stop_delivered or now - agent.wait_since > 2.0:
+                self._send_dock(agent, a, now)
+            return
         if agent.substate == "":
             cmd = agent.cmd
             if cmd is None or not cmd.finished:
@@ -695,7 +720,7 @@ class Executor:
                 agent.follower = None
                 agent.dock_attempts += 1
                 self._handover(agent, a, now)
-                self._send_dock(agent, a, now)
+                self._dock_when_stopped(agent, a, now)
 
     def _task_fields(self, agent: Agent, a: Action) -> dict:
         return {"task": a.task_id, "piece": a.piece, "layer": a.layer, "op": a.op,
@@ -980,6 +1005,10 @@ class Executor:
             if self.truth is None:
                 continue
             rt = self.agvs[n]
+            self.link_death.killed(n, t_kill)
+            if not self.link_death.at_rest(n):
+                tc, tw = getattr(rt, "truth_cmd", None), getattr(rt, "truth_wheels", None)
+                self.link_death.observe(n, now, tc() if tc else None, tw() if tw else None, poses.get(n))
             cmd = getattr(rt, "truth_cmd", None)
             if n not in self.stop_latency and cmd is not None:
                 cl, cr = cmd()
@@ -998,6 +1027,7 @@ class Executor:
                     self.journal.write("event", now, agv=n, code="LINK_DEATH_STOP", speed_at_kill_mm_s=round(v0, 1),
                                        stop_cmd_s=round(self.stop_latency.get(n, math.nan), 3),
                                        rest_s=round(now - t_kill, 3),
+                                       stopped_s=self.link_death.figures()[n]["stopped_s"],
                                        travelled_mm=round(math.hypot(pose[0] - p0[0], pose[1] - p0[1]), 1)
                                        if pose is not None and p0 is not None else None)
         if now >= self._next_pose:

@@ -6,7 +6,8 @@ Keys:
   jitter=D            radio jitter (uniform ± jitter, as the radio model defines it)
   camera-drop=P       probability that a camera frame is lost, 0..1
   kill-link=AGV@T     the link of AGV dies at plant time T (s): the firmware watchdog must
-                      stop it and the others must wait; the run then ends, resumable
+                      stop it (within 0.6 s: "stopped" as execute/result.py defines it)
+                      and the others must wait; the run then ends, resumable
   station-fail=DEV    the PLC device DEV (number) fails when commanded (sim stations)
   station-stuck=DEV   the PLC device never reports completion (host timeout)
 

@@ -71,10 +71,15 @@ class RunResult:
             lines.append(f"  battery exchanges: " + ", ".join(
                 f"{e['low']}→{e['spare']} ({e['role']})" for e in self.exchanges))
         if self.stop_latency_s:
+            def after(k: str) -> str:
+                stopped = self.stopped_latency_s.get(k)
+                rest = self.rest_latency_s.get(k)
+                parts = ([] if stopped is None else
+                         [f"stopped (≤ {STOPPED_BELOW_MM_S:g} mm/s) after {stopped:.2f} s"])
+                parts += [] if rest is None else [f"exactly 0 after {rest:.2f} s"]
+                return f" ({', '.join(parts)})" if parts else ""
             lines.append("  link killed → firmware stopped the wheels after: " + ", ".join(
-                f"{k} {v:.2f} s (stopped after {self.stopped_latency_s.get(k, float('nan')):.2f} s, "
-                f"exactly 0 after {self.rest_latency_s.get(k, float('nan')):.2f} s)"
-                for k, v in self.stop_latency_s.items()))
+                f"{k} {v:.2f} s{after(k)}" for k, v in self.stop_latency_s.items()))
         if self.journal:
             lines.append(f"  journal {self.journal}")
         if self.report:

@@ -518,6 +518,8 @@ def _result(recipe_path, plant, strategy, seed, status, message, ex, all_layers,
         vision=vision_loop.stats() if vision_loop else {},
         stop_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.stop_latency.items()},
         rest_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.rest_latency.items()},
+        stopped_latency_s={} if getattr(ex, "link_death", None) is None else ex.link_death.stopped_latency(),
+        link_death={} if getattr(ex, "link_death", None) is None else ex.link_death.figures(),
         faults=fs.as_dict())
     if ex is not None:
         errs: dict[str, list[float]] = {}

@@ -182,7 +182,9 @@ class BenchHost:
         return new
 
     def keepalive(self) -> None:
-        if self.sim.now - self._last_tx >= 0.2:
+        # as often as the AGV client while moving (agv/client.py KEEPALIVE_MOVING_S):
+        # the firmware watchdog is 250 ms, and the radio may lose a frame or two
+        if self.sim.now - self._last_tx >= 0.04 - 1e-9:
             self.send("PING")
 
     def wait(self, cond: Callable[[], bool], timeout: float, what: str) -> None:

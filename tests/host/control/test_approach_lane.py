@@ -26,11 +26,13 @@ def in_lane(dx: float, dy: float, dth_deg: float):
     return compose(APPROACH, (dx, dy, math.radians(dth_deg)))
 
 
-def drive(follower: MoveFollower, start, t_end=60.0, seed=1, mode_change_at=None, entry_ok=lambda t: True):
+def drive(follower: MoveFollower, start, t_end=60.0, seed=1, mode_change_at=None, entry_ok=lambda t: True,
+          cmd_delay=0.0):
     rng = random.Random(seed)
     x, y, th = start
     est = PoseEstimator(initial=start)
     cmd = (0.0, 0.0)
+    sent = []   # (applies_at, wheel speeds): a slow radio delivers commands late
     t, pending, next_cam, next_ctrl = 0.0, [], 0.0, 0.0
     forward_on_tape = 0
     ox = oy = oth = 0.0
@@ -48,9 +50,12 @@ def drive(follower: MoveFollower, start, t_end=60.0, seed=1, mode_change_at=None
             follower.on_mode_change(t)
             mode_change_at = None
         if t >= next_ctrl - 1e-9:
-            cmd = follower.step(t, est.pose(t), entry_ok=entry_ok(t))
-            est.on_command(t, *cmd)
+            want = follower.step(t, est.pose(t), entry_ok=entry_ok(t))
+            est.on_command(t, *want)
+            sent.append((t + cmd_delay * (0.5 + rng.random()), want))
             next_ctrl += 0.05
+        while sent and sent[0][0] <= t:
+            cmd = sent.pop(0)[1]
         l, r = round(cmd[0]) * 1.01, round(cmd[1]) * 0.99   # uncalibrated wheels
         v, w = (l + r) / 2, (r - l) / WB
         x += v * 0.01 * math.cos(th)
@@ -81,6 +86,18 @@ def test_from_the_mouth_reaches_the_approach_pose_without_touching_a_tape(start)
     assert pos <= 10.0 and math.degrees(head) <= 1.0, (pos, math.degrees(head))
     assert on_tape == 0
     assert t < 15.0, t
+
+
+@pytest.mark.parametrize("start", [(-300, -28, 3.0), (-300, 17, -5.0)])
+def test_a_slow_radio_still_keeps_the_sensors_off_the_tapes(start):
+    """Commands arrive 50-150 ms late (the faults demo's radio); large lateral error at the mouth."""
+    p0 = in_lane(*start)
+    cfg = FollowerConfig(lane_speed_mm_s=100.0, lane_slow_mm_s=45.0, lane_max_turn_rad_s=0.3)  # as _for_link softens
+    f = lane_follower(p0, cfg)
+    pose, t, on_tape = drive(f, p0, cmd_delay=0.1, seed=4)
+    pos, head = pose_error(pose, APPROACH)
+    assert on_tape == 0
+    assert f.done and pos <= 10.0 and math.degrees(head) <= 1.0, (pos, math.degrees(head), f.lane_phase)
 
 
 def test_overshoot_is_backed_out_straight_not_turned():
@@ -138,13 +155,9 @@ def test_planned_waits_are_skipped_but_not_past_a_hold():
     assert f.idle_skipped_s > 12.0
     # A dependency hold inside the wait (plan time 8 s) is respected: tau stops there.
     f2 = MoveFollower(path, WheelLimiter(WB), cfg)
-    rng_pose = (0.0, 0.0, 0.0)
-    est = PoseEstimator(initial=rng_pose)
-    tt = 0.0
-    x = 0.0
+    tt, x = 0.0, 0.0
     while tt < 12.0:
         cmd = f2.step(tt, (x, 0.0, 0.0), hold_tau=8.0)
         x += (cmd[0] + cmd[1]) / 2 * 0.05
         tt += 0.05
-    assert f2.tau <= 8.0 + 1e-9 and x <= 600.0 + 15.0
-    del est
+    assert f2.state == "track" and f2.tau <= 8.0 + 1e-9 and x <= 600.0 + 15.0

@@ -7,10 +7,8 @@ from types import SimpleNamespace as NS
 
 import pytest
 
-from pipeless.control import TimedPath
 from pipeless.execute.actions import PlanError, build_actions
-from pipeless.execute.classic import corner_points
-from pipeless.execute.departure import undock_distance, with_entry
+from pipeless.execute.departure import undock_distance
 from pipeless.execute.faults import FaultSpecError, parse_faults
 from pipeless.execute.planning_view import MOUTH_MM, planning_plant, tape_guards
 from pipeless.planning.plant import load_plant
@@ -88,22 +86,3 @@ def test_planning_view_moves_approaches_out_of_the_lane_mouth():
             along = dx * math.cos(ap.theta) + dy * math.sin(ap.theta)
             if -400 < along < 0:
                 assert abs(across) > st.tape_offset_mm + 30
-
-
-def test_entry_segment_ends_on_the_real_approach():
-    plant = load_plant()
-    st = plant.stations["mixer"]
-    mouth = st.approach.offset(-MOUTH_MM)
-    p = TimedPath([(0, 0.0, 0.0, 0.0), (8, mouth.x, mouth.y, st.approach.theta)])
-    q = with_entry(p, st, 200.0)
-    assert q.end[0] == pytest.approx(st.approach.x) and q.end[1] == pytest.approx(st.approach.y)
-    assert q.t_end > p.t_end and q.length == pytest.approx(p.length + MOUTH_MM)
-
-
-def test_classic_corner_points():
-    samples = [(t, 10.0 * t, 0.0, 0.0) for t in range(0, 51)] + [(50 + t, 500.0, 10.0 * t, math.pi / 2) for t in range(1, 31)]
-    path = TimedPath(samples)
-    a = NS(path=path, waypoint_s=path.s)
-    corners, wps = corner_points(a)
-    assert corners[0] == pytest.approx((500.0, 0.0)) and corners[-1] == pytest.approx((500.0, 300.0))
-    assert wps == sorted(wps)
