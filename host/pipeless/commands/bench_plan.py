@@ -9,7 +9,7 @@ import time
 import click
 
 from .bench import bench
-from .common import emit_json, fail
+from .common import TIME_LIMIT_HELP, emit_json, fail
 
 
 def _range(text: str, lo: int, hi: int, what: str) -> tuple[int, int]:
@@ -108,7 +108,7 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
 @click.option("--pieces", default="1-8", show_default=True, help="Pieces per recipe, N or MIN-MAX.")
 @click.option("--layers", default="1-4", show_default=True, help="Layers per piece, N or MIN-MAX.")
 @click.option("--agvs", default="2-4", show_default=True, help="AGVs, N or MIN-MAX.")
-@click.option("--time-limit", type=float, default=5.0, show_default=True, help="Solver time limit per instance, s.")
+@click.option("--time-limit", type=float, default=5.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--seed", type=int, default=1, show_default=True)
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None, help="Plant file (default plant).")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")

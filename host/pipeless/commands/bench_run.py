@@ -22,7 +22,7 @@ from typing import Callable
 import click
 
 from .bench import bench
-from .common import emit_json, fail
+from .common import TIME_LIMIT_HELP, emit_json, fail
 
 DEFAULT_INSTANCES = ["examples/recipes/small.yaml", "examples/recipes/bench-duo.yaml",
                      "examples/recipes/bench-trio.yaml"]
@@ -101,7 +101,7 @@ def _fmt(x, spec: str) -> str:
               help="Recipe(s) to compare; repeatable (default: small, bench-duo, bench-trio).")
 @click.option("--seed", "seeds", multiple=True, type=int,
               help="Simulator seed(s); repeatable (default: 0 and 1).")
-@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Scheduler time limit, s.")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def bench_run(recipes, seeds, time_limit, as_json) -> None:
     """Event-driven vs classic (2015) execution on the same recipes, plant and seeds:

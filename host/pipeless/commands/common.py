@@ -25,3 +25,10 @@ def fail(message: str, code: int = 1) -> NoReturn:
     """Print a clear error on stderr and exit non-zero."""
     click.echo(f"error: {message}", err=True)
     sys.exit(code)
+
+
+# CP-SAT runs on its deterministic clock so that the same recipe and plant give the same
+# plan on every machine; how much wall time one of its seconds takes depends on the CPU.
+TIME_LIMIT_HELP = ("Scheduler budget in CP-SAT deterministic seconds (reproducible plans). Wall time "
+                   "depends on the CPU and adds the warm start; the solver stops at 4x + 5 s of wall "
+                   "time at the latest.")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .common import emit_json, fail
+from .common import TIME_LIMIT_HELP, emit_json, fail
 
 
 def _load(recipe: str, plant_path: str | None):
@@ -40,7 +40,7 @@ def schedule_summary(sched) -> dict:
 @click.argument("recipe", type=click.Path(dir_okay=False))
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
               help="Plant file (default: examples/plants/default.yaml).")
-@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Solver time limit, seconds.")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--agvs", default=None, help="How many AGVs (a number) or which (agv1,agv2). Default: all non-spare.")
 @click.option("--json", "as_json", is_flag=True, help="Print the schedule as JSON.")
 def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
@@ -72,7 +72,7 @@ def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
 @click.argument("recipe", type=click.Path(dir_okay=False))
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
               help="Plant file (default: examples/plants/default.yaml).")
-@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Solver time limit, seconds.")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--agvs", default=None, help="How many AGVs (a number) or which (agv1,agv2). Default: all non-spare. "
               "AGVs left out stand at their start poses, where they may block a lane.")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Write the plan (schedule + routes) as JSON here.")

@@ -10,7 +10,7 @@ import sys
 
 import click
 
-from .common import emit_json, fail
+from .common import TIME_LIMIT_HELP, emit_json, fail
 
 
 class _Progress:
@@ -69,7 +69,7 @@ class _Progress:
               help="Journal file (default: REPORT/journal.jsonl or build/runs/RECIPE-TIME.jsonl).")
 @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil", show_default=True,
               help="Firmware in the loop: the portable core (sil) or the AVR image under simavr (avr).")
-@click.option("--time-limit", type=float, default=10.0, show_default=True, help="Scheduler time limit, s.")
+@click.option("--time-limit", type=float, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress display.")
 def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_path, firmware,

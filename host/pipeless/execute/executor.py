@@ -365,11 +365,9 @@ class Executor:
             if alone is not None:
                 return f"{alone.role}'s move alone to finish"
         if not a.exclusive:
-            unmet = [d for d in self._unmet(a) if d.waypoint == 0]
-            if unmet:
-                d = unmet[0]
-                agent.blocked_by = d.agv
-                return f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg}"
+            why = self._start_gate(agent, a)
+            if why:
+                return why
         b = self._after_blocker(a) or (self._station_free_for(agent, a) if a.exclusive else None)
         if b:
             agent.blocked_by = b[0]
@@ -455,6 +453,16 @@ class Executor:
         return MoveFollower(path, phys.limiter, self._for_link(cfg, phys),
                             lane=lane_of(st) if st is not None else None)
 
+    def _start_gate(self, agent: Agent, a: Action) -> str:
+        """The first unmet dependency on starting action `a` (its waypoint 0), as the reason
+        to wait ('' if none); records which AGV it waits for."""
+        unmet = [d for d in self._unmet(a) if d.waypoint == 0]
+        if not unmet:
+            return ""
+        d = unmet[0]
+        agent.blocked_by = d.agv
+        return f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg}"
+
     def _entry_blocker(self, agent: Agent, a: Action) -> str:
         """Why the AGV may not drive from the mouth into the lane yet ('' if it may): the
         lane belongs to the next dock leg, so that leg's start conditions must hold (a
@@ -463,11 +471,9 @@ class Executor:
         if nxt is None or nxt.kind != "dock" or nxt.station != a.station:
             return ""
         if not nxt.exclusive:
-            unmet = [d for d in self._unmet(nxt) if d.waypoint == 0]
-            if unmet:
-                d = unmet[0]
-                agent.blocked_by = d.agv
-                return f"{d.agv} to pass waypoint {d.reached} of its leg {d.leg} (lane of {a.station})"
+            why = self._start_gate(agent, nxt)
+            if why:
+                return f"{why} (lane of {a.station})"
         b = self._after_blocker(nxt)
         if b:
             agent.blocked_by = b[0]

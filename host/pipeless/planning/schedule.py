@@ -224,19 +224,24 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, 
                         "give more --time-limit")
 
 
+def _list_constants(plant, tm):
+    """What both list schedulers read from the plant, in ticks: storage and mixer names,
+    hardening, station clearance, docking per station, transit windows, the storage's
+    pick-up (from outside / already docked) and drop-off, the mixer's whole operation."""
+    storage = plant.of_type("storage")[0].name
+    mixer = plant.of_type("mixing")[0].name
+    st_t = plant.stations[storage].times
+    return (storage, mixer, ticks(plant.hardening_s), ticks(param(plant, "clear_s")),
+            {x: ticks(dock_s(plant, x)) for x in plant.stations}, _windows(tm),
+            ticks(st_t["pickup"]), ticks(st_t.get("pickup_docked", st_t["pickup"])), ticks(st_t["dropoff"]),
+            ticks(sum(plant.stations[mixer].times.values())))
+
+
 def _greedy(jobs, plant, names, tm, seq, exchanges, cap) -> "_Sol | None":
     """List scheduling with blocking: each AGV does its jobs in `seq` order; a job starts
     as early as its AGV, its piece (hardened) and the storage capacity allow; at every
     visit the AGV waits docked until the next station is free."""
-    storage = plant.of_type("storage")[0].name
-    mixer = plant.of_type("mixing")[0].name
-    st_t = plant.stations[storage].times
-    H = ticks(plant.hardening_s)
-    clear = ticks(param(plant, "clear_s"))
-    d = {x: ticks(dock_s(plant, x)) for x in plant.stations}
-    W = _windows(tm)
-    pick, drop = ticks(st_t["pickup"]), ticks(st_t["dropoff"])
-    mix_op = ticks(sum(plant.stations[mixer].times.values()))
+    storage, mixer, H, clear, d, W, pick, pick_docked, drop, mix_op = _list_constants(plant, tm)
     stagger = _stagger(plant, names)
     exch_after = {e.job: e for e in exchanges}
     avail, home, first = {}, {}, {}
@@ -371,16 +376,7 @@ def _list_schedule(jobs, plant, names, tm, exchanges, cap, tail_weight: float = 
     remaining layers and hardenings form a chain that must not be left to the end);
     `by_end` ranks by the drop-off instead of the pick-up; `nudge` (job → steps) shifts
     jobs' ranks, for the improvement loop in _improve."""
-    storage = plant.of_type("storage")[0].name
-    mixer = plant.of_type("mixing")[0].name
-    st_t = plant.stations[storage].times
-    H = ticks(plant.hardening_s)
-    clear = ticks(param(plant, "clear_s"))
-    d = {x: ticks(dock_s(plant, x)) for x in plant.stations}
-    W = _windows(tm)
-    pick, drop = ticks(st_t["pickup"]), ticks(st_t["dropoff"])
-    pick_docked = ticks(st_t.get("pickup_docked", st_t["pickup"]))
-    mix_op = ticks(sum(plant.stations[mixer].times.values()))
+    storage, mixer, H, clear, d, W, pick, pick_docked, drop, mix_op = _list_constants(plant, tm)
     stagger = _stagger(plant, names)
     exch_after = {e.job: e for e in exchanges}
     owner = {e.job: e.role for e in exchanges}
