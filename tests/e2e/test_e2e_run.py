@@ -59,34 +59,12 @@ def test_kill_at_random_moment_and_resume_finishes_every_piece_once(tmp_path):
     assert all(n == 1 for n in steps.values()), steps
 
 
-@pytest.fixture
-def link_death_meter(monkeypatch):
-    """A LinkDeathMeter fed every tick with the simulator's truth for each killed AGV (the
-    executor's own figures are the commanded stop and exact rest; "stopped" is this one's)."""
-    from pipeless.execute.executor import Executor
-    from pipeless.execute.result import LinkDeathMeter
-
-    meter = LinkDeathMeter()
-    step = Executor.step
-
-    def metered_step(self, now):
-        step(self, now)
-        for n, t_kill in self.killed.items():
-            meter.killed(n, t_kill)
-            if not meter.at_rest(n):
-                rt = self.agvs[n]
-                meter.observe(n, now, rt.truth_cmd(), rt.truth_wheels(), self.truth().get(n))
-
-    monkeypatch.setattr(Executor, "step", metered_step)
-    return meter
-
-
-def test_link_death_stops_the_agv_and_ends_resumable(tmp_path, link_death_meter):
+def test_link_death_stops_the_agv_and_ends_resumable(tmp_path):
     j = tmp_path / "j.jsonl"
     # at t=27 s agv1 drives its first long leg at full speed (~185 mm/s)
     res = run_recipe(SMALL, journal_path=j, time_limit_s=2, faults="kill-link=agv1@27")
     assert res.status == "stopped" and "link lost to agv1" in res.message and "--resume" in res.message
-    f = link_death_meter.figures()["agv1"]
+    f = res.link_death["agv1"]          # ground truth, measured by the executor every tick
     assert f["speed_at_kill_mm_s"] > 150, f"agv1 was not driving fast when its link died: {f}"
     # Issue 6: the AGV stops within 0.6 s of its link dying. "Stopped" = both true wheel
     # speeds <= 10 mm/s (execute/result.py STOPPED_BELOW_MM_S), which leaves < 1 mm to go.
@@ -100,6 +78,11 @@ def test_link_death_stops_the_agv_and_ends_resumable(tmp_path, link_death_meter)
     assert res.collisions == 0
     st = load_resume_state(j)
     assert not st.completed and st.ended["status"] == "stopped"
+    # The link is back: the resumed run finishes every layer exactly once.
+    res = run_recipe(None, resume=j, time_limit_s=2)
+    assert res.completed, res.message
+    assert res.collisions == 0
+    assert layer_done_counts(j) == {("chip", 0): 1, ("chip", 1): 1}
 
 
 def test_faults_run_completes_without_collision(tmp_path):

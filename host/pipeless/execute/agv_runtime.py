@@ -141,7 +141,12 @@ class AgvRuntime:
         cut; the firmware accepts UNDOCK from IDLE then), else (stopped half-way out of the
         lane) a closed-loop MOVE back, which the firmware accepts from IDLE."""
         tel = self.client.telemetry
-        if self.fw_state == "DOCKED" or (self.fw_state == "IDLE" and tel is not None and tel.bumper):
+        state = self.fw_state
+        # The DOCKED event arrives before the next telemetry frame says so (5 Hz): an AGV the
+        # executor has just seen dock (docked_at) whose telemetry still shows the docking is
+        # docked. (Seen on a resume, where an operation already done is skipped at once.)
+        docked = state == "DOCKED" or (self.docked_at is not None and state != "IDLE")
+        if docked or (state == "IDLE" and tel is not None and tel.bumper):
             return self.command("UNDOCK", distance_mm=distance_mm)
         return self.command("MOVE", distance_mm=-abs(distance_mm), speed_mm_s=100)
 
