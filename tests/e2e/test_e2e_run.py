@@ -13,8 +13,6 @@ import random
 from collections import Counter
 from pathlib import Path
 
-import pytest
-
 from pipeless import REPO_ROOT
 from pipeless.execute.journal import load_resume_state
 from pipeless.execute.run import run_recipe
@@ -73,7 +71,6 @@ def test_link_death_stops_the_agv_and_ends_resumable(tmp_path):
     # the firmware watchdog (250 ms) commanded the Create to 0 first; exact 0 comes ~0.2 s
     # after "stopped" (the servo's exponential tail)
     assert res.stop_latency_s["agv1"] <= 0.3
-    assert f["stop_cmd_s"] == pytest.approx(res.stop_latency_s["agv1"], abs=0.011)
     assert res.rest_latency_s["agv1"] <= 0.9
     assert res.collisions == 0
     st = load_resume_state(j)

@@ -60,7 +60,7 @@ from ..control.geometry import distance, wrap
 from ..control.trajectory import TimedPath
 from .actions import Action
 from .executor import Agent, Executor
-from .planning_view import MOUTH_MM
+from ..planning.view import MOUTH_MM
 
 FF_STEP_S = 0.1          # seed line 358: profile values every 100 ms
 MOVE_EPS_MM = 0.5        # a profile step moving less than this is a stop (or a turn in place)

@@ -1,11 +1,11 @@
 """The lane mouth: planned moves end MOUTH_MM outside a station's approach pose (see
-planning_view.planning_plant); this module gives the lane the follower's final approach
+planning/view.py planning_plant); this module gives the lane the follower's final approach
 drives (mouth → real approach pose) and the undock distance back out to the mouth."""
 
 from __future__ import annotations
 
 from ..control.pose_controller import Lane
-from .planning_view import MOUTH_MM
+from ..planning.view import MOUTH_MM
 
 
 def undock_distance(station) -> float:

@@ -102,7 +102,7 @@ class Exchange:
         self.cmd = None
         self.storage = self.low.docked_at or next(s.name for s in ex.plant.of_type("storage"))
         self.spare_from = spare.docked_at
-        from .planning_view import planning_plant
+        from ..planning.view import planning_plant
         self.view = planning_plant(ex.plant)
         self.rm = Roadmap(self.view)
 

@@ -179,10 +179,7 @@ class Executor:
         self._in_contact: set[tuple[str, str]] = set()
         self.trajectories: dict[str, list[tuple[float, float, float]]] = {n: [] for n in agvs}
         self.pose_errors: list[tuple[float, str, float]] = []  # (t, agv, |est - truth| mm)
-        self.stop_latency: dict[str, float] = {}  # link death -> wheels stopped (truth), s
-        self.rest_latency: dict[str, float] = {}
         self.killed: dict[str, float] = {}        # AGV -> plant time its link was killed (faults)
-        self._kill_truth: dict[str, tuple] = {}   # AGV -> (true wheel speed, pose) when killed
         self.link_death = LinkDeathMeter()        # "stopped" (issue 6) and its figures, truth
         for agent in self.agents.values():
             agent.vessel = next((p for p, v in self.vessels.items() if v.get("at") == f"agv:{agent.phys.name}"), None)
@@ -640,7 +637,7 @@ class Executor:
         AGVs (the planner's roadmap), to the same end. False (and the run fails) if none."""
         from ..planning.roadmap import NoPath, Roadmap
         from .exchange import timed_path_to, timed_path_to_pose
-        from .planning_view import planning_plant
+        from ..planning.view import planning_plant
 
         phys = agent.phys
         view = planning_plant(self.plant)
@@ -1008,34 +1005,17 @@ class Executor:
                 else:
                     self._in_contact.discard(pair)
         for n, t_kill in self.killed.items():
-            if self.truth is None:
+            if self.truth is None or self.link_death.at_rest(n):
                 continue
             rt = self.agvs[n]
             self.link_death.killed(n, t_kill)
-            if not self.link_death.at_rest(n):
-                tc, tw = getattr(rt, "truth_cmd", None), getattr(rt, "truth_wheels", None)
-                self.link_death.observe(n, now, tc() if tc else None, tw() if tw else None, poses.get(n))
-            cmd = getattr(rt, "truth_cmd", None)
-            if n not in self.stop_latency and cmd is not None:
-                cl, cr = cmd()
-                if cl == 0.0 and cr == 0.0:
-                    # link death -> the firmware has told the Create to stop (watchdog)
-                    self.stop_latency[n] = now - t_kill
-            speeds = getattr(rt, "truth_wheels", None)
-            if n not in self.rest_latency and speeds is not None:
-                wl, wr = speeds()
-                pose = poses.get(n)
-                if n not in self._kill_truth and pose is not None:
-                    self._kill_truth[n] = (max(abs(wl), abs(wr)), pose)
-                if wl == 0.0 and wr == 0.0:
-                    self.rest_latency[n] = now - t_kill  # ... and the wheels' true speed is 0
-                    v0, p0 = self._kill_truth.get(n, (0.0, pose))
-                    self.journal.write("event", now, agv=n, code="LINK_DEATH_STOP", speed_at_kill_mm_s=round(v0, 1),
-                                       stop_cmd_s=round(self.stop_latency.get(n, math.nan), 3),
-                                       rest_s=round(now - t_kill, 3),
-                                       stopped_s=self.link_death.figures()[n]["stopped_s"],
-                                       travelled_mm=round(math.hypot(pose[0] - p0[0], pose[1] - p0[1]), 1)
-                                       if pose is not None and p0 is not None else None)
+            tc, tw = getattr(rt, "truth_cmd", None), getattr(rt, "truth_wheels", None)
+            self.link_death.observe(n, now, tc() if tc else None, tw() if tw else None, poses.get(n))
+            if self.link_death.at_rest(n):
+                f = self.link_death.figures()[n]
+                self.journal.write("event", now, agv=n, code="LINK_DEATH_STOP", speed_at_kill_mm_s=f["speed_at_kill_mm_s"],
+                                   stop_cmd_s=f["stop_cmd_s"], stopped_s=f["stopped_s"], rest_s=f["rest_s"],
+                                   travelled_mm=f["travelled_mm"])
         if now >= self._next_pose:
             self._next_pose = now + self.cfg.pose_sample_s
             for n, rt in self.agvs.items():

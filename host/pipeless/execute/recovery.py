@@ -19,7 +19,7 @@ from ..stations import StationRun, build_steps
 from ..stations.base import OpStatus
 from .departure import lane_of, undock_distance
 from .exchange import timed_path_to
-from .planning_view import MOUTH_MM, planning_plant
+from ..planning.view import MOUTH_MM, planning_plant
 
 
 def lane_depth(plant, pose) -> tuple[str | None, float]:

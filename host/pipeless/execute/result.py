@@ -176,4 +176,13 @@ class LinkDeathMeter:
         return {n: d.as_dict() for n, d in self._d.items()}
 
     def stopped_latency(self) -> dict[str, float]:
-        return {n: round(d.stopped_s, 3) for n, d in self._d.items() if d.stopped_s is not None}
+        return self._latency("stopped_s")
+
+    def stop_cmd_latency(self) -> dict[str, float]:
+        return self._latency("stop_cmd_s")
+
+    def rest_latency(self) -> dict[str, float]:
+        return self._latency("rest_s")
+
+    def _latency(self, key: str) -> dict[str, float]:
+        return {n: round(getattr(d, key), 3) for n, d in self._d.items() if getattr(d, key) is not None}

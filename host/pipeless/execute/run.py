@@ -69,7 +69,7 @@ def remaining_recipe(recipe: Recipe, done: set[tuple[str, int]]) -> tuple[Recipe
 def _plan(recipe: Recipe, plant: Plant, time_limit_s: float):
     """Schedule + routes. Exchanges are decided at run time from telemetry, so the plan is
     made as if every battery were full."""
-    from .planning_view import planning_plant as _view
+    from ..planning.view import planning_plant as _view
     planning_plant = _view(plant)
     try:
         from ..planning.plan import make_plan
@@ -516,10 +516,10 @@ def _result(recipe_path, plant, strategy, seed, status, message, ex, all_layers,
         journal=str(journal.path) if journal.path else None, resumed=state is not None,
         exchanges=[] if ex is None else list(ex.exchanges), link=link or {},
         vision=vision_loop.stats() if vision_loop else {},
-        stop_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.stop_latency.items()},
-        rest_latency_s={} if ex is None else {k: round(v, 3) for k, v in ex.rest_latency.items()},
-        stopped_latency_s={} if getattr(ex, "link_death", None) is None else ex.link_death.stopped_latency(),
-        link_death={} if getattr(ex, "link_death", None) is None else ex.link_death.figures(),
+        stop_latency_s={} if ex is None else ex.link_death.stop_cmd_latency(),
+        rest_latency_s={} if ex is None else ex.link_death.rest_latency(),
+        stopped_latency_s={} if ex is None else ex.link_death.stopped_latency(),
+        link_death={} if ex is None else ex.link_death.figures(),
         faults=fs.as_dict())
     if ex is not None:
         errs: dict[str, list[float]] = {}

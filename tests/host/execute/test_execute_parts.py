@@ -10,7 +10,7 @@ import pytest
 from pipeless.execute.actions import PlanError, build_actions
 from pipeless.execute.departure import undock_distance
 from pipeless.execute.faults import FaultSpecError, parse_faults
-from pipeless.execute.planning_view import MOUTH_MM, planning_plant, tape_guards
+from pipeless.planning.view import MOUTH_MM, planning_plant, tape_guards
 from pipeless.planning.plant import load_plant
 
 

@@ -123,7 +123,7 @@ def test_dependency_cycle_and_untimed_move_run_alone_without_deadlock(tmp_path, 
 
 def test_path_alone_reaches_the_pose_around_a_standing_agv():
     from pipeless.execute.exchange import timed_path_to_pose
-    from pipeless.execute.planning_view import planning_plant
+    from pipeless.planning.view import planning_plant
     from pipeless.planning.roadmap import Roadmap, place_pose
 
     plant = load_plant()

@@ -11,7 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from pipeless.execute.planning_view import planning_plant
+from pipeless.planning.view import planning_plant
 from pipeless.planning.plan import make_plan
 from pipeless.planning.plant import load_plant
 from pipeless.planning.recipe import load_recipe

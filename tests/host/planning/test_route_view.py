@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 
-from pipeless.execute.planning_view import planning_plant as executor_view
 from pipeless.planning.plan import make_plan
 from pipeless.planning.plant import load_plant
 from pipeless.planning.recipe import load_recipe
@@ -18,12 +17,11 @@ from pipeless.planning.view import MOUTH_MM, is_view, planning_plant, planning_v
 ROOT = Path(__file__).resolve().parents[3]
 
 
-def test_view_is_idempotent_and_shared_with_the_executor():
+def test_view_is_idempotent():
     plant = load_plant()
     v = planning_view(plant)
     assert is_view(v) and not is_view(plant)
     assert planning_view(v) is v
-    assert executor_view is planning_plant
     run_view = planning_plant(plant)
     assert planning_plant(run_view).stations == run_view.stations  # applying it again changes nothing
     for name, st in plant.stations.items():
