@@ -119,8 +119,10 @@ def build_actions(plan: Any, hardening_s: float) -> dict[str, list[Action]]:
                 a.waypoint_s = [0.0] * len(wps)
                 a.waypoint_t = [float(w[3]) - float(wps[0][3]) for w in wps]
             for d in _get(leg, "deps") or []:
-                a.deps.append(Dep(int(_get(d, "waypoint")), str(_get(d, "agv")), int(_get(d, "leg")),
-                                  int(_get(d, "reached"))))
+                # The firmware docks and undocks in one motion that cannot be held part-way,
+                # so a gate inside a dock or undock leg gates its start.
+                gate = int(_get(d, "waypoint")) if kind == "move" else 0
+                a.deps.append(Dep(gate, str(_get(d, "agv")), int(_get(d, "leg")), int(_get(d, "reached"))))
             items.append((a.planned_start, 0, a))
         for task in tasks:
             kind = _get(task, "kind")

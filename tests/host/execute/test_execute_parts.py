@@ -50,6 +50,22 @@ def test_actions_interleave_legs_and_station_tasks():
     assert acts["b"][1].after == [("a", 3)]
 
 
+def test_a_gate_inside_a_dock_or_undock_gates_its_start():
+    # The firmware docks and undocks in one motion that cannot be held part-way: a plan's
+    # dependency at a later waypoint of such a leg must hold the leg before it starts, or
+    # the AGV backs out while the AGV it waits for is still on its way past the mouth.
+    plan = simple_plan()
+    plan.routes.agvs["a"].legs[2].deps.append(NS(waypoint=1, agv="b", leg=0, reached=2))
+    plan.routes.agvs["a"].legs[1].deps.append(NS(waypoint=1, agv="b", leg=0, reached=1))
+    acts = build_actions(plan, 60.0)
+    undock, dock = acts["a"][3], acts["a"][1]
+    assert (undock.kind, dock.kind) == ("undock", "dock")
+    assert [(d.waypoint, d.agv, d.leg, d.reached) for d in undock.deps] == [(0, "b", 0, 2)]
+    assert [(d.waypoint, d.agv, d.leg, d.reached) for d in dock.deps] == [(0, "b", 0, 1)]
+    # a move keeps its gates where the plan put them: the follower holds at the waypoint
+    assert acts["b"][0].deps[0].waypoint == 1
+
+
 def test_op_without_docking_is_a_plan_error():
     plan = simple_plan()
     plan.schedule.tasks.append(task("p.L0.mix", "mix", "mixer", "a", 40, 60))
