@@ -1,6 +1,7 @@
 # Native (host) unit tests of the firmware core and codecs: GoogleTest from Debian, via ctest.
 # Each area keeps its tests in its own subfolder with its own CMakeLists.txt:
 #   protocol/  frame codec, COBS, CRC, golden vectors, staleness of the generated codec
+#   crypto/    SHA-256 and HMAC-SHA256 (FIPS 180-4, RFC 4231)
 #   core/      OI parser, odometry, moves, docking, battery, watchdog (fake clock)
 cmake_minimum_required(VERSION 3.16)
 project(pipeless_native C CXX)
@@ -22,7 +23,7 @@ add_library(pipeless_core STATIC ${FW_CORE_SOURCES})
 target_include_directories(pipeless_core PUBLIC ${FW_SRC})
 target_compile_options(pipeless_core PRIVATE -Wall -Wextra -Werror -pedantic)
 
-foreach(area protocol core)
+foreach(area protocol core crypto)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
