@@ -529,260 +529,313 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
            use_own_bound: bool = True, fix_hint: bool = False) -> _Sol:
     """The CP-SAT model (module docstring). `fix_hint` fixes every hinted variable to the
     hint (tests use it to check that a warm start is a feasible schedule of this model)."""
-    storage = plant.of_type("storage")[0].name
-    mixer = plant.of_type("mixing")[0].name
-    st_t = plant.stations[storage].times
-    mix_op = sum(plant.stations[mixer].times.values())
-    H = ticks(plant.hardening_s)
-    clear = ticks(param(plant, "clear_s"))
-    d = {s: ticks(dock_s(plant, s)) for s in plant.stations}
-    pick, pick_docked, drop = ticks(st_t["pickup"]), ticks(st_t.get("pickup_docked", st_t["pickup"])), ticks(st_t["dropoff"])
-    W = _windows(tm)
-    n = len(jobs)
-    m = cp_model.CpModel()
+    cm = _CpModel(jobs, plant, names, tm, exchanges)
+    cm.add_jobs()
+    cm.add_stations_and_pieces()
+    cm.add_agv_circuits()
+    own_bound = cm.add_bounds(use_own_bound)
+    cm.assign_jobs()
+    if fix is not None:
+        cm.fix_assignment(fix)
+    cm.add_hint(full_hint)
+    return cm.solve(time_limit_s, workers, log, seed, fix_hint, own_bound if use_own_bound else None)
 
-    # Horizon: everything one after the other.
-    per_job = 2 * (d[storage] * 2 + pick + drop) + sum(2 * d[f] + ticks(op) for j in jobs for f, op, _ in j.fills) // max(1, n) \
-        + 2 * d[mixer] + ticks(mix_op) + 4 * max(W(storage, mixer), 1) + 4 * max((W(storage, park_place(plant, plant.agv(a))) for a in names), default=0) + H
-    # Generous: every job alone, one after the other, with every hand-over margin.
-    horizon = (per_job + 6 * clear) * n + 10 * ticks(param(plant, "exchange_s")) + 1000
-    NV = lambda nm: m.NewIntVar(0, horizon, nm)  # noqa: E731
 
-    station_ivs: dict[str, list] = {s: [] for s in plant.stations}
-    V = {}  # (job, name) -> (arrive, leave)
-    stay_in = {j.idx: m.NewBoolVar(f"stay_in{j.idx}") for j in jobs}
-    stay_out = {j.idx: m.NewBoolVar(f"stay_out{j.idx}") for j in jobs}
-    order = {}
-    harden = {}
-    busy_ivs = []
-    busy = {}
-    min_busies = []
+class _CpModel:
+    """The variables and constraints of `_model`, built in named steps (always in the order
+    `_model` calls them: CP-SAT's search depends on the order of the model's variables)."""
 
-    def iv(a, e, nm):
-        sz = NV(f"sz_{nm}")
-        m.Add(sz == e - a)
-        return m.NewIntervalVar(a, sz, e, nm)
+    def __init__(self, jobs, plant, names, tm, exchanges):
+        self.jobs, self.plant, self.names, self.exchanges = jobs, plant, names, exchanges
+        self.storage = storage = plant.of_type("storage")[0].name
+        self.mixer = mixer = plant.of_type("mixing")[0].name
+        st_t = plant.stations[storage].times
+        self.mix_op = sum(plant.stations[mixer].times.values())
+        self.H = H = ticks(plant.hardening_s)
+        self.clear = clear = ticks(param(plant, "clear_s"))
+        self.d = d = {s: ticks(dock_s(plant, s)) for s in plant.stations}
+        self.pick = pick = ticks(st_t["pickup"])
+        self.pick_docked = ticks(st_t.get("pickup_docked", st_t["pickup"]))
+        self.drop = drop = ticks(st_t["dropoff"])
+        self.W = W = _windows(tm)
+        self.n = n = len(jobs)
+        self.m = m = cp_model.CpModel()
 
-    def visit(j, key, station, min_size_expr, end_extra):
-        a, l, e = NV(f"a{j}{key}"), NV(f"l{j}{key}"), NV(f"e{j}{key}")
+        # Horizon: everything one after the other.
+        per_job = 2 * (d[storage] * 2 + pick + drop) + sum(2 * d[f] + ticks(op) for j in jobs for f, op, _ in j.fills) // max(1, n) \
+            + 2 * d[mixer] + ticks(self.mix_op) + 4 * max(W(storage, mixer), 1) + 4 * max((W(storage, park_place(plant, plant.agv(a))) for a in names), default=0) + H
+        # Generous: every job alone, one after the other, with every hand-over margin.
+        self.horizon = (per_job + 6 * clear) * n + 10 * ticks(param(plant, "exchange_s")) + 1000
+
+        self.station_ivs: dict[str, list] = {s: [] for s in plant.stations}
+        self.V = {}  # (job, name) -> (arrive, leave)
+        self.stay_in = {j.idx: m.NewBoolVar(f"stay_in{j.idx}") for j in jobs}
+        self.stay_out = {j.idx: m.NewBoolVar(f"stay_out{j.idx}") for j in jobs}
+        self.order = {}
+        self.harden = {}
+        self.busy_ivs = []
+        self.busy = {}
+        self.min_busies = []
+
+    def NV(self, nm):
+        return self.m.NewIntVar(0, self.horizon, nm)
+
+    def iv(self, a, e, nm):
+        sz = self.NV(f"sz_{nm}")
+        self.m.Add(sz == e - a)
+        return self.m.NewIntervalVar(a, sz, e, nm)
+
+    def visit(self, j, key, station, min_size_expr, end_extra):
+        m = self.m
+        a, l, e = self.NV(f"a{j}{key}"), self.NV(f"l{j}{key}"), self.NV(f"e{j}{key}")
         m.Add(l - a >= min_size_expr)
         m.Add(e == l + end_extra)
-        station_ivs[station].append(iv(a, e, f"iv{j}{key}"))
-        V[(j, key)] = (a, l)
+        self.station_ivs[station].append(self.iv(a, e, f"iv{j}{key}"))
+        self.V[(j, key)] = (a, l)
         return a, l
 
-    for job in jobs:
-        j = job.idx
-        aP, lP = visit(j, "P", storage, (d[storage] + pick + d[storage]) - (d[storage] + pick - pick_docked) * stay_in[j], clear)
-        fills = []
-        for k, (f, op, _) in enumerate(job.fills):
-            fills.append((f,) + visit(j, f"F{k}", f, 2 * d[f] + ticks(op), clear))
-        aM, lM = visit(j, "M", mixer, 2 * d[mixer] + ticks(mix_op), clear)
-        aD, lD = visit(j, "D", storage, d[storage] + drop + d[storage] - d[storage] * stay_out[j], clear - clear * stay_out[j])
-        if len(fills) == 1:
-            f, aF, lF = fills[0]
-            m.Add(aF == lP + W(storage, f))
-            m.Add(aM == lF + W(f, mixer))
-        else:
-            (f1, a1, l1), (f2, a2, l2) = fills
-            o = m.NewBoolVar(f"o{j}")
-            order[j] = o
-            m.Add(a1 == lP + W(storage, f1)).OnlyEnforceIf(o)
-            m.Add(a2 == l1 + W(f1, f2)).OnlyEnforceIf(o)
-            m.Add(aM == l2 + W(f2, mixer)).OnlyEnforceIf(o)
-            m.Add(a2 == lP + W(storage, f2)).OnlyEnforceIf(o.Not())
-            m.Add(a1 == l2 + W(f2, f1)).OnlyEnforceIf(o.Not())
-            m.Add(aM == l1 + W(f1, mixer)).OnlyEnforceIf(o.Not())
-        m.Add(aD == lM + W(mixer, storage))
-        h = NV(f"h{j}")
-        m.Add(h == aD + d[storage] + drop)
-        harden[j] = h
-        # The AGV is busy with the job from pick-up arrival to drop-off departure; its
-        # shortest possible length (fastest fill order, docked pick-up, staying docked)
-        # makes the per-AGV no-overlap below give a real bound.
-        if len(job.fills) == 1:
-            f = job.fills[0][0]
-            legs = W(storage, f) + W(f, mixer)
-        else:
-            (f1, _, _), (f2, _, _) = job.fills
-            legs = min(W(storage, f1) + W(f1, f2) + W(f2, mixer), W(storage, f2) + W(f2, f1) + W(f1, mixer))
-        min_busy = (pick_docked + d[storage]) + legs + sum(2 * d[f] + ticks(op) for f, op, _ in job.fills) \
-            + 2 * d[mixer] + ticks(mix_op) + W(mixer, storage) + d[storage] + drop
-        min_busies.append(min_busy)
-        bsz = NV(f"bsz{j}")
-        m.Add(bsz == lD - aP)
-        m.Add(bsz >= min_busy)
-        busy[j] = (aP, bsz, lD)
-        busy_ivs.append(m.NewIntervalVar(aP, bsz, lD, f"busy{j}"))
+    def add_jobs(self):
+        """Each job's station visits, its transits between them and its busy interval."""
+        m, d, W, storage, mixer, clear = self.m, self.d, self.W, self.storage, self.mixer, self.clear
+        pick, pick_docked, drop = self.pick, self.pick_docked, self.drop
+        stay_in, stay_out = self.stay_in, self.stay_out
+        for job in self.jobs:
+            j = job.idx
+            aP, lP = self.visit(j, "P", storage, (d[storage] + pick + d[storage]) - (d[storage] + pick - pick_docked) * stay_in[j], clear)
+            fills = []
+            for k, (f, op, _) in enumerate(job.fills):
+                fills.append((f,) + self.visit(j, f"F{k}", f, 2 * d[f] + ticks(op), clear))
+            aM, lM = self.visit(j, "M", mixer, 2 * d[mixer] + ticks(self.mix_op), clear)
+            aD, lD = self.visit(j, "D", storage, d[storage] + drop + d[storage] - d[storage] * stay_out[j], clear - clear * stay_out[j])
+            if len(fills) == 1:
+                f, aF, lF = fills[0]
+                m.Add(aF == lP + W(storage, f))
+                m.Add(aM == lF + W(f, mixer))
+            else:
+                (f1, a1, l1), (f2, a2, l2) = fills
+                o = m.NewBoolVar(f"o{j}")
+                self.order[j] = o
+                m.Add(a1 == lP + W(storage, f1)).OnlyEnforceIf(o)
+                m.Add(a2 == l1 + W(f1, f2)).OnlyEnforceIf(o)
+                m.Add(aM == l2 + W(f2, mixer)).OnlyEnforceIf(o)
+                m.Add(a2 == lP + W(storage, f2)).OnlyEnforceIf(o.Not())
+                m.Add(a1 == l2 + W(f2, f1)).OnlyEnforceIf(o.Not())
+                m.Add(aM == l1 + W(f1, mixer)).OnlyEnforceIf(o.Not())
+            m.Add(aD == lM + W(mixer, storage))
+            h = self.NV(f"h{j}")
+            m.Add(h == aD + d[storage] + drop)
+            self.harden[j] = h
+            # The AGV is busy with the job from pick-up arrival to drop-off departure; its
+            # shortest possible length (fastest fill order, docked pick-up, staying docked)
+            # makes the per-AGV no-overlap below give a real bound.
+            if len(job.fills) == 1:
+                f = job.fills[0][0]
+                legs = W(storage, f) + W(f, mixer)
+            else:
+                (f1, _, _), (f2, _, _) = job.fills
+                legs = min(W(storage, f1) + W(f1, f2) + W(f2, mixer), W(storage, f2) + W(f2, f1) + W(f1, mixer))
+            min_busy = (pick_docked + d[storage]) + legs + sum(2 * d[f] + ticks(op) for f, op, _ in job.fills) \
+                + 2 * d[mixer] + ticks(self.mix_op) + W(mixer, storage) + d[storage] + drop
+            self.min_busies.append(min_busy)
+            bsz = self.NV(f"bsz{j}")
+            m.Add(bsz == lD - aP)
+            m.Add(bsz >= min_busy)
+            self.busy[j] = (aP, bsz, lD)
+            self.busy_ivs.append(m.NewIntervalVar(aP, bsz, lD, f"busy{j}"))
 
-    for s, ivs in station_ivs.items():
-        if len(ivs) > 1:
-            m.AddNoOverlap(ivs)
-    # Layers in order; storage capacity over pieces in progress.
-    makespan = NV("makespan")
-    pieces: dict[str, list[_Job]] = {}
-    for job in jobs:
-        pieces.setdefault(job.piece, []).append(job)
-    piece_ivs = []
-    for pj in pieces.values():
-        for a, b in zip(pj, pj[1:]):
-            m.Add(V[(b.idx, "P")][0] >= harden[a.idx] + H)
-        first, last = V[(pj[0].idx, "P")][0], harden[pj[-1].idx] + H
-        m.Add(makespan >= last)
-        pe = NV(f"pe{pj[0].idx}")
-        m.Add(pe == last)
-        piece_ivs.append(iv(first, pe, f"piece{pj[0].idx}"))
-    cap = plant.of_type("storage")[0].capacity or len(pieces)
-    if len(pieces) > cap:
-        m.AddCumulative(piece_ivs, [1] * len(piece_ivs), cap)
-    # Redundant: at most |AGVs| jobs in progress at once (strengthens the bound).
-    m.AddCumulative(busy_ivs, [1] * n, len(names))
-    # Symmetry: pieces with the same layers are interchangeable (swap their whole
-    # schedules), so start them in recipe order — unless an exchange is tied to one.
-    exch_jobs = {e.job for e in exchanges}
-    for group in _identical_pieces(pieces, exch_jobs):
-        for p, q in zip(group, group[1:]):
-            m.Add(V[(p[0].idx, "P")][0] <= V[(q[0].idx, "P")][0])
+    def add_stations_and_pieces(self):
+        """No overlap per station; layers of a piece in order; storage capacity; at most
+        |AGVs| jobs at once; identical pieces in recipe order; exchanges leave storage."""
+        m, V, harden, H = self.m, self.V, self.harden, self.H
+        for s, ivs in self.station_ivs.items():
+            if len(ivs) > 1:
+                m.AddNoOverlap(ivs)
+        # Layers in order; storage capacity over pieces in progress.
+        self.makespan = makespan = self.NV("makespan")
+        pieces: dict[str, list[_Job]] = {}
+        for job in self.jobs:
+            pieces.setdefault(job.piece, []).append(job)
+        piece_ivs = []
+        for pj in pieces.values():
+            for a, b in zip(pj, pj[1:]):
+                m.Add(V[(b.idx, "P")][0] >= harden[a.idx] + H)
+            first, last = V[(pj[0].idx, "P")][0], harden[pj[-1].idx] + H
+            m.Add(makespan >= last)
+            pe = self.NV(f"pe{pj[0].idx}")
+            m.Add(pe == last)
+            piece_ivs.append(self.iv(first, pe, f"piece{pj[0].idx}"))
+        cap = self.plant.of_type("storage")[0].capacity or len(pieces)
+        if len(pieces) > cap:
+            m.AddCumulative(piece_ivs, [1] * len(piece_ivs), cap)
+        # Redundant: at most |AGVs| jobs in progress at once (strengthens the bound).
+        m.AddCumulative(self.busy_ivs, [1] * self.n, len(self.names))
+        # Symmetry: pieces with the same layers are interchangeable (swap their whole
+        # schedules), so start them in recipe order — unless an exchange is tied to one.
+        exch_jobs = {e.job for e in self.exchanges}
+        for group in _identical_pieces(pieces, exch_jobs):
+            for p, q in zip(group, group[1:]):
+                m.Add(V[(p[0].idx, "P")][0] <= V[(q[0].idx, "P")][0])
 
-    exch_after = {e.job: e for e in exchanges}
-    exch_legs = {}
-    for e in exchanges:
-        exch_legs[e.job] = _exchange_legs(plant, e, storage, d, W)
-        m.Add(stay_out[e.job] == 0)  # the low AGV leaves storage
+        self.exch_after = {e.job: e for e in self.exchanges}
+        self.exch_legs = {}
+        for e in self.exchanges:
+            self.exch_legs[e.job] = _exchange_legs(self.plant, e, self.storage, self.d, self.W)
+            m.Add(self.stay_out[e.job] == 0)  # the low AGV leaves storage
 
-    stagger = _stagger(plant, names)
-    arcs_all = {}
-    stay_arc = {}
-    stay_lits_in = {j.idx: [] for j in jobs}
-    stay_lits_out = {j.idx: [] for j in jobs}
-    x = {}
-    for a in names:
-        init, to_st, home = _home_legs(plant, a, storage, d, W, stagger)
-        arcs = []
-        unused = m.NewBoolVar(f"unused_{a}")
-        arcs.append((0, 0, unused))
+    def add_agv_circuits(self):
+        """Per AGV a circuit over the jobs it takes: its first job after its start-up legs,
+        between two jobs either staying docked at storage or a trip home and back."""
+        m, V, jobs, exch_after = self.m, self.V, self.jobs, self.exch_after
+        self.stagger = _stagger(self.plant, self.names)
+        self.arcs_all = {}
+        self.stay_arc = {}
+        self.stay_lits_in = {j.idx: [] for j in jobs}
+        self.stay_lits_out = {j.idx: [] for j in jobs}
+        self.x = x = {}
+        for a in self.names:
+            init, to_st, home = _home_legs(self.plant, a, self.storage, self.d, self.W, self.stagger)
+            arcs = []
+            unused = m.NewBoolVar(f"unused_{a}")
+            arcs.append((0, 0, unused))
+            for job in jobs:
+                j = job.idx
+                xa = m.NewBoolVar(f"x{j}_{a}")
+                x[(j, a)] = xa
+                arcs.append((j + 1, j + 1, xa.Not()))
+                f = m.NewBoolVar(f"first{j}_{a}")
+                arcs.append((0, j + 1, f))
+                m.Add(V[(j, "P")][0] >= init + to_st).OnlyEnforceIf(f)
+                arcs.append((j + 1, 0, m.NewBoolVar(f"last{j}_{a}")))
+                if j in exch_after and exch_after[j].role != a:
+                    m.Add(xa == 0)
+            for ji in jobs:
+                for jk in jobs:
+                    i, k = ji.idx, jk.idx
+                    if i == k or (ji.piece == jk.piece and ji.layer > jk.layer):
+                        continue
+                    lit = m.NewBoolVar(f"arc{i}_{k}_{a}")
+                    arcs.append((i + 1, k + 1, lit))
+                    self.arcs_all[(a, i, k)] = lit
+                    lD, aP = V[(i, "D")][1], V[(k, "P")][0]
+                    if i in exch_after:
+                        extra, reach = self.exch_legs[i]
+                        m.Add(aP >= lD + extra).OnlyEnforceIf(lit)
+                        if reach:
+                            m.Add(aP >= reach).OnlyEnforceIf(lit)
+                        continue
+                    s = m.NewBoolVar(f"stay{i}_{k}_{a}")
+                    self.stay_arc[(a, i, k)] = s
+                    m.AddImplication(s, lit)
+                    self.stay_lits_in[k].append(s)
+                    self.stay_lits_out[i].append(s)
+                    m.Add(aP == lD).OnlyEnforceIf(s)
+                    m.Add(aP >= lD + home).OnlyEnforceIf([lit, s.Not()])
+            m.AddCircuit(arcs)
+
+    def add_bounds(self, use_own_bound: bool) -> int:
+        """A bound of our own (schedule_bound): the AGVs' busy time, their start-up through
+        the one storage dock and their last drop-offs there, and the last hardening."""
+        d, storage, W, H, clear = self.d, self.storage, self.W, self.H, self.clear
+        releases = [sum(_home_legs(self.plant, a, storage, d, W, self.stagger)[:2]) for a in self.names]
+        own_bound = agv_load_bound(releases, sum(self.min_busies), first_extra=d[storage] + self.pick - self.pick_docked,
+                                   start_block=2 * d[storage] + self.pick + clear, end_block=2 * d[storage] + self.drop + clear,
+                                   hardening=H)
+        own_bound = max(own_bound, _station_bounds(self.jobs, self.plant, self.names, d, W, releases, H, clear))
+        if use_own_bound:
+            self.m.Add(self.makespan >= own_bound)
+        return own_bound
+
+    def assign_jobs(self):
+        """Each job's busy interval is present on exactly the AGV that does it; the stay
+        literals agree with the arcs; minimise the makespan."""
+        m, x, jobs = self.m, self.x, self.jobs
+        for a in self.names:
+            m.AddNoOverlap([m.NewOptionalIntervalVar(*self.busy[j.idx], x[(j.idx, a)], f"busy{j.idx}_{a}") for j in jobs])
         for job in jobs:
             j = job.idx
-            xa = m.NewBoolVar(f"x{j}_{a}")
-            x[(j, a)] = xa
-            arcs.append((j + 1, j + 1, xa.Not()))
-            f = m.NewBoolVar(f"first{j}_{a}")
-            arcs.append((0, j + 1, f))
-            m.Add(V[(j, "P")][0] >= init + to_st).OnlyEnforceIf(f)
-            arcs.append((j + 1, 0, m.NewBoolVar(f"last{j}_{a}")))
-            if j in exch_after and exch_after[j].role != a:
-                m.Add(xa == 0)
-        for ji in jobs:
-            for jk in jobs:
-                i, k = ji.idx, jk.idx
-                if i == k or (ji.piece == jk.piece and ji.layer > jk.layer):
-                    continue
-                lit = m.NewBoolVar(f"arc{i}_{k}_{a}")
-                arcs.append((i + 1, k + 1, lit))
-                arcs_all[(a, i, k)] = lit
-                lD, aP = V[(i, "D")][1], V[(k, "P")][0]
-                if i in exch_after:
-                    extra, reach = exch_legs[i]
-                    m.Add(aP >= lD + extra).OnlyEnforceIf(lit)
-                    if reach:
-                        m.Add(aP >= reach).OnlyEnforceIf(lit)
-                    continue
-                s = m.NewBoolVar(f"stay{i}_{k}_{a}")
-                stay_arc[(a, i, k)] = s
-                m.AddImplication(s, lit)
-                stay_lits_in[k].append(s)
-                stay_lits_out[i].append(s)
-                m.Add(aP == lD).OnlyEnforceIf(s)
-                m.Add(aP >= lD + home).OnlyEnforceIf([lit, s.Not()])
-        m.AddCircuit(arcs)
-    # A bound of our own (schedule_bound): the AGVs' busy time, their start-up through the
-    # one storage dock and their last drop-offs there, and the last hardening.
-    releases = [sum(_home_legs(plant, a, storage, d, W, stagger)[:2]) for a in names]
-    own_bound = agv_load_bound(releases, sum(min_busies), first_extra=d[storage] + pick - pick_docked,
-                               start_block=2 * d[storage] + pick + clear, end_block=2 * d[storage] + drop + clear,
-                               hardening=H)
-    own_bound = max(own_bound, _station_bounds(jobs, plant, names, d, W, releases, H, clear))
-    if use_own_bound:
-        m.Add(makespan >= own_bound)
-    # Alternatives: each job's busy interval is present on exactly the AGV that does it.
-    for a in names:
-        m.AddNoOverlap([m.NewOptionalIntervalVar(*busy[j.idx], x[(j.idx, a)], f"busy{j.idx}_{a}") for j in jobs])
-    for job in jobs:
-        j = job.idx
-        m.AddExactlyOne(x[(j, a)] for a in names)
-        m.Add(stay_in[j] == sum(stay_lits_in[j]))
-        m.Add(stay_out[j] == sum(stay_lits_out[j]))
-    m.Minimize(makespan)
+            m.AddExactlyOne(x[(j, a)] for a in self.names)
+            m.Add(self.stay_in[j] == sum(self.stay_lits_in[j]))
+            m.Add(self.stay_out[j] == sum(self.stay_lits_out[j]))
+        m.Minimize(self.makespan)
 
-    if fix is not None:
+    def fix_assignment(self, fix):
+        """Fix which AGV does which jobs in which order, with no stays at storage."""
+        m = self.m
         for a, js in fix.items():
-            for j in range(n):
-                m.Add(x[(j, a)] == int(j in js))
+            for j in range(self.n):
+                m.Add(self.x[(j, a)] == int(j in js))
             for i, k in zip(js, js[1:]):
-                if (a, i, k) in arcs_all:
-                    m.Add(arcs_all[(a, i, k)] == 1)
-        for lits in stay_lits_in.values():
+                if (a, i, k) in self.arcs_all:
+                    m.Add(self.arcs_all[(a, i, k)] == 1)
+        for lits in self.stay_lits_in.values():
             for lit in lits:
                 m.Add(lit == 0)
-    if full_hint is not None:  # a _Sol from list scheduling
+
+    def add_hint(self, full_hint):
+        """A complete hint from a list schedule (a _Sol), or each fill order's first choice."""
+        m = self.m
+        if full_hint is None:
+            for o in self.order.values():
+                m.AddHint(o, 1)
+            return
         hv = full_hint.values
-        for (j, key), (a_, l_) in V.items():
+        for (j, key), (a_, l_) in self.V.items():
             m.AddHint(a_, hv[(j, key)][0])
             m.AddHint(l_, hv[(j, key)][1])
-        for j in harden:
-            m.AddHint(harden[j], hv[("h", j)])
-            m.AddHint(stay_in[j], hv[("stay_in", j)])
-            m.AddHint(stay_out[j], hv[("stay_out", j)])
-        for j, o in order.items():
+        for j in self.harden:
+            m.AddHint(self.harden[j], hv[("h", j)])
+            m.AddHint(self.stay_in[j], hv[("stay_in", j)])
+            m.AddHint(self.stay_out[j], hv[("stay_out", j)])
+        for j, o in self.order.items():
             m.AddHint(o, hv[("order", j)])
-        for a in names:
+        for a in self.names:
             js = full_hint.order[a]
-            for j in range(n):
-                m.AddHint(x[(j, a)], int(j in js))
+            for j in range(self.n):
+                m.AddHint(self.x[(j, a)], int(j in js))
             for i, k in zip(js, js[1:]):
-                if (a, i, k) in arcs_all:
-                    m.AddHint(arcs_all[(a, i, k)], 1)
-                if (a, i, k) in stay_arc:
-                    m.AddHint(stay_arc[(a, i, k)], hv[("stay_in", k)])
-        m.AddHint(makespan, full_hint.makespan)
-    else:
-        for o in order.values():
-            m.AddHint(o, 1)
+                if (a, i, k) in self.arcs_all:
+                    m.AddHint(self.arcs_all[(a, i, k)], 1)
+                if (a, i, k) in self.stay_arc:
+                    m.AddHint(self.stay_arc[(a, i, k)], hv[("stay_in", k)])
+        m.AddHint(self.makespan, full_hint.makespan)
 
-    solver = cp_model.CpSolver()
-    # Deterministic search: a budget in CP-SAT's deterministic time units and interleaved
-    # workers (the same subsolver batches in the same order whatever the thread timing), so
-    # the same recipe, plant and seed give the same schedule in every process.  The
-    # wall-clock limit is only an outer safety cap that a normal solve never reaches.
-    solver.parameters.max_deterministic_time = float(time_limit_s)
-    solver.parameters.max_time_in_seconds = WALL_CAP_FACTOR * float(time_limit_s) + 5.0
-    solver.parameters.num_workers = workers
-    solver.parameters.interleave_search = True
-    solver.parameters.log_search_progress = log
-    solver.parameters.random_seed = seed
-    solver.parameters.fix_variables_to_their_hinted_value = fix_hint
-    st = solver.Solve(m)
-    bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
-    if use_own_bound:
-        # Proven whatever the solver got to (on a loaded machine its wall-clock cap can stop
-        # it before it has a bound of its own).
-        bound = max(bound, own_bound)
-    if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return _Sol(solver.StatusName(st), 0, bound, {}, {})
-    vals = {}
-    for (j, key), (a, l) in V.items():
-        vals[(j, key)] = (solver.Value(a), solver.Value(l))
-    for j in harden:
-        vals[("h", j)] = solver.Value(harden[j])
-        vals[("stay_in", j)] = solver.Value(stay_in[j])
-        vals[("stay_out", j)] = solver.Value(stay_out[j])
-        vals[("order", j)] = solver.Value(order[j]) if j in order else 1
-    agv_of = {j.idx: next(a for a in names if solver.Value(x[(j.idx, a)])) for j in jobs}
-    seqs = {a: sorted((j for j, b in agv_of.items() if b == a), key=lambda j: vals[(j, "P")][0]) for a in names}
-    sol = _Sol(solver.StatusName(st), solver.Value(makespan), bound, vals, seqs)
-    sol.raw = list(solver.ResponseProto().solution)
-    return sol
-
+    def solve(self, time_limit_s, workers, log, seed, fix_hint, own_bound) -> _Sol:
+        """Solve and read the solution back; `own_bound` (when given) raises the reported
+        bound."""
+        solver = cp_model.CpSolver()
+        # Deterministic search: a budget in CP-SAT's deterministic time units and interleaved
+        # workers (the same subsolver batches in the same order whatever the thread timing), so
+        # the same recipe, plant and seed give the same schedule in every process.  The
+        # wall-clock limit is only an outer safety cap that a normal solve never reaches.
+        solver.parameters.max_deterministic_time = float(time_limit_s)
+        solver.parameters.max_time_in_seconds = WALL_CAP_FACTOR * float(time_limit_s) + 5.0
+        solver.parameters.num_workers = workers
+        solver.parameters.interleave_search = True
+        solver.parameters.log_search_progress = log
+        solver.parameters.random_seed = seed
+        solver.parameters.fix_variables_to_their_hinted_value = fix_hint
+        st = solver.Solve(self.m)
+        bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
+        if own_bound is not None:
+            # Proven whatever the solver got to (on a loaded machine its wall-clock cap can stop
+            # it before it has a bound of its own).
+            bound = max(bound, own_bound)
+        if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            return _Sol(solver.StatusName(st), 0, bound, {}, {})
+        vals = {}
+        for (j, key), (a, l) in self.V.items():
+            vals[(j, key)] = (solver.Value(a), solver.Value(l))
+        for j in self.harden:
+            vals[("h", j)] = solver.Value(self.harden[j])
+            vals[("stay_in", j)] = solver.Value(self.stay_in[j])
+            vals[("stay_out", j)] = solver.Value(self.stay_out[j])
+            vals[("order", j)] = solver.Value(self.order[j]) if j in self.order else 1
+        names, x = self.names, self.x
+        agv_of = {j.idx: next(a for a in names if solver.Value(x[(j.idx, a)])) for j in self.jobs}
+        seqs = {a: sorted((j for j, b in agv_of.items() if b == a), key=lambda j: vals[(j, "P")][0]) for a in names}
+        sol = _Sol(solver.StatusName(st), solver.Value(self.makespan), bound, vals, seqs)
+        sol.raw = list(solver.ResponseProto().solution)
+        return sol
 
 
 def _station_bounds(jobs, plant, names, d, W, releases, H, clear) -> int:
