@@ -188,99 +188,123 @@ class MoveFollower:
         next dock's conditions hold)."""
         dt = 0.0 if self._last is None else max(0.0, now - self._last)
         self._last = now
-        cfg = self.cfg
         if self.state == "track":
-            self.s_robot = self.path.nearest_s(pose, self.s_robot)
-            ref = self.path.sample(self.tau)
-            self.s_ref = ref.s
-            target = 1.0
-            # Lag: how far the robot is behind the reference point along the reference's
-            # direction of travel (an arc-length difference would be fooled by paths that
-            # come back over themselves).
-            rel = relative(ref.pose, pose)
-            lag = -rel[0] if ref.v >= 0 else rel[0]
-            lag = max(lag, math.hypot(rel[0], rel[1]) - cfg.max_lag_mm) if ref.v != 0 else lag
-            if lag > cfg.max_lag_mm / 2:
-                target = max(0.0, 1.0 - (lag - cfg.max_lag_mm / 2) / (cfg.max_lag_mm / 2))
-            if hold_s is not None:
-                room = hold_s - ref.s
-                v_allow = math.sqrt(2 * cfg.hold_decel_mm_s2 * max(room, 0.0))
-                if abs(ref.v) > 1e-6:
-                    target = min(target, v_allow / abs(ref.v))
-                elif room <= 0 and self.tau < self.path.t_end:
-                    # Standing or turning in place at the hold point: a turn is allowed only
-                    # if it stays before the hold point, which it does (no translation).
-                    pass
-            self.rate = min(target, self.rate + cfg.rate_rise_per_s * dt) if target > self.rate else target
-            tau_max = self.path.t_end if hold_tau is None else max(self.tau, min(hold_tau, self.path.t_end))
-            self.tau = min(tau_max, self.tau + self.rate * dt)
-            if cfg.skip_idle:
-                # A planned wait is only needed where a dependency gates the waypoint after
-                # it, and the executor's hold (tau_max) enforces that; running ahead of the
-                # clock is the same as the others being late, which the graph keeps safe.
-                # Skip it once the robot has caught up with the waiting reference.
-                t_move = self.path.idle_end(self.tau)
-                if t_move > self.tau:
-                    here = self.path.sample(self.tau).pose
-                    if distance(pose, here) <= cfg.skip_idle_mm and abs(wrap(pose[2] - here[2])) <= 0.15:
-                        jump = min(t_move, tau_max)
-                        self.idle_skipped_s += max(0.0, jump - self.tau)
-                        self.tau = max(self.tau, jump)
-            ref = self.path.sample(self.tau)
-            self.s_ref = ref.s
-            v, w = tracking_command(pose, ref.pose, ref.v * self.rate, ref.w * self.rate, cfg)
-            held = ((hold_s is not None and hold_s < self.path.length - 1e-6)
-                    or (hold_tau is not None and hold_tau < self.path.t_end - 1e-6))
-            if self.tau >= self.path.t_end and not held:
-                self.state = "lane" if self.lane is not None else "final"
-                self._final_started = now
-            return self.limiter.command(v, w, dt)
+            return self._track_step(now, pose, dt, hold_s, hold_tau)
         if self.state == "lane":
             if self._final_started is None:
                 self._final_started = now
-            if now - self._final_started > cfg.final_timeout_s:
+            if now - self._final_started > self.cfg.final_timeout_s:
                 return self._finish(now, pose)
             return self._lane_step(now, pose, dt, entry_ok)
         if self.state == "final":
-            if self._final_started is None:
-                self._final_started = now
-            rho = distance(pose, self.goal)
-            if rho <= cfg.pos_tol_mm * cfg.aim_fraction:
-                self.state = "align"
-            elif now - self._final_started > cfg.final_timeout_s:
-                return self._finish(now, pose)
-            elif rho > cfg.fine_radius_mm:
-                v, w = polar_command(pose, self.goal, cfg)
-                return self.limiter.command(v, w, dt)
-            else:
-                return self.limiter.command(*self._fine(pose, rho), dt)
-        if self.state == "align":
-            rho = distance(pose, self.goal)
-            err = wrap(self.goal[2] - pose[2])
-            if rho > cfg.pos_tol_mm * 0.9:
-                self.state = "final"
-                return self.limiter.command(0.0, 0.0, dt)
-            if abs(err) <= cfg.heading_tol_rad * cfg.aim_fraction:
-                self.state = "settle"
-                self._settle_until = now + cfg.settle_s
-                return self.limiter.command(0.0, 0.0, dt)
-            return self.limiter.command(0.0, self._turn_rate(err), dt)
+            cmd = self._final_step(now, pose, dt)
+            if cmd is not None:
+                return cmd
+        if self.state == "align":  # also right after the final approach got there
+            return self._align_step(now, pose, dt)
         if self.state == "settle":
-            if now >= self._settle_until and abs(self.limiter.left) < 1e-6 and abs(self.limiter.right) < 1e-6:
-                pos_err = distance(pose, self.goal)
-                head_err = abs(wrap(pose[2] - self.goal[2]))
-                # Verify with a margin: the estimate itself is off by a few mm and tenths of a degree.
-                if pos_err <= cfg.pos_tol_mm * cfg.verify_fraction and head_err <= cfg.heading_tol_rad * cfg.verify_fraction:
-                    self.within_tolerance = True
-                    return self._finish(now, pose)
-                self.attempts += 1
-                if self.attempts >= cfg.final_attempts:
-                    return self._finish(now, pose)
-                if self.lane is not None:
-                    self.state, self.lane_phase = "lane", "trim"
-                else:
-                    self.state = "final"
+            return self._settle_step(now, pose, dt)
+        return self.limiter.command(0.0, 0.0, dt)
+
+    def _track_step(self, now: float, pose: Pose, dt: float, hold_s: float | None,
+                    hold_tau: float | None) -> tuple[float, float]:
+        """Follow the timed reference, slowed by lag and by a hold; at its end go on to the
+        lane approach or the final approach."""
+        cfg = self.cfg
+        self.s_robot = self.path.nearest_s(pose, self.s_robot)
+        ref = self.path.sample(self.tau)
+        self.s_ref = ref.s
+        target = 1.0
+        # Lag: how far the robot is behind the reference point along the reference's
+        # direction of travel (an arc-length difference would be fooled by paths that
+        # come back over themselves).
+        rel = relative(ref.pose, pose)
+        lag = -rel[0] if ref.v >= 0 else rel[0]
+        lag = max(lag, math.hypot(rel[0], rel[1]) - cfg.max_lag_mm) if ref.v != 0 else lag
+        if lag > cfg.max_lag_mm / 2:
+            target = max(0.0, 1.0 - (lag - cfg.max_lag_mm / 2) / (cfg.max_lag_mm / 2))
+        if hold_s is not None:
+            room = hold_s - ref.s
+            v_allow = math.sqrt(2 * cfg.hold_decel_mm_s2 * max(room, 0.0))
+            if abs(ref.v) > 1e-6:
+                target = min(target, v_allow / abs(ref.v))
+            elif room <= 0 and self.tau < self.path.t_end:
+                # Standing or turning in place at the hold point: a turn is allowed only
+                # if it stays before the hold point, which it does (no translation).
+                pass
+        self.rate = min(target, self.rate + cfg.rate_rise_per_s * dt) if target > self.rate else target
+        tau_max = self.path.t_end if hold_tau is None else max(self.tau, min(hold_tau, self.path.t_end))
+        self.tau = min(tau_max, self.tau + self.rate * dt)
+        if cfg.skip_idle:
+            # A planned wait is only needed where a dependency gates the waypoint after
+            # it, and the executor's hold (tau_max) enforces that; running ahead of the
+            # clock is the same as the others being late, which the graph keeps safe.
+            # Skip it once the robot has caught up with the waiting reference.
+            t_move = self.path.idle_end(self.tau)
+            if t_move > self.tau:
+                here = self.path.sample(self.tau).pose
+                if distance(pose, here) <= cfg.skip_idle_mm and abs(wrap(pose[2] - here[2])) <= 0.15:
+                    jump = min(t_move, tau_max)
+                    self.idle_skipped_s += max(0.0, jump - self.tau)
+                    self.tau = max(self.tau, jump)
+        ref = self.path.sample(self.tau)
+        self.s_ref = ref.s
+        v, w = tracking_command(pose, ref.pose, ref.v * self.rate, ref.w * self.rate, cfg)
+        held = ((hold_s is not None and hold_s < self.path.length - 1e-6)
+                or (hold_tau is not None and hold_tau < self.path.t_end - 1e-6))
+        if self.tau >= self.path.t_end and not held:
+            self.state = "lane" if self.lane is not None else "final"
+            self._final_started = now
+        return self.limiter.command(v, w, dt)
+
+    def _final_step(self, now: float, pose: Pose, dt: float) -> tuple[float, float] | None:
+        """Drive onto the goal position: polar control far out, fine control near it; None
+        once there (the state is "align" then, and aligning starts in this same period)."""
+        cfg = self.cfg
+        if self._final_started is None:
+            self._final_started = now
+        rho = distance(pose, self.goal)
+        if rho <= cfg.pos_tol_mm * cfg.aim_fraction:
+            self.state = "align"
+            return None
+        if now - self._final_started > cfg.final_timeout_s:
+            return self._finish(now, pose)
+        if rho > cfg.fine_radius_mm:
+            v, w = polar_command(pose, self.goal, cfg)
+            return self.limiter.command(v, w, dt)
+        return self.limiter.command(*self._fine(pose, rho), dt)
+
+    def _align_step(self, now: float, pose: Pose, dt: float) -> tuple[float, float]:
+        """Turn in place onto the goal heading (back to the final approach if pushed off)."""
+        cfg = self.cfg
+        rho = distance(pose, self.goal)
+        err = wrap(self.goal[2] - pose[2])
+        if rho > cfg.pos_tol_mm * 0.9:
+            self.state = "final"
             return self.limiter.command(0.0, 0.0, dt)
+        if abs(err) <= cfg.heading_tol_rad * cfg.aim_fraction:
+            self.state = "settle"
+            self._settle_until = now + cfg.settle_s
+            return self.limiter.command(0.0, 0.0, dt)
+        return self.limiter.command(0.0, self._turn_rate(err), dt)
+
+    def _settle_step(self, now: float, pose: Pose, dt: float) -> tuple[float, float]:
+        """Stand still, then verify the pose with a margin; retry or finish."""
+        cfg = self.cfg
+        if now >= self._settle_until and abs(self.limiter.left) < 1e-6 and abs(self.limiter.right) < 1e-6:
+            pos_err = distance(pose, self.goal)
+            head_err = abs(wrap(pose[2] - self.goal[2]))
+            # Verify with a margin: the estimate itself is off by a few mm and tenths of a degree.
+            if pos_err <= cfg.pos_tol_mm * cfg.verify_fraction and head_err <= cfg.heading_tol_rad * cfg.verify_fraction:
+                self.within_tolerance = True
+                return self._finish(now, pose)
+            self.attempts += 1
+            if self.attempts >= cfg.final_attempts:
+                return self._finish(now, pose)
+            if self.lane is not None:
+                self.state, self.lane_phase = "lane", "trim"
+            else:
+                self.state = "final"
         return self.limiter.command(0.0, 0.0, dt)
 
     # ------------------------------------------------------------------ lane approach
