@@ -325,18 +325,7 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
     try:
         for spec in plant.agvs:
             bridges.append(_bridge_for(spec, sim.transport(spec.name)))
-        drv = plant.stations_driver
-        if isinstance(drv, dict) and drv.get("type") == "plc-tcp":
-            try:
-                plc = PlcSimServer(framing=Framing(drv.get("framing"), "stations_driver.framing"),
-                                   host=str(drv.get("host", "127.0.0.1")), port=int(drv.get("port", 8000)),
-                                   motor_speed=motor_speed)
-                plc.start()
-            except OSError as exc:
-                raise ServeError(f"PLC: cannot listen on {drv.get('host')}:{drv.get('port')}: "
-                                 f"{exc.strerror or exc}") from None
-            except StationError as exc:
-                raise ServeError(f"PLC: {exc}") from None
+        plc = _start_plc(plant.stations_driver, motor_speed)
         if plant.camera not in (None, "sim"):
             camera = _CameraServer(plant, seed)
         id_of = {a.name: a.robot_id for a in plant.agvs}
@@ -365,11 +354,7 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
                 camera.capture(now, {id_of[n]: p for n, p in sim.ground_truth().items()})
             if truth is not None and now >= next_truth:
                 next_truth = now + truth_period_s
-                poses = {n: [round(p.x, 2), round(p.y, 2), round(p.theta, 5)]
-                         for n, p in sim.ground_truth().items()}
-                truth.write(json.dumps({"wall": round(time.time(), 4), "sim_t": round(sim.now, 4),
-                                        "lag_s": round(lag, 4), "poses": poses}) + "\n")
-                truth.flush()
+                _write_truth(truth, sim, lag)
             fds = [fd for b in bridges for fd in b.fds()]
             try:
                 select.select(fds, [], [], tick)
@@ -379,15 +364,7 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
         served = time.monotonic() - t0
         if truth is not None:
             truth.close()
-        out: dict[str, Any] = {"served_s": round(served, 3), "plant": plant.name,
-                               "max_lag_s": round(max_lag, 4), "agvs": {
-            b.name: {"where": b.label, "clients": b.clients, "bytes_to_agv": b.bytes_in,
-                     "bytes_from_agv": b.bytes_out, "dropped_from_agv": b.dropped} for b in bridges}}
-        if plc is not None:
-            out["plc"] = {"connections": plc.connections, "commands": len(plc.log)}
-        if camera is not None:
-            out["camera"] = {"frames": camera.frames, "clients": camera.server.clients}
-        return out
+        return _served_figures(plant, served, max_lag, bridges, plc, camera)
     finally:
         for b in bridges:
             b.close()
@@ -396,3 +373,42 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
         if camera is not None:
             camera.close()
         sim.close()
+
+
+def _start_plc(drv, motor_speed: float) -> "PlcSimServer | None":
+    """The simulated PLC listening where a plc-tcp stations driver expects it (None for
+    any other driver)."""
+    if not (isinstance(drv, dict) and drv.get("type") == "plc-tcp"):
+        return None
+    try:
+        plc = PlcSimServer(framing=Framing(drv.get("framing"), "stations_driver.framing"),
+                           host=str(drv.get("host", "127.0.0.1")), port=int(drv.get("port", 8000)),
+                           motor_speed=motor_speed)
+        plc.start()
+    except OSError as exc:
+        raise ServeError(f"PLC: cannot listen on {drv.get('host')}:{drv.get('port')}: "
+                         f"{exc.strerror or exc}") from None
+    except StationError as exc:
+        raise ServeError(f"PLC: {exc}") from None
+    return plc
+
+
+def _write_truth(out, sim, lag: float) -> None:
+    """One ground-truth line (serve_plant's docstring has the format)."""
+    poses = {n: [round(p.x, 2), round(p.y, 2), round(p.theta, 5)] for n, p in sim.ground_truth().items()}
+    out.write(json.dumps({"wall": round(time.time(), 4), "sim_t": round(sim.now, 4),
+                          "lag_s": round(lag, 4), "poses": poses}) + "\n")
+    out.flush()
+
+
+def _served_figures(plant: Plant, served: float, max_lag: float, bridges, plc, camera) -> dict[str, Any]:
+    """Per-resource statistics of a serve."""
+    out: dict[str, Any] = {"served_s": round(served, 3), "plant": plant.name,
+                           "max_lag_s": round(max_lag, 4), "agvs": {
+        b.name: {"where": b.label, "clients": b.clients, "bytes_to_agv": b.bytes_in,
+                 "bytes_from_agv": b.bytes_out, "dropped_from_agv": b.dropped} for b in bridges}}
+    if plc is not None:
+        out["plc"] = {"connections": plc.connections, "commands": len(plc.log)}
+    if camera is not None:
+        out["camera"] = {"frames": camera.frames, "clients": camera.server.clients}
+    return out
