@@ -123,14 +123,8 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     operator's pause/resume/stop; `observers` see every tick."""
     control = control or RunControl()
     wall0 = time.perf_counter()
-    state: ResumeState | None = None
-    if resume is not None:
-        try:
-            state = load_resume_state(resume)
-        except JournalError as exc:
-            raise RunError(str(exc)) from None
-        if state.completed:
-            raise RunError(f"{resume}: that run already completed; nothing to resume")
+    state = _load_resume(resume)
+    if state is not None:
         cfg = state.run
         recipe_path = recipe_path or cfg.recipe
         plant_path = plant_path if plant_path is not None else cfg.plant
@@ -138,18 +132,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         use_agvs = use_agvs if use_agvs is not None else cfg.agvs
         if faults is None:
             faults = resume_faults(cfg.faults_spec)  # radio/camera only (faults.py)
-    if recipe_path is None:
-        raise RunError("no recipe given")
-    try:
-        plant = load_plant(plant_path)
-        recipe = load_recipe(recipe_path, plant)
-    except (PlantError, RecipeError) as exc:
-        raise RunError(f"{resume}: the run it records cannot be loaded again: {exc}" if state else str(exc)) from None
-    if state is not None:
-        try:
-            check_binding(state, recipe.source, plant.source, resume)
-        except JournalError as exc:
-            raise RunError(str(exc)) from None
+    plant, recipe = _load_inputs(recipe_path, plant_path, resume, state)
     fs = faults if isinstance(faults, FaultSpec) else parse_faults(faults)
     if strategy not in ("event", "classic"):
         raise RunError(f"--strategy {strategy!r}: use event or classic")
@@ -184,16 +167,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     session, agvs, driver, vision_loop = rig.session, rig.agvs, rig.driver, rig.vision_loop
 
     ex_box: list = []
-
-    def feed_camera(now: float) -> None:
-        if vision_loop is not None:
-            for fix in vision_loop.step(now):
-                if ex_box:
-                    ex_box[0].on_camera(fix.agv, fix.t_capture, fix.pose)
-                else:
-                    rt_ = agvs.get(fix.agv)
-                    if rt_ is not None:
-                        rt_.est.on_camera(fix.t_capture, fix.pose)
+    feed_camera = _camera_feed(vision_loop, agvs, ex_box)
 
     # Resume: vessels that were on AGVs go back into storage first (recovery.py).
     skip_steps: dict = {}
@@ -219,68 +193,18 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
             return _result(recipe_path, plant, strategy, seed, "completed", "all pieces finished",
                            None, all_layers, done_layers, wall0, 0.0, journal, fs, state)
 
-    try:
-        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=state is not None)
-    except Exception as exc:  # planning errors of any kind end setup with a message
-        _abandon(journal, state is None, session.now, f"planning failed: {exc}")
-        session.close()
-        raise RunError(f"planning failed: {exc}", exit_code=1) from None
-    _restore_sigint()
-    _renumber_layers(plan, offsets)
+    plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
+                                  journal, session, state is not None)
     sched = plan.schedule
-    journal.write("plan", session.now, makespan=sched.makespan, agvs=list(sched.agvs),
-                  route_failures=list(getattr(plan.routes, "failures", []) or []),
-                  tasks=[{"id": t.id, "kind": t.kind, "piece": t.piece, "layer": t.layer,
-                          "station": t.station, "agv": t.agv, "start": t.start, "end": t.end}
-                         for t in sched.tasks if t.kind != "travel"])
-    try:
-        actions = build_actions(plan, plant.hardening_s)
-    except PlanError as exc:
-        _abandon(journal, state is None, session.now, f"plan not executable: {exc}")
-        session.close()
-        raise RunError(f"plan not executable: {exc}", exit_code=1) from None
-    roles = {role: (state.roles.get(role, role) if state else role) for role in actions}
-    roles = {r: p for r, p in roles.items() if p in agvs}
-    common = dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
-                  recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
-                  on_progress=None if on_progress is None else
-                  (lambda p: on_progress({**p, "planned_s": sched.makespan})), control=control)
-    if strategy == "event":
-        ex = Executor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
-    else:
-        ex = ClassicExecutor(plant, actions, agvs, roles, driver, journal, ex_cfg, **common)
-    ex.skip_steps = skip_steps
+    ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
+                        dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
+                             recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
+                             on_progress=None if on_progress is None else
+                             (lambda p: on_progress({**p, "planned_s": sched.makespan})), control=control))
     ex_box.append(ex)
-    if state:
-        # Hardening that was running when the run stopped continues on the new time line.
-        for key, t_old in state.layer_done_t.items():
-            ex.store_done_at[key] = t_old - state.t
-
-    kills = sorted(fs.kill_link, key=lambda k: k[1])
 
     held = [0.0]  # plant time under the operator's pause (not counted against the limit)
-
-    def hook(now: float) -> None:
-        while kills and now >= kills[0][1]:
-            name, _t = kills.pop(0)
-            rig.kill_link(name)
-            ex.metrics.killed[name] = now
-            journal.write("event", now, agv=name, code="FAULT_KILL_LINK")
-        feed_camera(now)
-        ex.step(now)
-        if ex.operator_hold:
-            held[0] += session.dt
-        for obs in observers:
-            obs.on_tick(now)
-        if guard is not None:
-            over = guard.end()
-            if over is not None:   # every AGV has been sent STOP already
-                journal.write("event", now, code="LOOP_OVERRUN", device=over.device,
-                              tick_ms=round(1000 * over.tick_s, 1), device_ms=round(1000 * over.device_s, 1))
-                ex.stop(now, "stopped", f"{over.describe()}; every AGV was sent STOP. Fix the device, "
-                                        f"then continue with `pipeless run --resume {journal.path}`")
-
-    session.add_hook(hook)
+    session.add_hook(_run_hook(rig, ex, journal, fs, feed_camera, observers, guard, held))
     for obs in observers:
         obs.on_start(RunView(plant=plant_run, plan=plan, executor=ex, agvs=agvs, vision=vision_loop,
                              journal_path=journal.path, control=control))
@@ -303,6 +227,132 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     for obs in observers:
         obs.on_end(res)
     return res
+
+
+def _camera_feed(vision_loop, agvs: dict, ex_box: list) -> Callable[[float], None]:
+    """Camera fixes of this tick to the executor once there is one (`ex_box`), before that
+    (the recovery of a resumed run) straight to each AGV's pose estimate."""
+
+    def feed_camera(now: float) -> None:
+        if vision_loop is not None:
+            for fix in vision_loop.step(now):
+                if ex_box:
+                    ex_box[0].on_camera(fix.agv, fix.t_capture, fix.pose)
+                else:
+                    rt_ = agvs.get(fix.agv)
+                    if rt_ is not None:
+                        rt_.est.on_camera(fix.t_capture, fix.pose)
+
+    return feed_camera
+
+
+def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit_s: float, use_agvs,
+                  offsets: dict[str, int], journal: Journal, session, resumed: bool):
+    """Plan what is left to do from where the AGVs stand, journal the plan, and turn it into
+    per-role actions; a failure ends the set-up (RunError, exit 1) with the session closed."""
+    try:
+        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed)
+    except Exception as exc:  # planning errors of any kind end setup with a message
+        _abandon(journal, not resumed, session.now, f"planning failed: {exc}")
+        session.close()
+        raise RunError(f"planning failed: {exc}", exit_code=1) from None
+    _restore_sigint()
+    _renumber_layers(plan, offsets)
+    _journal_plan(journal, plan, session.now)
+    try:
+        actions = build_actions(plan, hardening_s)
+    except PlanError as exc:
+        _abandon(journal, not resumed, session.now, f"plan not executable: {exc}")
+        session.close()
+        raise RunError(f"plan not executable: {exc}", exit_code=1) from None
+    return plan, actions
+
+
+def _load_resume(resume) -> ResumeState | None:
+    """The interrupted run's state from its journal (None for a fresh run)."""
+    if resume is None:
+        return None
+    try:
+        state = load_resume_state(resume)
+    except JournalError as exc:
+        raise RunError(str(exc)) from None
+    if state.completed:
+        raise RunError(f"{resume}: that run already completed; nothing to resume")
+    return state
+
+
+def _load_inputs(recipe_path, plant_path, resume, state: ResumeState | None) -> tuple[Plant, Recipe]:
+    """The plant and the recipe, validated; on a resume, the same files the journal is bound to."""
+    if recipe_path is None:
+        raise RunError("no recipe given")
+    try:
+        plant = load_plant(plant_path)
+        recipe = load_recipe(recipe_path, plant)
+    except (PlantError, RecipeError) as exc:
+        raise RunError(f"{resume}: the run it records cannot be loaded again: {exc}" if state else str(exc)) from None
+    if state is not None:
+        try:
+            check_binding(state, recipe.source, plant.source, resume)
+        except JournalError as exc:
+            raise RunError(str(exc)) from None
+    return plant, recipe
+
+
+def _journal_plan(journal: Journal, plan, now: float) -> None:
+    """The plan record: the schedule's tasks without its transits."""
+    sched = plan.schedule
+    journal.write("plan", now, makespan=sched.makespan, agvs=list(sched.agvs),
+                  route_failures=list(getattr(plan.routes, "failures", []) or []),
+                  tasks=[{"id": t.id, "kind": t.kind, "piece": t.piece, "layer": t.layer,
+                          "station": t.station, "agv": t.agv, "start": t.start, "end": t.end}
+                         for t in sched.tasks if t.kind != "travel"])
+
+
+def _make_executor(strategy: str, plant: Plant, actions, rig: RunResources, journal: Journal,
+                   ex_cfg: ExecConfig, state: ResumeState | None, skip_steps: dict, common: dict) -> Executor:
+    """The strategy's executor over the plan's roles (on a resume, the physical AGV each
+    role had), continuing a resumed run's steps and hardening."""
+    agvs = rig.agvs
+    roles = {role: (state.roles.get(role, role) if state else role) for role in actions}
+    roles = {r: p for r, p in roles.items() if p in agvs}
+    kind = Executor if strategy == "event" else ClassicExecutor
+    ex = kind(plant, actions, agvs, roles, rig.driver, journal, ex_cfg, **common)
+    ex.skip_steps = skip_steps
+    if state:
+        # Hardening that was running when the run stopped continues on the new time line.
+        for key, t_old in state.layer_done_t.items():
+            ex.store_done_at[key] = t_old - state.t
+    return ex
+
+
+def _run_hook(rig: RunResources, ex: Executor, journal: Journal, fs: FaultSpec, feed_camera,
+              observers: Sequence[RunObserver], guard: OverrunGuard | None, held: list[float]):
+    """What the session runs every tick after stepping the clients: injected link kills,
+    camera fixes, the executor, the observers, and the overrun guard's verdict."""
+    session = rig.session
+    kills = sorted(fs.kill_link, key=lambda k: k[1])
+
+    def hook(now: float) -> None:
+        while kills and now >= kills[0][1]:
+            name, _t = kills.pop(0)
+            rig.kill_link(name)
+            ex.metrics.killed[name] = now
+            journal.write("event", now, agv=name, code="FAULT_KILL_LINK")
+        feed_camera(now)
+        ex.step(now)
+        if ex.operator_hold:
+            held[0] += session.dt
+        for obs in observers:
+            obs.on_tick(now)
+        if guard is not None:
+            over = guard.end()
+            if over is not None:   # every AGV has been sent STOP already
+                journal.write("event", now, code="LOOP_OVERRUN", device=over.device,
+                              tick_ms=round(1000 * over.tick_s, 1), device_ms=round(1000 * over.device_s, 1))
+                ex.stop(now, "stopped", f"{over.describe()}; every AGV was sent STOP. Fix the device, "
+                                        f"then continue with `pipeless run --resume {journal.path}`")
+
+    return hook
 
 
 def _check_agv_options(plant: Plant, fs: FaultSpec, agvs) -> None:
