@@ -400,11 +400,37 @@ def _route(sched: Schedule, plant: Plant, tm: TravelModel | None) -> Routes:
     names = list(sched.agvs) + [a.name for a in plant.agvs if a.name not in sched.agvs]
     timelines = {a: _timeline(sched, plant, a) for a in names}
     K = max([s.k1 for tl in timelines.values() for s in tl] + [0]) + ticks(5.0) + 1
+    tracks, tentative, transits = _fixed_parts(timelines, plant, names, K)
+    transits.sort(key=_handover_priority(transits, plant))
+    groups = _groups(transits)
+    gidx = {id(seg): g for g, members in enumerate(groups) for (_, _, seg) in members}
+    group_ms = [0.0] * len(groups)
+    group_cpu = [0.0] * len(groups)  # thread CPU time: what the machine's load does not inflate
+    overhead_ms = (time.perf_counter() - t_setup) * 1000
+    overhead_cpu = (time.thread_time() - c_setup) * 1000
+    _render_nominals(transits, tracks, names, plant, tm, sep, gidx, group_ms, group_cpu)
+    failures = _plan_transits(transits, tracks, tentative, plant, tm, sep, gidx, group_ms, group_cpu)
+    t0, c0 = time.perf_counter(), time.thread_time()
+    routes, arrays = _assemble(timelines, tracks, plant, names, K)
+    routes.failures = failures
+    add_dependencies(routes, names, sep, Dependency, arrays)
+    routes.depgraph_ms = round((time.perf_counter() - t0) * 1000, 2)
+    routes.overhead_ms = round(overhead_ms + routes.depgraph_ms, 2)
+    routes.overhead_cpu_ms = round(overhead_cpu + (time.thread_time() - c0) * 1000, 2)
+    routes.groups = [{"t0": round(m[0][2].k0 * DT, 2), "t1": round(max(s.k1 for _, _, s in m) * DT, 2),
+                      "moves": [f"{a}:{s.task}" for _, a, s in m], "ms": round(ms, 2), "cpu_ms": round(cpu, 2)}
+                     for m, ms, cpu in zip(groups, group_ms, group_cpu)]
+    routes.router_ms = round(sum(group_ms) + routes.overhead_ms, 2)
+    return routes
+
+
+def _fixed_parts(timelines, plant: Plant, names: list[str], K: int):
+    """Every AGV's track with its fixed parts: static stays, docking, undocking. A transit
+    not planned yet is assumed to follow its nominal trajectory (leave at once, no waiting;
+    `tentative`). Returns (tracks, tentative, [(k0, agv, transit segment)])."""
     tracks = {a: _Track(K) for a in names}
     pose_now = {a: plant.start_pose(plant.agv(a)) for a in names}
     transits = []
-    # Fixed parts: static stays, docking, undocking. A transit not planned yet is assumed
-    # to follow its nominal trajectory (leave at once, no waiting; `tentative`).
     tentative = {a: np.zeros(K, bool) for a in names}
     for a in names:
         tr, pose, k = tracks[a], pose_now[a], 0
@@ -424,8 +450,13 @@ def _route(sched: Schedule, plant: Plant, tm: TravelModel | None) -> Routes:
                 transits.append((seg.k0, a, seg))
             k = seg.k1
         tr.static(k, K, pose)
-    # Priority: by start, except that a transit into a station waits for the transit out
-    # of it that hands the station over (the leaving AGV must get out of the way first).
+    return tracks, tentative, transits
+
+
+def _handover_priority(transits, plant: Plant):
+    """The planning order's sort key: by start, except that a transit into a station waits
+    for the transit out of it that hands the station over (the leaving AGV must get out of
+    the way first)."""
     leaving: dict[str, list] = {}
     for item in transits:
         if item[2].a in plant.stations:
@@ -443,16 +474,14 @@ def _route(sched: Schedule, plant: Plant, tm: TravelModel | None) -> Routes:
 
     def prio(item):
         return (key[id(item[2])], item[1])
-    transits.sort(key=prio)
-    groups = _groups(transits)
-    gidx = {id(seg): g for g, members in enumerate(groups) for (_, _, seg) in members}
-    group_ms = [0.0] * len(groups)
-    group_cpu = [0.0] * len(groups)  # thread CPU time: what the machine's load does not inflate
-    overhead_ms = (time.perf_counter() - t_setup) * 1000
-    overhead_cpu = (time.thread_time() - c_setup) * 1000
-    # Nominal trajectories go around the AGVs standing where the transit begins. A nominal
-    # only matters to transits of its own group (groups do not overlap in time), so its
-    # cost counts towards that group.
+    return prio
+
+
+def _render_nominals(transits, tracks, names, plant: Plant, tm: TravelModel, sep: float, gidx,
+                     group_ms: list[float], group_cpu: list[float]) -> None:
+    """Nominal trajectories go around the AGVs standing where the transit begins. A nominal
+    only matters to transits of its own group (groups do not overlap in time), so its
+    cost counts towards that group."""
     origin = {id(seg): {b: (float(tracks[b].x[seg.k0]), float(tracks[b].y[seg.k0])) for b in names} for k0, a, seg in transits}
     for k0, a, seg in transits:
         t0, c0 = time.perf_counter(), time.thread_time()
@@ -463,6 +492,12 @@ def _route(sched: Schedule, plant: Plant, tm: TravelModel | None) -> Routes:
         group_ms[gidx[id(seg)]] += (time.perf_counter() - t0) * 1000
         group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
         group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
+
+
+def _plan_transits(transits, tracks, tentative, plant: Plant, tm: TravelModel, sep: float, gidx,
+                   group_ms: list[float], group_cpu: list[float]) -> list[str]:
+    """Plan every transit in priority order (a priority swap, then firm/detour/free modes,
+    then a bump of an already planned one when it does not fit); the failures' messages."""
     failures = []
     done: set[int] = set()
 
@@ -500,18 +535,7 @@ def _route(sched: Schedule, plant: Plant, tm: TravelModel | None) -> Routes:
         if not ok:
             failures.append(f"{a} {seg.task}: no collision-free timing from {seg.a} to {seg.b} "
                             f"within its window {seg.k0 * DT:.1f}–{seg.k1 * DT:.1f} s")
-    t0, c0 = time.perf_counter(), time.thread_time()
-    routes, arrays = _assemble(timelines, tracks, plant, names, K)
-    routes.failures = failures
-    add_dependencies(routes, names, sep, Dependency, arrays)
-    routes.depgraph_ms = round((time.perf_counter() - t0) * 1000, 2)
-    routes.overhead_ms = round(overhead_ms + routes.depgraph_ms, 2)
-    routes.overhead_cpu_ms = round(overhead_cpu + (time.thread_time() - c0) * 1000, 2)
-    routes.groups = [{"t0": round(m[0][2].k0 * DT, 2), "t1": round(max(s.k1 for _, _, s in m) * DT, 2),
-                      "moves": [f"{a}:{s.task}" for _, a, s in m], "ms": round(ms, 2), "cpu_ms": round(cpu, 2)}
-                     for m, ms, cpu in zip(groups, group_ms, group_cpu)]
-    routes.router_ms = round(sum(group_ms) + routes.overhead_ms, 2)
-    return routes
+    return failures
 
 
 def _bump(a, seg, transits, done, tracks, tentative, plant, tm, sep) -> bool:
