@@ -491,7 +491,6 @@ def _render_nominals(transits, tracks, names, plant: Plant, tm: TravelModel, sep
         _render_nominal(me, seg, plant, tm, Pose(float(s0[0]), float(s0[1]), float(me.h[seg.k0])), blk)
         group_ms[gidx[id(seg)]] += (time.perf_counter() - t0) * 1000
         group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
-        group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
 
 
 def _plan_transits(transits, tracks, tentative, plant: Plant, tm: TravelModel, sep: float, gidx,
