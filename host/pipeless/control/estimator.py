@@ -27,6 +27,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from ..model.create import DEFAULT_MODEL, WHEELBASE_MM
 from ..model.pose import Pose
 from .geometry import compose, interpolate, inverse, wrap
 
@@ -64,7 +65,7 @@ class EstimatorConfig:
     reset_after_rejects: int = 5   # ... unless this many in a row: then reset to the camera
     history_s: float = 3.0
     max_extrapolate_s: float = 0.6  # beyond this since the last telemetry, the estimate is stale
-    wheelbase_mm: float = 258.0
+    wheelbase_mm: float = WHEELBASE_MM[DEFAULT_MODEL]
 
 
 class PoseEstimator:

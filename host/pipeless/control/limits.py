@@ -9,10 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..model.create import DEFAULT_MODEL, WHEELBASE_MM
+
 
 @dataclass
 class WheelLimiter:
-    wheelbase_mm: float = 258.0
+    wheelbase_mm: float = WHEELBASE_MM[DEFAULT_MODEL]
     max_wheel_mm_s: float = 200.0
     accel_mm_s2: float = 200.0
     left: float = 0.0

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ..model.create import HANDOVER_HEADING_TOL_RAD, HANDOVER_POS_TOL_MM
 from ..model.pose import Pose
 from .geometry import CLIFF_SPOT_MM, distance, relative, sensor_points, wrap
 from .limits import WheelLimiter
@@ -41,8 +42,8 @@ from .trajectory import TimedPath
 
 @dataclass
 class FollowerConfig:
-    pos_tol_mm: float = 10.0
-    heading_tol_rad: float = math.radians(1.0)
+    pos_tol_mm: float = HANDOVER_POS_TOL_MM
+    heading_tol_rad: float = HANDOVER_HEADING_TOL_RAD
     # Aim inside the tolerance so that estimate noise does not put the true pose outside.
     aim_fraction: float = 0.5
     verify_fraction: float = 0.6

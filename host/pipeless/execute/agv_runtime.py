@@ -12,9 +12,8 @@ from typing import Callable
 
 from ..agv import AgvClient, Command
 from ..control import EstimatorConfig, FirmwareClock, PoseEstimator, WheelLimiter
+from ..model.create import wheelbase_mm
 from ..model.pose import Pose
-
-WHEELBASE_MM = {"create1": 258.0, "create2": 235.0}
 
 
 @dataclass
@@ -29,7 +28,7 @@ class AgvRuntime:
     initial_pose: Pose | None = None
 
     def __post_init__(self) -> None:
-        wb = WHEELBASE_MM.get(self.model, 258.0)
+        wb = wheelbase_mm(self.model)
         self.est = PoseEstimator(EstimatorConfig(wheelbase_mm=wb), initial=self.initial_pose)
         self.limiter = WheelLimiter(wb, self.limits_speed, self.limits_accel)
         self.fwclock = FirmwareClock()

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from ..control import FollowerConfig, MoveFollower, TimedPath
+from ..model.create import MAX_DOCK_ATTEMPTS
 from ..model.pose import Pose
 from ..model.plant import Plant
 from ..planning.roadmap import NoPath, Roadmap
@@ -54,7 +55,6 @@ from .storage import StorageSlots
 
 CONTROL_PERIOD_S = 0.05
 POSE_SAMPLE_S = 0.5
-MAX_DOCK_ATTEMPTS = 3
 DEADLOCK_S = 240.0         # no action started or ended for this long, all waiting: deadlock
 CYCLE_S = 10.0             # a wait-for cycle standing this long is broken by a move alone
 MAX_CYCLE_BREAKS = 8       # more breaks than this in one run: the plan is hopeless, stop

@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from ..model.create import handover_tolerance_text
+
 
 @dataclass
 class RunResult:
@@ -72,7 +74,7 @@ class RunResult:
             + (" (one AGV moved: no pair to measure)" if _undefined(self.min_sep_mm) else "")
             + f", collisions {self.collisions}",
             (f"  dock hand-overs {len(self.handovers)}: worst {_figure(self.worst_pos_mm, '.1f', ' mm')} / "
-             f"{_figure(self.worst_heading_deg, '.2f', '°')}, {self.handovers_within} within 10 mm / 1°")
+             f"{_figure(self.worst_heading_deg, '.2f', '°')}, {self.handovers_within} within {handover_tolerance_text()}")
             if self.handovers else "  dock hand-overs: none",
             f"  wall {self.wall_s:.1f} s, {self.realtime_factor:.1f}× real time",
         ]

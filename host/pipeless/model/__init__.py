@@ -5,6 +5,7 @@ simulator all talk about, so that none of them imports another for a type.
     plant_check.py the plant file's schema (a stations driver checks its own block)
     yamlcheck.py   located YAML errors ("file:line:col: what was expected")
     pose.py        Pose, the one pose type
+    create.py      the robots' wheelbase (the firmware's), the hand-over tolerance, dock attempts
     clock.py       Clock, SimClock, WallClock (injected time)
     timebase.py    the planning grids and ticks(seconds, grid)
     camera.py      the plant file's camera section

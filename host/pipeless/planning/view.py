@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import fields, replace
 
-from ..model.plant import Plant, PlanningView
+from ..model.plant import CREATE_RADIUS_MM, Plant, PlanningView
 from .travel import param
 
 GUARD_STEP_MM = 60.0
@@ -45,7 +45,7 @@ def tape_guards(plant: Plant) -> list[tuple[float, float, float, float]]:
     out = []
     for st in plant.stations.values():
         lateral = st.tape_offset_mm + GUARD_OUTSIDE_MM
-        start, end = -160.0, st.lane_mm + 165.0
+        start, end = -160.0, st.lane_mm + CREATE_RADIUS_MM
         n = max(1, int((end - start) // GUARD_STEP_MM))
         for side in (+1, -1):
             for i in range(n + 1):

@@ -20,11 +20,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ..model.create import HANDOVER_HEADING_TOL_DEG, HANDOVER_POS_TOL_MM  # noqa: E402
+
 COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 LINESTYLES = ["-", "--", "-.", ":"]
 MARKERS = ["o", "s", "^", "D", "v", "P"]
 STATION_TASKS = ("pickup", "fill", "mix", "store", "exchange")
-TOLERANCE_MM, TOLERANCE_DEG = 10.0, 1.0
+TOLERANCE_MM, TOLERANCE_DEG = HANDOVER_POS_TOL_MM, HANDOVER_HEADING_TOL_DEG
 # The 2015 system's hand-over errors (Garza et al., Advanced AGV Drive Control in a Pipeless
 # Plant, group project report, TU Dortmund, April 2015), quoted beside the plot, not drawn:
 # a 70 mm line would squash the few-mm errors of this system to the floor of the axis.

@@ -12,6 +12,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from ..model.create import WHEELBASE_MM
+from ..model.plant import CREATE_RADIUS_MM
+
 
 @dataclass(frozen=True)
 class RadioParams:
@@ -39,8 +42,8 @@ class CreateParams:
     """
 
     model: int = 1
-    radius_mm: float = 165.0                 # 330 mm disc
-    wheelbase_mm: float = 258.0              # the Create's own constant (angle packet 20)
+    radius_mm: float = CREATE_RADIUS_MM      # 330 mm disc
+    wheelbase_mm: float = WHEELBASE_MM["create1"]  # the Create's own constant (angle packet 20)
     # Wheel-servo dynamics: the commanded wheel speed is tracked by a first-order response
     # whose rate of change is limited, separately when speeding up and when braking.
     tau_s: float = 0.09                      # not fitted (firmware pl_wheel.h uses it)
@@ -90,7 +93,7 @@ class CreateParams:
             return replace(self, model=1)
         if model == 2:
             return replace(
-                self, model=2, wheelbase_mm=235.0, speed_step_mm_s=28.5,
+                self, model=2, wheelbase_mm=WHEELBASE_MM["create2"], speed_step_mm_s=28.5,
                 encoder_mm_per_count=math.pi * 72.0 / 508.8,
                 boot_text=CREATE2_BANNER,
             )

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from ..model.create import MAX_DOCK_ATTEMPTS
 from ..model.plant import Plant, load_plant
 from ..planning.roadmap import NoPath, Roadmap
 from .messages import BrokerUnreachable, VdaError, check_name
@@ -19,7 +20,6 @@ from .mqtt import MqttEndpoint, parse_broker_uri
 from .vehicle import LANE_ENTRY_MM
 
 ONLINE_TIMEOUT_S = 20.0
-MAX_DOCK_ATTEMPTS = 3          # as the executor: a failed dock is backed out and retried
 
 
 def _dock_node(plant: Plant, station: str, attempt: int) -> Waypoint:

@@ -12,10 +12,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ..model.create import wheelbase_mm
 from ..model.plant import CREATE_RADIUS_MM, Limits
 from .messages import Headers
 
-WHEELBASE_MM = {"create1": 258.0, "create2": 235.0}
 WHEEL_DIAMETER_MM = 72.0
 # The Roomba-family body is under 9 cm high; the vessel on top is not included.
 BODY_HEIGHT_M = 0.09
@@ -65,7 +65,7 @@ def _disc(radius_m: float, n: int = 16) -> list[dict[str, float]]:
 
 def factsheet(headers: Headers, wall_s: float, model: str, limits: Limits,
               firmware: str | None = None, state_period_s: float = 1.0) -> dict[str, Any]:
-    wb = WHEELBASE_MM.get(model, 258.0) / 1000.0
+    wb = wheelbase_mm(model) / 1000.0
     header = headers.make("factsheet", wall_s)
     wheel = {"isActiveDriven": True, "isActiveSteered": False,
              "diameter": WHEEL_DIAMETER_MM / 1000.0, "width": 0.02}
