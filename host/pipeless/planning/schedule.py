@@ -384,40 +384,111 @@ def _list_schedule(jobs, plant, names, tm, exchanges, cap, tail_weight: float = 
     remaining layers and hardenings form a chain that must not be left to the end);
     `by_end` ranks by the drop-off instead of the pick-up; `nudge` (job → steps) shifts
     jobs' ranks, for the improvement loop in _improve."""
-    storage, mixer, H, clear, d, W, pick, pick_docked, drop, mix_op = _list_constants(plant, tm)
-    stagger = _stagger(plant, names)
-    exch_after = {e.job: e for e in exchanges}
-    owner = {e.job: e.role for e in exchanges}
-    home, first = {}, {}
-    for a in names:
-        init, to_st, home[a] = _home_legs(plant, a, storage, d, W, stagger)
-        first[a] = init + to_st
-    tl = {x: _Timeline() for x in plant.stations}
-    last: dict[str, tuple | None] = {a: None for a in names}  # (job, drop-off arrival, its reservation, may stay)
-    vals, order = {}, {a: [] for a in names}
-    ready: dict[str, int] = {}
-    next_layer: dict[str, int] = {}
-    piece_end: dict[str, int] = {}
-    started: list[str] = []
-    todo = {j.idx for j in jobs}
-    makespan = 0
-    est = {}
-    for job in jobs:
-        legs = sum(W(x, y) for x, y in zip([storage] + [f for f, _, _ in job.fills] + [mixer],
-                                            [f for f, _, _ in job.fills] + [mixer, storage]))
-        est[job.idx] = (2 * d[storage] + pick + legs + sum(2 * d[f] + ticks(op) for f, op, _ in job.fills)
-                        + 2 * d[mixer] + mix_op + d[storage] + drop + H)
-    tail = {job.idx: sum(est[x.idx] for x in jobs if x.piece == job.piece and x.layer >= job.layer) for job in jobs}
+    ls = _ListScheduler(jobs, plant, names, tm, exchanges)
+    tail = ls.tails()
+    while ls.todo:
+        best = None
+        for j in sorted(ls.todo):
+            job = jobs[j]
+            t_piece = ls.piece_ready(job, cap)
+            if t_piece is None:
+                continue
+            for a in names:
+                if j in ls.owner and ls.owner[j] != a:
+                    continue
+                for way, t0, p_dur, ignore, aD in ls.ways_in(a, t_piece):
+                    found = ls.earliest_chain(job, way, t0, p_dur, ignore, aD)
+                    if found is None:
+                        continue
+                    t, endD, o, c = found
+                    key = ((endD if by_end else t) - tail_weight * tail[j] + (nudge or {}).get(j, 0), endD, 0 if way == "stay" else 1, j, names.index(a))
+                    if best is None or key < best[0]:
+                        best = (key, j, a, way, o, c)
+        if best is None:
+            return None
+        ls.place(*best[1:])
+    return _Sol("GREEDY", ls.makespan, 0, ls.vals, ls.order)
 
-    def chain(job, o, arr, p_dur, ignore):
+
+class _ListScheduler:
+    """The state of one list schedule: each station's timeline, each AGV's last job, the
+    pieces' progress and the values placed so far (the names of the model's variables)."""
+
+    def __init__(self, jobs, plant, names, tm, exchanges):
+        self.jobs, self.plant, self.names = jobs, plant, names
+        (self.storage, self.mixer, self.H, self.clear, self.d, self.W, self.pick, self.pick_docked,
+         self.drop, self.mix_op) = _list_constants(plant, tm)
+        stagger = _stagger(plant, names)
+        self.exch_after = {e.job: e for e in exchanges}
+        self.owner = {e.job: e.role for e in exchanges}
+        self.home, self.first = {}, {}
+        for a in names:
+            init, to_st, self.home[a] = _home_legs(plant, a, self.storage, self.d, self.W, stagger)
+            self.first[a] = init + to_st
+        self.tl = {x: _Timeline() for x in plant.stations}
+        self.last: dict[str, tuple | None] = {a: None for a in names}  # (job, drop-off arrival, its reservation, may stay)
+        self.vals, self.order = {}, {a: [] for a in names}
+        self.ready: dict[str, int] = {}
+        self.next_layer: dict[str, int] = {}
+        self.piece_end: dict[str, int] = {}
+        self.started: list[str] = []
+        self.todo = {j.idx for j in jobs}
+        self.makespan = 0
+
+    def tails(self) -> dict[int, int]:
+        """Per job: an estimate of its piece's work from this layer on (visits, transits,
+        hardenings)."""
+        storage, mixer, d, W, jobs = self.storage, self.mixer, self.d, self.W, self.jobs
+        est = {}
+        for job in jobs:
+            legs = sum(W(x, y) for x, y in zip([storage] + [f for f, _, _ in job.fills] + [mixer],
+                                                [f for f, _, _ in job.fills] + [mixer, storage]))
+            est[job.idx] = (2 * d[storage] + self.pick + legs + sum(2 * d[f] + ticks(op) for f, op, _ in job.fills)
+                            + 2 * d[mixer] + self.mix_op + d[storage] + self.drop + self.H)
+        return {job.idx: sum(est[x.idx] for x in jobs if x.piece == job.piece and x.layer >= job.layer) for job in jobs}
+
+    def piece_ready(self, job, cap: int) -> int | None:
+        """When the job's piece may start it (its previous layer hardened, a storage place
+        for a new piece), or None when it cannot be placed now."""
+        if self.next_layer.get(job.piece, 0) != job.layer:
+            return None
+        t_piece = self.ready.get(job.piece, 0)
+        if job.layer == 0 and job.piece not in self.started:
+            busy = sorted(self.piece_end.get(p, None) or 10 ** 9 for p in self.started)
+            if len(busy) >= cap:
+                t_piece = max(t_piece, busy[len(busy) - cap])
+                if t_piece >= 10 ** 9:
+                    return None
+        return t_piece
+
+    def ways_in(self, a: str, t_piece: int) -> list[tuple]:
+        """How AGV `a` can come to its next pick-up: (way, earliest start, pick-up length,
+        the reservation it may ignore, its last drop-off arrival) — from home (after an
+        exchange, from the exchange), or staying docked at storage after its last job."""
+        d, storage, drop, pick = self.d, self.storage, self.drop, self.pick
+        lst = self.last[a]
+        if lst is None:
+            return [("home", max(self.first[a], t_piece), 2 * d[storage] + pick, None, None)]
+        lj, aD, tag, may_stay = lst
+        e = self.exch_after.get(lj)
+        if e is not None:
+            extra, reach = _exchange_legs(self.plant, e, storage, d, self.W)
+            return [("home", max(aD + 2 * d[storage] + drop + extra, reach, t_piece), 2 * d[storage] + pick, None, aD)]
+        options = [("home", max(aD + 2 * d[storage] + drop + self.home[a], t_piece), 2 * d[storage] + pick, None, aD)]
+        if may_stay:
+            options.append(("stay", max(aD + d[storage] + drop, t_piece), self.pick_docked + d[storage], tag, aD))
+        return options
+
+    def chain(self, job, o, arr, p_dur, ignore):
         """Visits of `job` (fill order o) from a pick-up arrival; None if the pick-up
         cannot happen then. Returns [(key, station, arrive, leave)]."""
+        d, tl, W, clear = self.d, self.tl, self.W, self.clear
         fills = list(enumerate(job.fills))
         if len(fills) == 2 and not o:
             fills = fills[::-1]
-        plan = [("P", storage, p_dur)] + [(f"F{k}", f, 2 * d[f] + ticks(op)) for k, (f, op, _) in fills] \
-            + [("M", mixer, 2 * d[mixer] + mix_op), ("D", storage, 2 * d[storage] + drop)]
-        if tl[storage].clash(arr, arr + p_dur + clear, ignore) is not None:
+        plan = [("P", self.storage, p_dur)] + [(f"F{k}", f, 2 * d[f] + ticks(op)) for k, (f, op, _) in fills] \
+            + [("M", self.mixer, 2 * d[self.mixer] + self.mix_op), ("D", self.storage, 2 * d[self.storage] + self.drop)]
+        if tl[self.storage].clash(arr, arr + p_dur + clear, ignore) is not None:
             return None
         out = []
         for n, (key, st, dur) in enumerate(plan):
@@ -436,75 +507,48 @@ def _list_schedule(jobs, plant, names, tm, exchanges, cap, tail_weight: float = 
                 out.append((key, st, arr, leave))
         return out
 
-    while todo:
-        best = None
-        for j in sorted(todo):
-            job = jobs[j]
-            if next_layer.get(job.piece, 0) != job.layer:
-                continue
-            t_piece = ready.get(job.piece, 0)
-            if job.layer == 0 and job.piece not in started:
-                busy = sorted(piece_end.get(p, None) or 10 ** 9 for p in started)
-                if len(busy) >= cap:
-                    t_piece = max(t_piece, busy[len(busy) - cap])
-                    if t_piece >= 10 ** 9:
-                        continue
-            for a in names:
-                if j in owner and owner[j] != a:
+    def earliest_chain(self, job, way: str, t0: int, p_dur: int, ignore, aD):
+        """The earliest pick-up from `t0` on that this way in allows, with the job's best
+        fill order: (pick-up start, drop-off end, order, visits), or None."""
+        storage, tl = self.storage, self.tl
+        if way == "stay" and t0 - (aD + self.d[storage] + self.drop) > ticks(STAY_WAIT_MAX_S):
+            return None  # do not block storage for long
+        orders = (1, 0) if len(job.fills) == 2 else (1,)
+        t = t0
+        for _ in range(200):
+            if way == "stay":
+                res = []
+                for o in orders:
+                    c = self.chain(job, o, t, p_dur, ignore)
+                    if c is not None and tl[storage].clash(aD, t, ignore) is None:
+                        res.append((c[-1][3], o, c))
+                if not res:
+                    return None
+            else:
+                res = []
+                for o in orders:
+                    c = self.chain(job, o, t, p_dur, None)
+                    if c is not None:
+                        res.append((c[-1][3], o, c))
+                if not res:
+                    nt = tl[storage].clash(t, t + p_dur + self.clear)
+                    t = (nt if nt is not None and nt > t else t + 1)
                     continue
-                lst = last[a]
-                options = []
-                if lst is None:
-                    options.append(("home", max(first[a], t_piece), 2 * d[storage] + pick, None))
-                else:
-                    lj, aD, tag, may_stay = lst
-                    e = exch_after.get(lj)
-                    if e is not None:
-                        extra, reach = _exchange_legs(plant, e, storage, d, W)
-                        options.append(("home", max(aD + 2 * d[storage] + drop + extra, reach, t_piece), 2 * d[storage] + pick, None))
-                    else:
-                        options.append(("home", max(aD + 2 * d[storage] + drop + home[a], t_piece), 2 * d[storage] + pick, None))
-                        if may_stay:
-                            options.append(("stay", max(aD + d[storage] + drop, t_piece), pick_docked + d[storage], tag))
-                for way, t0, p_dur, ignore in options:
-                    if way == "stay" and t0 - (aD + d[storage] + drop) > ticks(STAY_WAIT_MAX_S):
-                        continue  # do not block storage for long
-                    t = t0
-                    for _ in range(200):
-                        if way == "stay":
-                            res = []
-                            for o in ((1, 0) if len(job.fills) == 2 else (1,)):
-                                c = chain(job, o, t, p_dur, ignore)
-                                if c is not None and tl[storage].clash(aD, t, ignore) is None:
-                                    res.append((c[-1][3], o, c))
-                            if not res:
-                                break
-                        else:
-                            res = []
-                            for o in ((1, 0) if len(job.fills) == 2 else (1,)):
-                                c = chain(job, o, t, p_dur, None)
-                                if c is not None:
-                                    res.append((c[-1][3], o, c))
-                            if not res:
-                                nt = tl[storage].clash(t, t + p_dur + clear)
-                                t = (nt if nt is not None and nt > t else t + 1)
-                                continue
-                        endD, o, c = min(res)
-                        key = ((endD if by_end else t) - tail_weight * tail[j] + (nudge or {}).get(j, 0), endD, 0 if way == "stay" else 1, j, names.index(a))
-                        if best is None or key < best[0]:
-                            best = (key, j, a, way, o, c, ignore)
-                        break
-        if best is None:
-            return None
-        _, j, a, way, o, c, ignore = best
+            endD, o, c = min(res)
+            return t, endD, o, c
+        return None
+
+    def place(self, j: int, a: str, way: str, o: int, c) -> None:
+        """Put job j on AGV a: reserve its visits, record its values, advance its piece."""
+        storage, tl, vals = self.storage, self.tl, self.vals
         t = c[0][2]
-        job = jobs[j]
-        todo.discard(j)
-        next_layer[job.piece] = job.layer + 1
-        if job.piece not in started:
-            started.append(job.piece)
+        job = self.jobs[j]
+        self.todo.discard(j)
+        self.next_layer[job.piece] = job.layer + 1
+        if job.piece not in self.started:
+            self.started.append(job.piece)
         if way == "stay":
-            lj, aD, tag, _ = last[a]
+            lj, aD, tag, _ = self.last[a]
             tl[storage].ivs = [iv for iv in tl[storage].ivs if iv[2] is not tag]
             vals[(lj, "D")] = (aD, t)
             vals[("stay_out", lj)] = 1
@@ -512,17 +556,16 @@ def _list_schedule(jobs, plant, names, tm, exchanges, cap, tail_weight: float = 
         tag = ("D", j)
         for key, st, arr, leave in c:
             vals[(j, key)] = (arr, leave)
-            tl[st].ivs.append((arr, leave + clear, tag if key == "D" else (key, j)))
+            tl[st].ivs.append((arr, leave + self.clear, tag if key == "D" else (key, j)))
         aD = vals[(j, "D")][0]
-        h = aD + d[storage] + drop
+        h = aD + self.d[storage] + self.drop
         vals[("h", j)], vals[("stay_in", j)], vals[("stay_out", j)], vals[("order", j)] = h, int(way == "stay"), 0, o
-        ready[job.piece] = h + H
-        if job.layer == max(x.layer for x in jobs if x.piece == job.piece):
-            piece_end[job.piece] = h + H
-        makespan = max(makespan, h + H)
-        last[a] = (j, aD, tag, j not in exch_after)
-        order[a].append(j)
-    return _Sol("GREEDY", makespan, 0, vals, order)
+        self.ready[job.piece] = h + self.H
+        if job.layer == max(x.layer for x in self.jobs if x.piece == job.piece):
+            self.piece_end[job.piece] = h + self.H
+        self.makespan = max(self.makespan, h + self.H)
+        self.last[a] = (j, aD, tag, j not in self.exch_after)
+        self.order[a].append(j)
 
 
 def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log, seed=0,
