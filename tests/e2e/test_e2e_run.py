@@ -33,6 +33,17 @@ def test_short_run_completes(tmp_path):
     assert res.handovers and all(h["pos_mm"] <= 10.0 and h["head_deg"] <= 1.0 for h in res.handovers)
     assert layer_done_counts(tmp_path / "j.jsonl") == {("chip", 0): 1, ("chip", 1): 1}
     assert (tmp_path / "rep" / "index.html").exists() and (tmp_path / "rep" / "gantt.png").exists()
+    # the physical limit bounds the plan and the run, and the report says it
+    assert res.limit_s is not None and 0 < res.limit_s <= min(res.planned_makespan_s, res.makespan_s)
+    assert abs(res.limit_ratio - res.makespan_s / res.limit_s) < 1e-3
+    assert "physical limit" in (tmp_path / "rep" / "index.html").read_text()
+    # where the time went: each AGV's budget (and the critical path's) adds up to the makespan
+    tb = res.time_budget
+    assert set(tb["agvs"]) == {"agv1", "agv2", "agv3", "agv4"}
+    for agv, d in list(tb["agvs"].items()) + [("critical path", tb["critical_path"])]:
+        assert abs(sum(d.values()) - res.makespan_s) <= 0.1, (agv, d, res.makespan_s)
+    assert tb["agvs"]["agv1"]["driving"] > 0 and tb["agvs"]["agv1"]["station"] > 0
+    assert (tmp_path / "rep" / "budget.png").stat().st_size > 1000
 
 
 def test_kill_at_random_moment_and_resume_finishes_every_piece_once(tmp_path):

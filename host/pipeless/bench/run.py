@@ -8,6 +8,8 @@ completed; overall:
 * makespan_ratio — the geometric mean, over the (recipe, seed) pairs in which *both* runs
   completed, of event makespan / classic makespan (each pair counts once, whatever its
   length; the worst pair is given too, as makespan_ratio_worst). Null if no pair completed.
+* limit_ratio (per run) — makespan / limit_s, the run's physical limit (planning/limit.py);
+  limit_ratio_event — their geometric mean over the completed event runs.
 * realtime_factor — the slowest run's plant seconds per wall second of its execution loop
   (planning excluded). Wall time depends on what else the machine is doing; cpu_s per run
   is the process CPU time of that run.
@@ -48,6 +50,7 @@ def summarize(runs: list[dict]) -> dict:
     ratios = [p["ratio"] for p in pairs if p["ratio"] is not None]
     geo = math.exp(sum(math.log(x) for x in ratios) / len(ratios)) if ratios else None
     rtf = [r["realtime_factor"] for r in runs if r.get("realtime_factor")]
+    lims = [r["limit_ratio"] for r in runs if r["strategy"] == "event" and r.get("limit_ratio")]
     return {
         "pairs": pairs,
         "makespan_ratio": round(geo, 3) if geo is not None else None,
@@ -57,6 +60,7 @@ def summarize(runs: list[dict]) -> dict:
         "pairs_incomplete": sum(1 for p in pairs if p["ratio"] is None),
         "ratio_bar": RATIO_BAR,
         "meets_bar": bool(ratios) and max(ratios) <= RATIO_BAR and all(p["ratio"] is not None for p in pairs),
+        "limit_ratio_event": round(math.exp(sum(math.log(x) for x in lims) / len(lims)), 3) if lims else None,
         "realtime_factor": round(min(rtf), 2) if rtf else None,
         "realtime_factor_definition": "slowest run: plant seconds per wall second of the execution loop",
     }
@@ -76,6 +80,8 @@ def run_bench(recipes: list[str], seeds: list[int], time_limit_s: float = 10.0,
                              "worst_pos_mm": res.worst_pos_mm, "worst_heading_deg": res.worst_heading_deg,
                              "completed": res.completed,
                              "planned_makespan_s": res.planned_makespan_s, "collisions": res.collisions,
+                             "limit_s": res.limit_s, "limit_ratio": res.limit_ratio,
+                             "limit_kind": res.limit.get("kind"),
                              "handovers": len(res.handovers),
                              "dock_retries": sum(1 for h in res.handovers if h.get("attempt", 1) > 1),
                              "status": res.status, "message": res.message,

@@ -43,6 +43,7 @@ from ..planning.view import planning_plant
 from ..stations import StationDriver, StationRun, build_steps
 from ..stations.base import OpStatus
 from .actions import Action
+from .activity import ActivityLog
 from .agv_runtime import AgvRuntime
 from .departure import back_out_mm, lane_of, undock_distance
 from .exchange import Exchange, pick_exchange, timed_path_to, timed_path_to_pose
@@ -146,6 +147,7 @@ class Executor:
         self.agents = {role: Agent(role, agvs[phys], actions[role]) for role, phys in roles.items()}
         self.stations = stations
         self.journal = journal
+        self.activity = ActivityLog(journal)  # what each AGV does, for the time budget
         self.truth = truth
         self.positions = positions
         self.spares = list(spares or [])
@@ -227,6 +229,7 @@ class Executor:
                 if self.exchange is not None and self.exchange.agent is agent:
                     continue  # its AGV is being exchanged; the role waits for the spare
                 self._advance(agent, now)
+            self.activity.note(self, now)
             self._check_end(now)
         self.metrics.sample(now)
         if self.on_progress and now >= self._next_progress:

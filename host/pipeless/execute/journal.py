@@ -105,6 +105,8 @@ class EventCode(str, enum.Enum):
     EXCHANGE_IMPOSSIBLE = "EXCHANGE_IMPOSSIBLE"
     RECOVERY_START = "RECOVERY_START"
     RECOVERY_CLEAR = "RECOVERY_CLEAR"
+    # host: what each AGV does from here on (activity.py; the run's time budget)
+    ACTIVITY = "ACTIVITY"
 
 
 # A firmware newer than this host may send codes it does not know (agv/client.py names them so).

@@ -50,6 +50,13 @@ class RunResult:
     # hardware runs: per device, calls and the slowest call of the loop (execute/loop_guard.py)
     devices: dict[str, dict] = field(default_factory=dict)
     worst_tick_ms: float | None = None
+    # The physical limit (planning/limit.py) of a fresh run's recipe, and makespan / limit
+    # for a completed one; `limit` says whether it is a proven optimum or a bound.
+    limit_s: float | None = None
+    limit_ratio: float | None = None
+    limit: dict = field(default_factory=dict)
+    # Where the time went, per AGV and along the critical path (execute/time_budget.py)
+    time_budget: dict = field(default_factory=dict)
     # bulky series for the report (not in --json unless asked)
     series: dict[str, Any] = field(default_factory=dict, repr=False)
 
@@ -70,6 +77,12 @@ class RunResult:
             (f"  makespan {self.makespan_s:.1f} s (planned {self.planned_makespan_s:.1f} s)" if self.completed else
              f"  ran {self.makespan_s:.1f} s of plant time before it ended (planned makespan "
              f"{self.planned_makespan_s:.1f} s)"),
+        ]
+        if self.limit_s is not None:
+            what = "proven optimum" if self.limit.get("kind") == "optimum" else "CP-SAT bound"
+            lines.append(f"  physical limit {self.limit_s:.1f} s ({what} at the fastest physical drive)"
+                         + (f": makespan {self.limit_ratio:.2f}× the limit" if self.limit_ratio is not None else ""))
+        lines += [
             f"  min separation {_figure(self.min_sep_mm, '.0f', ' mm')}"
             + (" (one AGV moved: no pair to measure)" if _undefined(self.min_sep_mm) else "")
             + f", collisions {self.collisions}",
@@ -98,6 +111,10 @@ class RunResult:
             name, f = max(self.devices.items(), key=lambda kv: kv[1]["worst_ms"])
             lines.append(f"  control loop: worst tick {self.worst_tick_ms:.1f} ms; slowest device call "
                          f"{f['worst_ms']:.1f} ms ({name})")
+        cp = self.time_budget.get("critical_path") if self.time_budget else None
+        if cp:
+            lines.append("  critical path: " + ", ".join(f"{k.replace('_', ' ')} {v:.0f} s"
+                                                         for k, v in cp.items() if v >= 0.5))
         if self.journal:
             lines.append(f"  journal {self.journal}")
         if self.report:

@@ -25,6 +25,7 @@ from typing import Callable, Sequence
 
 from ..model.plant import Plant, PlantError, Pose
 from ..planning.reach import load_plant
+from ..planning.limit import physical_limit
 from ..planning.plan import make_plan
 from ..planning.recipe import Layer, Piece, Recipe, RecipeError, load_recipe
 from ..planning.schedule import ScheduleError, select_agvs
@@ -44,6 +45,7 @@ from .resources import RunResources
 from .result import RunResult
 from .run_control import RunControl
 from .sim_setup import SimSetupError, open_simulation
+from .time_budget import read_records, time_budget
 
 DT = 0.01
 CAMERA_RATE_HZ = 5.0
@@ -218,6 +220,12 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     res = _result(recipe_path, plant, strategy, seed, status, message, ex, all_layers, ex.layers_done,
                   wall0, plant_s, journal, fs, state, sched=sched, link=link, vision_loop=vision_loop,
                   loop_wall=loop_wall)
+    if state is None and not interrupted:
+        # After the run, so the robots never wait for it.
+        _add_limit(res, recipe, planning_plant(plant_run), time_limit_s, use_agvs)
+        if journal.path and ex.started_at is not None:
+            res.time_budget = time_budget(read_records(journal.path), ex.started_at,
+                                          ex.ended_at if ex.ended_at is not None else plant_s)
     if guard is not None:
         res.devices = guard.meter.figures()
         res.worst_tick_ms = round(1000 * guard.worst_tick_s, 2)
@@ -353,6 +361,17 @@ def _run_hook(rig: RunResources, ex: Executor, journal: Journal, fs: FaultSpec, 
                                         f"then continue with `pipeless run --resume {journal.path}`")
 
     return hook
+
+
+def _add_limit(res: RunResult, recipe: Recipe, view: Plant, time_limit_s: float, agvs) -> None:
+    """The run's physical limit (planning/limit.py) and, for a completed run, makespan / limit."""
+    try:
+        lim = physical_limit(recipe, view, time_limit_s=time_limit_s, agvs=agvs)
+    except ScheduleError:
+        return  # the plan itself was found, so only a too short time limit gets here
+    res.limit_s, res.limit = lim.limit_s, lim.to_dict()
+    if res.completed and lim.limit_s > 0:
+        res.limit_ratio = round(res.makespan_s / lim.limit_s, 4)
 
 
 def _check_agv_options(plant: Plant, fs: FaultSpec, agvs) -> None:

@@ -172,13 +172,15 @@ WALL_CAP_FACTOR = 4.0
 
 
 def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
-             workers: int = 2, log: bool = False, seed: int = 0, own_bound: bool = True) -> Schedule:
+             workers: int = 2, log: bool = False, seed: int = 0, own_bound: bool = True,
+             travel: TravelModel | None = None) -> Schedule:
     """Solve the recipe on the plant; see the module docstring for the model.
     `own_bound=False` leaves out the analytic lower bound (schedule_bound), which the tests
-    use to check that bound against optima proven without it."""
+    use to check that bound against optima proven without it. `travel`: the transit
+    windows to schedule with (default: the plant's own TravelModel)."""
     recipe.check_colours(plant)
     names = select_agvs(plant, agvs)
-    tm = TravelModel(plant)
+    tm = travel if travel is not None else TravelModel(plant)
     jobs = _jobs(recipe, plant)
     if not jobs:
         raise ScheduleError("the recipe has no layers")

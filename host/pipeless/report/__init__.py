@@ -4,7 +4,7 @@
 
 Figures: planned vs actual Gantt of the station tasks, ground-truth paths over the plant
 floor, pose error at every dock hand-over, battery curves, and overview.png with all of
-them; the page adds the summary, the hand-overs and the link statistics per AGV. Actual
+them, and budget.png, where the time went (report/budget.py); the page adds the summary, the hand-overs and the link statistics per AGV. Actual
 figures come from the run's journal (report/history.py), so a resumed run's report shows
 every part of it, with the interruption and any collision marked.
 """
@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from ..model.create import HANDOVER_HEADING_TOL_DEG, HANDOVER_POS_TOL_MM  # noqa: E402
+from .budget import budget_table, draw_budget  # noqa: E402
 
 COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 LINESTYLES = ["-", "--", "-.", ":"]
@@ -211,6 +212,10 @@ def _figures(res, plant, out: Path, hist) -> None:
     fig, axes = plt.subplots(n, 1, figsize=(8, 0.9 + 1.1 * n), sharex=True, squeeze=False)
     _draw_battery(list(axes[:, 0]), res, plant, hist, style)
     _save(fig, out / "battery.png")
+    if res.time_budget:
+        fig, ax = plt.subplots(figsize=(10, 1.6 + 0.45 * len(res.time_budget.get("agvs", {}))))
+        draw_budget(ax, res.time_budget, res.limit_s)
+        _save(fig, out / "budget.png")
     _overview(out, res, plant, hist, style, len(roles), n)
 
 
@@ -249,6 +254,16 @@ def _min_sep(res) -> str:
     if res.min_sep_mm is None or (isinstance(res.min_sep_mm, float) and math.isinf(res.min_sep_mm)):
         return "—"
     return f"{res.min_sep_mm:.0f} mm"
+
+
+def _limit_words(res) -> str:
+    """The run's physical limit (planning/limit.py) and how far the makespan is from it."""
+    if getattr(res, "limit_s", None) is None:
+        return "— (computed for fresh runs that were not interrupted)"
+    what = "proven optimum" if res.limit.get("kind") == "optimum" else "CP-SAT's bound"
+    ratio = f"; makespan {res.limit_ratio:.2f}× the limit" if res.limit_ratio is not None else ""
+    return (f"{res.limit_s:.1f} s ({what} of the recipe with every transit at the fastest physical drive, "
+            f"hand-overs {res.limit.get('clear_s', 0):g} s, docking {res.limit.get('dock_s', 0):g} s){ratio}")
 
 
 def _row(k, v) -> str:
@@ -291,6 +306,7 @@ def write_report(res, plant, out_dir: Path) -> Path:
         ("pieces", f"{res.pieces_done}/{res.pieces_total}"), ("layers", f"{res.layers_done}/{res.layers_total}"),
         ("makespan" if res.completed else "plant time run",
          f"{res.makespan_s:.1f} s (planned makespan {res.planned_makespan_s:.1f} s)"),
+        ("physical limit", _limit_words(res)),
         ("minimum separation", sep),
         ("collisions", f"{res.collisions}" + (f" ({_collision_words(hist)}; red marks in the figures)"
                                               if hist and hist.collisions else "")),
@@ -313,6 +329,11 @@ def write_report(res, plant, out_dir: Path) -> Path:
         f"<td>{_cell(h.get('est_pos_mm'), 1)}</td><td>{_cell(h.get('est_head_deg'), 1)}</td>"
         f"<td>{'yes' if h.get('within') else '<b>NO</b>'}</td></tr>"
         for h in rows)
+    budget = ("" if not res.time_budget else
+              '<h2>Where the time went</h2><img src="budget.png"><p>Per AGV and along the critical path '
+              "(the chain of work the makespan waited for, traced back from the end): driving, docking and "
+              "undocking, station operations, waiting for a station, for another AGV (the dependency graph), "
+              "for hardening, for a battery exchange, and idle.</p>" + budget_table(res.time_budget))
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>pipeless run report</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1300px}} table{{border-collapse:collapse;margin:1em 0}}
 th,td{{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left}} img{{max-width:100%}}
@@ -328,7 +349,7 @@ td{{font-variant-numeric:tabular-nums}}</style></head>
 <table><tr><th>plant time [s]</th><th>role</th><th>AGV</th><th>station</th><th>position error [mm]</th>
 <th>heading error [°]</th><th>estimated position error [mm]</th><th>estimated heading error [°]</th>
 <th>within tolerance</th></tr>{ho_rows}</table>
-<h2>Battery</h2><img src="battery.png">
+{budget}<h2>Battery</h2><img src="battery.png">
 <h2>Link statistics</h2><p>Per AGV over the run (this part of it, after a resume): protocol frames,
 errors and retries, round-trip time of acknowledged commands, and radio bytes per second.</p>
 <table><tr><th>AGV</th>{link_head}</tr>{link_rows}</table>

@@ -20,10 +20,18 @@ def test_report_files(tmp_path):
                   "tasks": [{"role": "agv1", "op": "mix", "start": 10.0, "end": 40.0}],
                   "planned": [{"kind": "mix", "agv": "agv1", "start": 8.0, "end": 36.0}],
                   "battery": {"agv1": [(0.0, 90.0), (50.0, 89.0)]}, "t_offset": 0.0}
+    res.limit_s, res.limit_ratio, res.limit = 80.0, 1.25, {"kind": "optimum", "clear_s": 2.0, "dock_s": 7.0}
+    acts = ["driving", "docking", "station", "waiting_station", "waiting_agv", "waiting_hardening",
+            "waiting_battery", "idle"]
+    res.time_budget = {"makespan_s": 100.0, "activities": acts,
+                       "agvs": {"agv1": dict(zip(acts, [40.0, 10.0, 30.0, 5.0, 5.0, 0.0, 0.0, 10.0]))},
+                       "critical_path": dict(zip(acts, [50.0, 10.0, 40.0, 0.0, 0.0, 0.0, 0.0, 0.0]))}
     index = write_report(res, load_plant(), tmp_path)
     text = index.read_text()
     assert "mixer" in text and "within 10 mm" in text
-    for name in ("gantt.png", "trajectories.png", "handovers.png", "battery.png", "overview.png"):
+    assert "physical limit" in text and "80.0 s (proven optimum" in text and "1.25× the limit" in text
+    assert "Where the time went" in text and "critical path" in text
+    for name in ("gantt.png", "trajectories.png", "handovers.png", "battery.png", "overview.png", "budget.png"):
         assert (tmp_path / name).stat().st_size > 1000
 
 

@@ -1,0 +1,105 @@
+"""The physical limit of a run: the shortest makespan the recipe could have on this plant and
+fleet if every transit took the fastest physically possible drive and a station were free
+for the next AGV as soon as the last one could physically be out of its way.
+
+It is the same scheduling problem as the plan's (schedule.py, same recipe, AGVs, stations,
+operation and hardening times, the same planning view of lane mouths and tape guards) with:
+* transits at fastest.fastest_s along the same roadmap paths (arcs at the corners, turning
+  while moving) instead of rotate–translate–rotate padded by travel_slack and
+  travel_extra_s;
+* the hand-over time clear_s at fastest.leave_s(footprint): from rest, the leaving AGV
+  needs that long just to move one footprint out of the lane mouth the next one drives onto;
+* docking and undocking as the executor does them at best: the lane mouth straight at the
+  speed and acceleration limits, the lane at the firmware's docking speed (the shortest
+  lane of the plant, so one value serves every station).
+Each of these is rounded *down* to the scheduler's whole seconds, so the result stays a
+lower bound. CP-SAT either proves the optimum of that problem within the time limit
+(kind "optimum") or the limit is its best bound (kind "bound", weaker). Battery exchanges
+are left out (they only add time); so are routing conflicts between AGVs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from ..model.plant import Plant, PlanningView
+from ..model.timebase import SCHEDULE_DT
+from .fastest import fastest_s, leave_s, polyline_of
+from .motion import Ramp
+from .recipe import Recipe
+from .roadmap import place_pose
+from .schedule import schedule
+from .travel import DT, TravelModel, param, transit_pieces
+
+_PER = int(round(SCHEDULE_DT / DT))
+
+
+def _floor_s(seconds: float) -> int:
+    """Whole scheduler steps, rounded down (a float error of 1e-9 is not a step short)."""
+    return int(math.floor(seconds / SCHEDULE_DT + 1e-9))
+
+
+class FastestTravel(TravelModel):
+    """Transit windows at the fastest physical drive, rounded down to whole scheduler steps."""
+
+    def __init__(self, plant: Plant, reuse: TravelModel | None = None):
+        super().__init__(plant, reuse)
+        self._fastest: dict[tuple[str, str], float] = {}
+
+    def nominal_s(self, a: str, b: str) -> float:
+        if a == b:
+            return 0.0
+        if self.plant.travel_times:
+            return super().nominal_s(a, b)  # an abstract plant: its matrix is all there is
+        key = (a, b)
+        if key not in self._fastest:
+            pieces = transit_pieces(self.plant, self.rm, a, b)
+            self._fastest[key] = fastest_s(polyline_of(pieces), place_pose(self.plant, a).theta,
+                                           place_pose(self.plant, b).theta, self.plant.limits)
+        return self._fastest[key]
+
+    def window(self, a: str, b: str) -> int:
+        if a == b:
+            return 0
+        return _PER * _floor_s(self.nominal_s(a, b))
+
+
+def fastest_dock_s(plant: Plant) -> float:
+    """Docking (or undocking) at its fastest, the shortest lane of the plant."""
+    lim = plant.limits
+    mouth = plant.mouth_mm if isinstance(plant, PlanningView) else 0.0
+    speed = param(plant, "dock_speed_mm_s")
+    return min(Ramp(mouth, lim.speed_mm_s, lim.accel_mm_s2).duration + max(0.0, st.lane_mm - mouth) / speed
+               for st in plant.stations.values())
+
+
+def limit_plant(plant: Plant) -> Plant:
+    """The plant with the limit's hand-over and docking times (module docstring)."""
+    planning = {**plant.planning, "clear_s": float(_floor_s(leave_s(plant.limits.footprint_mm, plant.limits))),
+                "dock_s": float(_floor_s(fastest_dock_s(plant)))}
+    return replace(plant, planning=planning)
+
+
+@dataclass
+class Limit:
+    limit_s: float     # the proven optimum, or CP-SAT's best bound
+    kind: str          # "optimum" | "bound"
+    best_s: float      # the best schedule found for the limit problem (= limit_s when proven)
+    clear_s: float
+    dock_s: float
+    solve_s: float
+
+    def to_dict(self) -> dict:
+        return {"limit_s": self.limit_s, "kind": self.kind, "best_s": self.best_s,
+                "clear_s": self.clear_s, "dock_s": self.dock_s, "solve_s": round(self.solve_s, 2)}
+
+
+def physical_limit(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None) -> Limit:
+    """The limit of the recipe on `plant` (pass the plant the run plans on, its planning view)."""
+    p = limit_plant(plant)
+    sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs, travel=FastestTravel(p))
+    proven = sched.proven_optimal
+    return Limit(limit_s=float(sched.makespan if proven else sched.lower_bound),
+                 kind="optimum" if proven else "bound", best_s=float(sched.makespan),
+                 clear_s=p.planning["clear_s"], dock_s=p.planning["dock_s"], solve_s=sched.solve_s)
