@@ -1020,111 +1020,150 @@ def _dispatch(jobs: list[_Job], names: list[str], capacity: int) -> dict[str, li
 
 
 def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -> Schedule:
-    storage = plant.of_type("storage")[0].name
-    mixer = plant.of_type("mixing")[0].name
-    st_t = plant.stations[storage].times
-    H = ticks(plant.hardening_s)
-    d = {s: ticks(dock_s(plant, s)) for s in plant.stations}
-    W = _windows(tm)
-    v = sol.values
-    tasks: list[Task] = []
-    S = lambda k: round(k * SDT, 3)  # noqa: E731
-    exch_after = {e.job: e for e in exchanges}
-
-    def station_task(tid, job, kind, station, agv, a, l, dock, op, undock, extra=None):
-        det = {"dock_s": S(dock), "op_s": S(op), "undock_s": S(undock)}
-        det.update(extra or {})
-        tasks.append(Task(tid, job.piece if job else None, job.layer if job else None, kind, station, agv, S(a), S(l), det))
-
-    def travel(tid, job, agv, a_place, b_place, t):
-        w = W(a_place, b_place)
-        tasks.append(Task(tid, job.piece if job else None, job.layer if job else None, "travel", None, agv, S(t), S(t + w),
-                          {"from": a_place, "to": b_place}))
-        return t + w
-
+    """The solution as the Schedule's tasks: per AGV its way out of its start, then per job
+    its way to storage, the job's visits and hardening, and its way home (or to a charger)."""
+    w = _TaskWriter(sol, plant, names, tm, exchanges)
     for a in names:
-        agv = plant.agv(a)
-        pk = park_place(plant, agv)
-        start = agv.start_docked or f"start:{a}"
-        seq = sol.order[a]
-        t = 0
-        if start != pk:
-            t = _stagger(plant, names)[a]
-            if start in plant.stations:
-                tasks.append(Task(f"{a}.undock0", None, None, "travel", None, a, S(t), S(t + d[start]), {"from": start, "to": start, "undock": True}))
-                t += d[start]
-            t = travel(f"{a}.to_park", None, a, start, pk, t)
+        pk = park_place(plant, plant.agv(a))
+        w.leave_start(a, pk)
         prev = None
-        phys = physical_agv(seq, exchanges, a)
-        for j in seq:
+        phys = physical_agv(sol.order[a], exchanges, a)
+        for j in sol.order[a]:
             job = jobs[j]
-            aP, lP = v[(j, "P")]
             who = phys[j]
-            if prev is not None and phys[prev] != who:
-                # A spare takes over: from its start place (undocking) straight to storage.
-                sp = start_place(plant, who)
-                t = aP - W(sp, storage)
-                if sp in plant.stations:
-                    tasks.append(Task(f"{job.piece}.L{job.layer}.{who}_undock", job.piece, job.layer, "travel", None, who,
-                                      S(t - d[sp]), S(t), {"from": sp, "to": sp, "undock": True}))
-                travel(f"{job.piece}.L{job.layer}.{who}_to_storage", job, who, sp, storage, t)
-            elif prev is None or not v[("stay_in", j)]:
-                if pk in plant.stations:
-                    und = aP - W(pk, storage) - d[pk]
-                    tasks.append(Task(f"{job.piece}.L{job.layer}.leave_park", job.piece, job.layer, "travel", None, who, S(und), S(und + d[pk]),
-                                      {"from": pk, "to": pk, "undock": True}))
-                travel(f"{job.piece}.L{job.layer}.from_park", job, who, pk, storage, aP - W(pk, storage))
-            tid = f"{job.piece}.L{job.layer}"
-            if v[("stay_in", j)]:
-                station_task(f"{tid}.pickup", job, "pickup", storage, who, aP, lP, 0, ticks(st_t.get("pickup_docked", st_t["pickup"])), d[storage], {"stayed_docked": True})
-            else:
-                station_task(f"{tid}.pickup", job, "pickup", storage, who, aP, lP, d[storage], ticks(st_t["pickup"]), d[storage])
-            fills = [(f, op, ml, k) for k, (f, op, ml) in enumerate(job.fills)]
-            if len(fills) == 2 and not v[("order", j)]:
-                fills = fills[::-1]
-            here, t = storage, lP
-            for f, op, ml, k in fills:
-                t = travel(f"{tid}.to_{f}", job, who, here, f, t)
-                af, lf = v[(j, f"F{k}")]
-                station_task(f"{tid}.fill_{f}", job, "fill", f, who, af, lf, d[f], ticks(op), d[f], {"ml": ml})
-                here, t = f, lf
-            travel(f"{tid}.to_mixer", job, who, here, mixer, t)
-            aM, lM = v[(j, "M")]
-            station_task(f"{tid}.mix", job, "mix", mixer, who, aM, lM, d[mixer], ticks(sum(plant.stations[mixer].times.values())), d[mixer])
-            travel(f"{tid}.to_storage", job, who, mixer, storage, lM)
-            aD, lD = v[(j, "D")]
-            stays = bool(v[("stay_out", j)])
-            station_task(f"{tid}.store", job, "store", storage, who, aD, lD, d[storage], ticks(st_t["dropoff"]), 0 if stays else d[storage],
-                         {"stays_docked": stays})
-            h = v[("h", j)]
-            tasks.append(Task(f"{tid}.harden", job.piece, job.layer, "harden", None, None, S(h), S(h + H), {}))
-            if not stays:
-                t = lD
-                ex = exch_after.get(j)
-                if ex is not None and ex.spare:
-                    # Swap: the low AGV goes to a free charger and stays there, charging.
-                    ch, xs = ex.charger, ticks(param(plant, "exchange_s"))
-                    t = travel(f"{tid}.to_charger", job, who, storage, ch, t)
-                    station_task(f"{tid}.exchange", job, "exchange", ch, who, t, t + d[ch] + xs, d[ch], xs, 0,
-                                 {"charging": True, "swap_with": ex.spare, "role": a})
-                    prev = j
-                    continue
-                if ex is not None:
-                    ch = ex.charger
-                    t = travel(f"{tid}.to_charger", job, who, storage, ch, t)
-                    e = t + 2 * d[ch] + ticks(param(plant, "exchange_s"))
-                    station_task(f"{tid}.exchange", job, "exchange", ch, who, t, e, d[ch], ticks(param(plant, "exchange_s")), d[ch])
-                    t = travel(f"{tid}.charger_to_park", job, who, ch, pk, e)
-                else:
-                    t = travel(f"{tid}.to_park", job, who, storage, pk, t)
-                if pk in plant.stations:
-                    tasks.append(Task(f"{tid}.dock_park", job.piece, job.layer, "travel", None, who, S(t), S(t + d[pk]),
-                                      {"from": pk, "to": pk, "dock": True}))
+            w.to_pickup(job, who, pk, None if prev is None else phys[prev])
+            if not w.job_visits(job, who):
+                w.after_job(job, who, a, pk)
             prev = j
-    tasks.extend(_idle_moves(plant, names, exchanges, d, W))
+    tasks = w.tasks
+    tasks.extend(_idle_moves(plant, names, exchanges, w.d, w.W))
     tasks.sort(key=lambda t: (t.start, t.end, t.id))
     ms = sol.makespan
     gap = (ms - sol.bound) / ms if ms > 0 else 0.0
     spares = [e.spare for e in exchanges if e.spare]
-    sched = Schedule(tasks, S(ms), S(sol.bound), max(0.0, gap), sol.status == "OPTIMAL", sol.status, 0.0, list(names) + spares)
+    sched = Schedule(tasks, _S(ms), _S(sol.bound), max(0.0, gap), sol.status == "OPTIMAL", sol.status, 0.0, list(names) + spares)
     return sched
+
+
+def _S(k: int) -> float:
+    """Scheduler steps → seconds."""
+    return round(k * SDT, 3)
+
+
+class _TaskWriter:
+    """Writes a solution's tasks (see _extract), one named part of an AGV's timeline at a time."""
+
+    def __init__(self, sol: _Sol, plant: Plant, names, tm: TravelModel, exchanges) -> None:
+        self.plant, self.names, self.exchanges = plant, names, exchanges
+        self.storage = plant.of_type("storage")[0].name
+        self.mixer = plant.of_type("mixing")[0].name
+        self.st_t = plant.stations[self.storage].times
+        self.H = ticks(plant.hardening_s)
+        self.d = {s: ticks(dock_s(plant, s)) for s in plant.stations}
+        self.W = _windows(tm)
+        self.v = sol.values
+        self.tasks: list[Task] = []
+        self.exch_after = {e.job: e for e in exchanges}
+
+    def station_task(self, tid, job, kind, station, agv, a, l, dock, op, undock, extra=None):
+        det = {"dock_s": _S(dock), "op_s": _S(op), "undock_s": _S(undock)}
+        det.update(extra or {})
+        self.tasks.append(Task(tid, job.piece if job else None, job.layer if job else None, kind, station, agv, _S(a), _S(l), det))
+
+    def travel(self, tid, job, agv, a_place, b_place, t):
+        w = self.W(a_place, b_place)
+        self.tasks.append(Task(tid, job.piece if job else None, job.layer if job else None, "travel", None, agv, _S(t), _S(t + w),
+                               {"from": a_place, "to": b_place}))
+        return t + w
+
+    def leave_start(self, a: str, pk: str) -> None:
+        """From the AGV's start (undocking if it starts docked) to its park place."""
+        plant, d = self.plant, self.d
+        start = plant.agv(a).start_docked or f"start:{a}"
+        if start == pk:
+            return
+        t = _stagger(plant, self.names)[a]
+        if start in plant.stations:
+            self.tasks.append(Task(f"{a}.undock0", None, None, "travel", None, a, _S(t), _S(t + d[start]), {"from": start, "to": start, "undock": True}))
+            t += d[start]
+        self.travel(f"{a}.to_park", None, a, start, pk, t)
+
+    def to_pickup(self, job, who: str, pk: str, prev_who: str | None) -> None:
+        """How `who` gets to the job's pick-up: a spare taking over from its start place,
+        from the park place, or nothing (it stayed docked at storage)."""
+        plant, d, W, storage, v = self.plant, self.d, self.W, self.storage, self.v
+        j = job.idx
+        aP, _ = v[(j, "P")]
+        if prev_who is not None and prev_who != who:
+            # A spare takes over: from its start place (undocking) straight to storage.
+            sp = start_place(plant, who)
+            t = aP - W(sp, storage)
+            if sp in plant.stations:
+                self.tasks.append(Task(f"{job.piece}.L{job.layer}.{who}_undock", job.piece, job.layer, "travel", None, who,
+                                       _S(t - d[sp]), _S(t), {"from": sp, "to": sp, "undock": True}))
+            self.travel(f"{job.piece}.L{job.layer}.{who}_to_storage", job, who, sp, storage, t)
+        elif prev_who is None or not v[("stay_in", j)]:
+            if pk in plant.stations:
+                und = aP - W(pk, storage) - d[pk]
+                self.tasks.append(Task(f"{job.piece}.L{job.layer}.leave_park", job.piece, job.layer, "travel", None, who, _S(und), _S(und + d[pk]),
+                                       {"from": pk, "to": pk, "undock": True}))
+            self.travel(f"{job.piece}.L{job.layer}.from_park", job, who, pk, storage, aP - W(pk, storage))
+
+    def job_visits(self, job, who: str) -> bool:
+        """Pick-up, fills in the solved order, mixing, drop-off and hardening; True when
+        the AGV stays docked at storage afterwards."""
+        d, v, storage, mixer, st_t = self.d, self.v, self.storage, self.mixer, self.st_t
+        j = job.idx
+        aP, lP = v[(j, "P")]
+        tid = f"{job.piece}.L{job.layer}"
+        if v[("stay_in", j)]:
+            self.station_task(f"{tid}.pickup", job, "pickup", storage, who, aP, lP, 0, ticks(st_t.get("pickup_docked", st_t["pickup"])), d[storage], {"stayed_docked": True})
+        else:
+            self.station_task(f"{tid}.pickup", job, "pickup", storage, who, aP, lP, d[storage], ticks(st_t["pickup"]), d[storage])
+        fills = [(f, op, ml, k) for k, (f, op, ml) in enumerate(job.fills)]
+        if len(fills) == 2 and not v[("order", j)]:
+            fills = fills[::-1]
+        here, t = storage, lP
+        for f, op, ml, k in fills:
+            t = self.travel(f"{tid}.to_{f}", job, who, here, f, t)
+            af, lf = v[(j, f"F{k}")]
+            self.station_task(f"{tid}.fill_{f}", job, "fill", f, who, af, lf, d[f], ticks(op), d[f], {"ml": ml})
+            here, t = f, lf
+        self.travel(f"{tid}.to_mixer", job, who, here, mixer, t)
+        aM, lM = v[(j, "M")]
+        self.station_task(f"{tid}.mix", job, "mix", mixer, who, aM, lM, d[mixer], ticks(sum(self.plant.stations[mixer].times.values())), d[mixer])
+        self.travel(f"{tid}.to_storage", job, who, mixer, storage, lM)
+        aD, lD = v[(j, "D")]
+        stays = bool(v[("stay_out", j)])
+        self.station_task(f"{tid}.store", job, "store", storage, who, aD, lD, d[storage], ticks(st_t["dropoff"]), 0 if stays else d[storage],
+                          {"stays_docked": stays})
+        h = v[("h", j)]
+        self.tasks.append(Task(f"{tid}.harden", job.piece, job.layer, "harden", None, None, _S(h), _S(h + self.H), {}))
+        return stays
+
+    def after_job(self, job, who: str, role: str, pk: str) -> None:
+        """From storage after the drop-off: a swap at a charger (the spare takes over), a
+        charge and back to the park place, or straight to the park place (docking there)."""
+        plant, d, storage = self.plant, self.d, self.storage
+        j = job.idx
+        tid = f"{job.piece}.L{job.layer}"
+        t = self.v[(j, "D")][1]
+        ex = self.exch_after.get(j)
+        if ex is not None and ex.spare:
+            # Swap: the low AGV goes to a free charger and stays there, charging.
+            ch, xs = ex.charger, ticks(param(plant, "exchange_s"))
+            t = self.travel(f"{tid}.to_charger", job, who, storage, ch, t)
+            self.station_task(f"{tid}.exchange", job, "exchange", ch, who, t, t + d[ch] + xs, d[ch], xs, 0,
+                              {"charging": True, "swap_with": ex.spare, "role": role})
+            return
+        if ex is not None:
+            ch = ex.charger
+            t = self.travel(f"{tid}.to_charger", job, who, storage, ch, t)
+            e = t + 2 * d[ch] + ticks(param(plant, "exchange_s"))
+            self.station_task(f"{tid}.exchange", job, "exchange", ch, who, t, e, d[ch], ticks(param(plant, "exchange_s")), d[ch])
+            t = self.travel(f"{tid}.charger_to_park", job, who, ch, pk, e)
+        else:
+            t = self.travel(f"{tid}.to_park", job, who, storage, pk, t)
+        if pk in plant.stations:
+            self.tasks.append(Task(f"{tid}.dock_park", job.piece, job.layer, "travel", None, who, _S(t), _S(t + d[pk]),
+                                   {"from": pk, "to": pk, "dock": True}))
