@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import sys
 import traceback
 
 import click
@@ -63,14 +64,39 @@ def exit_code_of(exc: BaseException) -> int | None:
     return None
 
 
+# A reader that went away (`pipeless ... | head`) ends the command quietly, as it ends a
+# standard Unix tool: with the status a shell shows for SIGPIPE and no message.
+EXIT_BROKEN_PIPE = 128 + 13
+
+
+def _quiet_broken_pipe() -> None:
+    # Later writes and the interpreter's final flush go nowhere instead of failing again.
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
 class _Pipeless(click.Group):
     """The command group that turns every error into one message and the rule's exit code."""
+
+    def main(self, *args, **kwargs):
+        try:
+            return super().main(*args, **kwargs)
+        finally:
+            try:  # output still buffered when the reader has gone
+                sys.stdout.flush()
+            except BrokenPipeError:
+                _quiet_broken_pipe()
+                sys.exit(EXIT_BROKEN_PIPE)
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.ClickException, click.Abort):
             raise  # click's own: usage errors exit 2, --help 0
+        except BrokenPipeError:
+            _quiet_broken_pipe()
+            sys.exit(EXIT_BROKEN_PIPE)
         except KeyboardInterrupt:
             raise CommandFailed("interrupted", EXIT_INTERRUPTED) from None
         except OSError as exc:  # a file or device the user named

@@ -17,7 +17,7 @@ from ..agv import AgvClient, Telemetry
 from ..session import ops
 from ..agv.errors import CommandError, HandshakeError, VersionError
 from ..link import LinkError, UriError
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_UNREACHABLE, emit_json, fail
+from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_UNREACHABLE, PLANT_HELP, emit_json, fail
 
 
 def _run_or_exit(label: str, fn: Callable[[], None]) -> None:
@@ -47,7 +47,7 @@ def _agv_command(fn: Callable) -> Callable:
     @click.option("--seed", type=int, default=0, show_default=True,
                   help="sim:// only: random seed of the simulated plant.")
     @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-                  help="sim:// only: plant file (default examples/plants/default.yaml).")
+                  help="sim:// only: " + PLANT_HELP)
     @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
     @functools.wraps(fn)
     def inner(uri: str, firmware: str, seed: int, plant: str | None, **kw: Any) -> None:

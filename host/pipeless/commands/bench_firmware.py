@@ -6,7 +6,7 @@ from __future__ import annotations
 import click
 
 from .bench import bench
-from .common import bad_input, emit_json
+from .common import PLANT_HELP, bad_input, emit_json
 
 KEYS = ("poll_ms_mean", "poll_jitter_ms", "cmd_latency_ms_p99", "loop_ms_max",
         "stack_free_bytes", "uart_drops")
@@ -25,7 +25,7 @@ TARGETS = {
               help="Simulated seconds of DRIVE commands (100-198 ms apart) to measure over.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Simulator seed.")
 @click.option("--plant", "plant_path", default=None, type=click.Path(dir_okay=False),
-              help="Plant file (default: examples/plants/default.yaml); its first AGV is used.")
+              help=PLANT_HELP + " Its first AGV is used.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 @click.option("--all", "show_all", is_flag=True, help="With --json: include context figures.")
 def bench_firmware_cmd(seconds: float, seed: int, plant_path: str | None, as_json: bool,

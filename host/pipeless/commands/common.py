@@ -7,6 +7,8 @@ from typing import Any, NoReturn
 
 import click
 
+from ..model.resources import default_plant
+
 # The one exit-code rule of every command (cli.py maps exceptions onto it, `pipeless --help`
 # and the README state it).
 EXIT_OK = 0
@@ -59,6 +61,12 @@ TIME_LIMIT = click.FloatRange(min=0, min_open=True)
 TIME_LIMIT_HELP = ("Scheduler budget in CP-SAT deterministic seconds (reproducible plans). Wall time "
                    "depends on the CPU and adds the warm start; the solver stops at 4x + 5 s of wall "
                    "time at the latest.")
+
+
+# The default plant is package data: say where it is installed, so that a user outside the
+# source tree can copy it as the start of their own.
+DEFAULT_PLANT_WORDS = f"the plant shipped with pipeless, {default_plant()}"
+PLANT_HELP = f"Plant file (default: {DEFAULT_PLANT_WORDS})."
 
 
 AGVS_HELP = ("How many AGVs get work (a number) or which (agv1,agv2). Default: every non-spare one. "

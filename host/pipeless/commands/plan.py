@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from ..planning.view import HANDOVER_MIN_S, MOUTH_MM
-from .common import AGVS_HELP, EXIT_FAILED, TIME_LIMIT, TIME_LIMIT_HELP, emit_json, fail, parse_agvs
+from .common import AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, emit_json, fail, parse_agvs
 
 
 # Why `plan`/`run` and `schedule` give different makespans for one recipe (planning/view.py).
@@ -44,7 +44,7 @@ def schedule_summary(sched) -> dict:
 @click.command("schedule")
 @click.argument("recipe", type=click.Path(dir_okay=False))
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
-              help="Plant file (default: examples/plants/default.yaml).")
+              help=PLANT_HELP)
 @click.option("--time-limit", type=TIME_LIMIT, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--agvs", default=None, help=AGVS_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the schedule as JSON.")
@@ -75,7 +75,7 @@ def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
 @click.command("plan")
 @click.argument("recipe", type=click.Path(dir_okay=False))
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
-              help="Plant file (default: examples/plants/default.yaml).")
+              help=PLANT_HELP)
 @click.option("--time-limit", type=TIME_LIMIT, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--agvs", default=None, help=AGVS_HELP)
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Write the plan (schedule + routes) as JSON here.")

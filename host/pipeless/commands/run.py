@@ -12,7 +12,7 @@ import sys
 
 import click
 
-from .common import AGVS_HELP, EXIT_FAILED, EXIT_INTERRUPTED, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, parse_agvs
+from .common import AGVS_HELP, EXIT_FAILED, EXIT_INTERRUPTED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, parse_agvs
 
 
 class _Progress:
@@ -80,7 +80,7 @@ def _duration(s: float) -> str:
 @click.command("run")
 @click.argument("recipe", required=False, type=click.Path(dir_okay=False))
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-              help="Plant file (default: examples/plants/default.yaml, simulated).")
+              help=PLANT_HELP)
 @click.option("--strategy", type=click.Choice(["event", "classic"]), default="event", show_default=True,
               help="event: follow the dependency graph and station events; classic: the 2015 way.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed of the simulated plant.")

@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from .common import EXIT_BAD_INPUT, EXIT_UNREACHABLE, emit_json, fail
+from .common import DEFAULT_PLANT_WORDS, EXIT_BAD_INPUT, EXIT_UNREACHABLE, emit_json, fail
 
 
 @click.group("sim")
@@ -24,8 +24,8 @@ def sim() -> None:
 @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil", show_default=True,
               help="The portable core (sil) or the real AVR image under simavr (avr).")
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-              help="Plant file. With --pty: the plant to simulate (default "
-                   "examples/plants/default.yaml). Without: a HARDWARE plant file whose AGV "
+              help="Plant file. With --pty: the plant to simulate (default: "
+                   + DEFAULT_PLANT_WORDS + "). Without: a HARDWARE plant file whose AGV "
                    "links, PLC and camera are served where it says.")
 @click.option("--motor-speed", type=click.FloatRange(min=0, min_open=True), default=200.0,
               show_default=True, help="Simulated PLC motor speed, position units per second.")

@@ -11,7 +11,7 @@ from typing import Any
 
 import click
 
-from .common import EXIT_FAILED, emit_json, fail
+from .common import DEFAULT_PLANT_WORDS, EXIT_FAILED, emit_json, fail
 
 
 @click.group("vda5050")
@@ -28,7 +28,7 @@ def vda5050() -> None:
               help="The vehicle's manufacturer topic level.")
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
               help="Plant file: limits, map name and, for sim://, the robot's start "
-                   "(default examples/plants/default.yaml).")
+                   "(default: " + DEFAULT_PLANT_WORDS + ").")
 @click.option("--seed", type=int, default=0, show_default=True, help="sim:// only: seed.")
 @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil",
               show_default=True, help="sim:// only: firmware target.")
@@ -88,7 +88,7 @@ def vehicle(agv_uri: str, broker: str, serial: str, manufacturer: str, plant: st
 @click.option("--broker", required=True, metavar="mqtt://HOST:PORT", help="The MQTT broker.")
 @click.option("--manufacturer", default="pipeless", show_default=True)
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-              help="Plant file with the station (default examples/plants/default.yaml).")
+              help="Plant file with the station (default: " + DEFAULT_PLANT_WORDS + ").")
 @click.option("--timeout", type=click.FloatRange(1.0, 3600.0), default=120.0,
               show_default=True, help="Seconds to wait for the dock to finish.")
 @click.option("--json", "as_json", is_flag=True, help="Print the outcome as JSON.")

@@ -90,14 +90,26 @@ def parse_faults(spec: str | None) -> FaultSpec:
     fs = FaultSpec()
     if not spec:
         return fs
+    seen: dict[str, str] = {}
     for item in spec.split(","):
         item = item.strip()
         if not item:
-            continue
+            raise FaultSpecError(f"--faults {spec!r}: an empty item (two commas, or one at an end); "
+                                 "expected KEY=VALUE[,KEY=VALUE...]")
         key, sep, value = item.partition("=")
         if not sep:
             raise FaultSpecError(f"--faults: {item!r} is not KEY=VALUE")
         key = key.strip().lower()
+        # A fault named twice would silently keep only one value: say which two collide.
+        # Links and stations are told apart by the AGV or device they name.
+        what = key
+        if key == "kill-link":
+            what = f"{key}={value.partition('@')[0].strip()}"
+        elif key in ("station-fail", "station-stuck"):
+            what = f"station {value.strip()}"
+        if what in seen:
+            raise FaultSpecError(f"--faults: {item!r} repeats {seen[what]!r}; name each fault once")
+        seen[what] = item
         if key == "radio-loss":
             fs.radio_loss = _prob(key, value)
         elif key == "latency":

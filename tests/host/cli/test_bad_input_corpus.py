@@ -220,6 +220,11 @@ def test_bad_flags_are_rejected_before_anything_runs(tmp_path):
         (["run", RECIPE, "--faults", "warp=9"], "warp"),
         (["run", RECIPE, "--faults", "kill-link=agv9@10", "--report", report], "agv9"),
         (["run", RECIPE, "--faults", "kill-link=agv1@soon"], "soon"),
+        (["run", RECIPE, "--faults", ","], "empty item"),
+        (["run", RECIPE, "--faults", "latency=10ms,,jitter=1ms"], "empty item"),
+        (["run", RECIPE, "--faults", "latency=10ms,latency=20ms"], "latency=20ms"),
+        (["run", RECIPE, "--faults", "kill-link=agv1@10,kill-link=agv1@20"], "kill-link=agv1@20"),
+        (["run", RECIPE, "--faults", "station-fail=3,station-stuck=3"], "station-stuck=3"),
         (["run", RECIPE, "--strategy", "fastest"], "fastest"),
         (["run", RECIPE, "--agvs", "agv7"], "agv7"),
         (["run", RECIPE, "--agvs", "12"], "--agvs 12"),
@@ -303,3 +308,20 @@ def test_a_recipe_with_more_pieces_than_storage_holds_is_told(tmp_path):
     r = _invoke(["schedule", f, "--time-limit", "0.5"])
     assert r.exit_code == 0, r.stderr
     assert f"note: {f}:22:" in r.stderr and "storage holds 6" in r.stderr and "'p7'" in r.stderr, r.stderr
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    """`pipeless schedule ... | head -1`: no "Broken pipe" message, the shell's SIGPIPE status."""
+    import os
+    import subprocess
+    import sys
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first line is written
+    try:
+        p = subprocess.run([sys.executable, "-c", "from pipeless.cli import main; main()", "schedule",
+                            str(RECIPE), "--time-limit", "1"], stdout=write_end, stderr=subprocess.PIPE,
+                           timeout=300)
+    finally:
+        os.close(write_end)
+    assert p.returncode == 141, (p.returncode, p.stderr)
+    assert not p.stderr.strip(), p.stderr.decode()
