@@ -90,15 +90,7 @@ def run_vehicle(agv_uri: str, broker_uri: str, serial: str, *,
         plant = load_plant(None if plant is None else Path(plant))
     spec = _agv_spec(plant, agv_uri)
     link = parse_uri(agv_uri)
-    if camera not in (None, "sim"):
-        raise ValueError(f"--camera {camera}: the bridge knows only the simulated camera 'sim'")
-    if camera == "sim" and link.scheme != "sim":
-        raise ValueError(f"--camera sim: needs a sim:// AGV, not {agv_uri}")
-    pose_broker = parse_broker_uri(poses) if poses is not None else None
-    if pose_broker is not None:
-        camera = None
-        if robot_id is None and spec is None:
-            raise ValueError(f"--poses: {agv_uri} is not in the plant file; give --robot-id")
+    camera, pose_broker = _pose_options(agv_uri, link, spec, camera, poses, robot_id)
     session = Session([agv_uri], plant=plant, seed=seed, firmware=firmware,
                       realtime=link.scheme == "sim")
     endpoint: MqttEndpoint | None = None
@@ -113,13 +105,10 @@ def run_vehicle(agv_uri: str, broker_uri: str, serial: str, *,
         model = spec.model if spec is not None else "create1"
         cam = (SimCameraFixes(session.sim, plant, link.target, spec.robot_id, seed)
                if camera == "sim" else None)
-        vision = None
         if pose_broker is not None:
-            rid = robot_id if robot_id is not None else spec.robot_id
-            vision_ep = MqttEndpoint(pose_broker, f"pipeless-vehicle-{serial}-poses")
-            vision = BrokerPoses(vision_ep, camera_name)
-            vision_ep.start()
-            fix = vision.source_for(rid, lambda: session.now)
+            vision = BrokerPoses(MqttEndpoint(pose_broker, f"pipeless-vehicle-{serial}-poses"), camera_name)
+            vision.endpoint.start()
+            fix = vision.source_for(robot_id if robot_id is not None else spec.robot_id, lambda: session.now)
         else:
             fix = None if cam is None else (lambda: cam.latest)
         bridge = VehicleBridge(
@@ -139,21 +128,7 @@ def run_vehicle(agv_uri: str, broker_uri: str, serial: str, *,
             will=(topic(manufacturer, serial, "connection"),
                   bridge.connection_message("CONNECTIONBROKEN"), True))
         endpoint.start()
-        announced = [0]
-
-        def hook(now: float) -> None:
-            w = wall()
-            bridge.wall = w
-            if cam is not None:
-                cam.step(now)
-            if vision is not None:
-                vision.step(now, w)
-            if endpoint.connects != announced[0]:
-                announced[0] = endpoint.connects
-                bridge.announce()
-            bridge.step(now, w, endpoint.poll())
-
-        session.add_hook(hook)
+        session.add_hook(_bridge_hook(bridge, endpoint, cam, vision, wall))
         t0 = session.now
         if on_ready is not None:
             on_ready({"serial": serial, "manufacturer": manufacturer, "agv": agv_uri,
@@ -174,6 +149,43 @@ def run_vehicle(agv_uri: str, broker_uri: str, serial: str, *,
             endpoint.close(final=(topic(manufacturer, serial, "connection"),
                                   {**bridge.connection_message("OFFLINE")}, True))
         session.close()
+
+
+def _pose_options(agv_uri: str, link, spec, camera: str | None, poses: str | None,
+                  robot_id: int | None):
+    """The camera and pose-broker options checked together: (camera, pose broker or None);
+    fixes from a broker replace the simulated camera."""
+    if camera not in (None, "sim"):
+        raise ValueError(f"--camera {camera}: the bridge knows only the simulated camera 'sim'")
+    if camera == "sim" and link.scheme != "sim":
+        raise ValueError(f"--camera sim: needs a sim:// AGV, not {agv_uri}")
+    pose_broker = parse_broker_uri(poses) if poses is not None else None
+    if pose_broker is not None:
+        camera = None
+        if robot_id is None and spec is None:
+            raise ValueError(f"--poses: {agv_uri} is not in the plant file; give --robot-id")
+    return camera, pose_broker
+
+
+def _bridge_hook(bridge: VehicleBridge, endpoint: MqttEndpoint, cam: SimCameraFixes | None,
+                 vision: BrokerPoses | None, wall: Callable[[], float]) -> Callable[[float], None]:
+    """Every tick: the camera or the broker's fixes, the announcement after each (re)connect
+    to the broker, then the bridge with the messages that arrived."""
+    announced = [0]
+
+    def hook(now: float) -> None:
+        w = wall()
+        bridge.wall = w
+        if cam is not None:
+            cam.step(now)
+        if vision is not None:
+            vision.step(now, w)
+        if endpoint.connects != announced[0]:
+            announced[0] = endpoint.connects
+            bridge.announce()
+        bridge.step(now, w, endpoint.poll())
+
+    return hook
 
 
 def _summary(session, bridge: VehicleBridge, endpoint: MqttEndpoint, elapsed: float,
