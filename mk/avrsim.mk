@@ -1,7 +1,8 @@
 # The flashed Mega image in the loop: a C harness on libsimavr (firmware/avrsim) built
 # as host/pipeless/native/libpipeless_avrsim.so, the ABI of firmware/sil/pipeless_fw_abi.h.
 #
-#   make avrsim        the harness library and its two test images (build/avrsim-test/)
+#   make avrsim        the harness library, its two test images (build/avrsim-test/) and the
+#                      Mega image that hangs on purpose (build/firmware-hangtest/)
 #   make test-avrsim   build everything, run the avrsim suites: harness, Arduino-core
 #                      image, SIL/AVR differential (tests/host/avrsim) and the e2e run
 #   pipeless bench firmware [--json]   the timing/stack/UART figures (not a test)
@@ -16,7 +17,7 @@ AVRSIM_ARDTEST := $(BUILD)/avrsim-test/ard/ardtest.elf
 AVRSIM_SRC     := $(wildcard firmware/avrsim/*.c)
 AVRSIM_HDR     := $(wildcard firmware/avrsim/*.h) firmware/sil/pipeless_fw_abi.h
 
-avrsim: $(AVRSIM_LIB) $(AVRSIM_TESTFW) $(AVRSIM_ARDTEST)
+avrsim: $(AVRSIM_LIB) $(AVRSIM_TESTFW) $(AVRSIM_ARDTEST) firmware-hangtest
 
 $(AVRSIM_LIB): $(AVRSIM_SRC) $(AVRSIM_HDR) | apt
 	@mkdir -p $(@D)

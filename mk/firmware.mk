@@ -9,7 +9,7 @@
 #   make flash PORT=/dev/ttyACM0  upload with avrdude (Mega 2560 bootloader, 115200)
 #   make sil                      host/pipeless/native/libpipeless_sil.so (firmware/sil,
 #                                 pipeless_fw_abi.h), where the editable package loads it
-.PHONY: firmware flash sil test-firmware-build
+.PHONY: firmware firmware-hangtest flash sil test-firmware-build
 
 APT_PACKAGES += gcc-avr avr-libc binutils-avr arduino-core-avr arduino-mk avrdude
 
@@ -53,21 +53,33 @@ firmware: $(FW_ELF)
 	if [ $$flash -gt $(FW_FLASH_MAX) ]; then echo "firmware: FLASH over budget" >&2; exit 1; fi; \
 	if [ $$ram -gt $(FW_RAM_MAX) ]; then echo "firmware: static RAM over budget" >&2; exit 1; fi
 
-$(FW_ELF): $(FW_SRCS) $(FW_HDRS) $(FW_SKETCH) mk/firmware.mk | apt
-	@rm -rf $(FW_STAGE) && mkdir -p $(FW_STAGE) $(FW_OUT)
-	cp $(FW_SKETCH) $(FW_SRCS) $(FW_HDRS) $(FW_STAGE)/
+# $(call fw_image,STAGE,EXTRA_CPPFLAGS,OUT_DIR): build the sketch with the core in STAGE.
+define fw_image
+	@rm -rf $(1) && mkdir -p $(1) $(3)
+	cp $(FW_SKETCH) $(FW_SRCS) $(FW_HDRS) $(1)/
 	printf '%s\n' \
 	  'BOARD_TAG = mega' 'BOARD_SUB = atmega2560' \
 	  'ARDUINO_DIR = /usr/share/arduino' 'ARDMK_DIR = /usr/share/arduino' 'AVR_TOOLS_DIR = /usr' \
 	  'TARGET = pipeless' 'ARDUINO_LIBS =' \
-	  'CPPFLAGS += -DDECIMAL_DIG=__DECIMAL_DIG__ -DPL_ROBOT_ID=$(ROBOT_ID) -DPL_OI_MODEL=$(OI_MODEL)' \
+	  'CPPFLAGS += -DDECIMAL_DIG=__DECIMAL_DIG__ -DPL_ROBOT_ID=$(ROBOT_ID) -DPL_OI_MODEL=$(OI_MODEL) $(2)' \
 	  'CFLAGS_STD = -std=gnu99 -flto -fno-fat-lto-objects' 'CFLAGS += -mcall-prologues -mrelax' 'CXXFLAGS += -mcall-prologues -mrelax' 'LDFLAGS += -mcall-prologues -mrelax' \
-	  'include /usr/share/arduino/Arduino.mk' > $(FW_STAGE)/Makefile
-	$(MAKE) -C $(FW_STAGE) --no-print-directory -s all > $(FW_STAGE)/build.log 2>&1 || \
-	  { tail -40 $(FW_STAGE)/build.log; exit 1; }
-	cp $(FW_STAGE)/build-mega-atmega2560/pipeless.elf $(FW_ELF)
-	cp $(FW_STAGE)/build-mega-atmega2560/pipeless.hex $(FW_HEX)
+	  'include /usr/share/arduino/Arduino.mk' > $(1)/Makefile
+	$(MAKE) -C $(1) --no-print-directory -s all > $(1)/build.log 2>&1 || \
+	  { tail -40 $(1)/build.log; exit 1; }
+	cp $(1)/build-mega-atmega2560/pipeless.elf $(1)/build-mega-atmega2560/pipeless.hex $(3)/
+endef
+
+$(FW_ELF): $(FW_SRCS) $(FW_HDRS) $(FW_SKETCH) mk/firmware.mk | apt
+	$(call fw_image,$(FW_STAGE),,$(FW_OUT))
 	@mkdir -p $(NATIVE_DIR) && cp $(FW_ELF) $(NATIVE_DIR)/pipeless.elf
+
+# A test image whose loop() hangs once the wheels have been driven 500 ms (the sketch's
+# PL_TEST_HANG_AFTER_DRIVING_MS): tests/host/avrsim/test_avr_watchdog.py proves the hardware
+# watchdog resets it with the wheels stopped. Never flashed.
+FW_HANGTEST_ELF := $(BUILD)/firmware-hangtest/pipeless.elf
+firmware-hangtest: $(FW_HANGTEST_ELF)
+$(FW_HANGTEST_ELF): $(FW_SRCS) $(FW_HDRS) $(FW_SKETCH) mk/firmware.mk | apt
+	$(call fw_image,$(BUILD)/firmware-hangtest/stage/pipeless,-DPL_TEST_HANG_AFTER_DRIVING_MS=500,$(@D))
 
 flash: firmware
 	avrdude -p atmega2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(FW_HEX):i

@@ -9,11 +9,19 @@
  * Robot id and OI model: EEPROM bytes 0..2 = [0xA5][robot id][oi model 1|2] if set (so one
  * image serves every robot, and the simavr harness can configure it), else the build-time
  * defaults: make firmware ROBOT_ID=2 OI_MODEL=2
+ *
+ * Hardware watchdog: enabled at the end of setup() with PL_WDT_PERIOD, fed once per pass of
+ * loop() and nowhere else, so a loop() that hangs (a bug, a stuck peripheral) resets the
+ * MCU. After any reset the core starts the OI again (Start, then Safe), which stops the
+ * Create's wheels, and reports the reset cause (MCUSR: WDRF = 0x08) in its BOOT event.
+ * (A Mega 2560 needs a bootloader that turns the watchdog off after a watchdog reset, as
+ * current stk500v2 bootloaders do; with some early ones the board resets forever.)
  */
 #include <Arduino.h>
 #include <avr/eeprom.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
+#include <avr/wdt.h>
 
 #include "pl_core.h"
 
@@ -24,7 +32,42 @@
 #define PL_OI_MODEL PL_OI_MODEL_CREATE1
 #endif
 
+/* Well inside the link watchdog (WATCHDOG_MS, 250 ms by default); a healthy pass of loop()
+ * takes well under a millisecond, and it sleeps at most until the 1 ms timer tick. */
+#define PL_WDT_PERIOD WDTO_120MS
+
 static pl_core core;
+
+/* MCUSR as the reset left it. Saved and cleared, and the watchdog turned off, before the C
+ * start-up runs: after a watchdog reset the watchdog stays on (WDRF forces WDE) at its
+ * shortest period, 16 ms, which the start-up and the Arduino core's init() would outlast,
+ * resetting the MCU forever. (.noinit: the start-up clearing .bss comes later.) */
+static uint8_t reset_flags __attribute__((section(".noinit")));
+void early_boot(void) __attribute__((naked, used, section(".init3")));
+void early_boot(void)
+{
+    reset_flags = MCUSR;
+    MCUSR = 0;
+    wdt_disable();
+}
+
+#ifdef PL_TEST_HANG_AFTER_DRIVING_MS
+/* Test images only (make firmware-hangtest): once the wheels have been driven this long,
+ * loop() hangs for good, as a firmware bug would, with interrupts still running. The
+ * watchdog must reset the MCU and the robot must come back with its wheels stopped. */
+static void test_hang_if_driving(uint32_t now)
+{
+    static uint32_t driving_since;
+    if (core.cmd_left == 0 && core.cmd_right == 0) {
+        driving_since = 0;
+    } else if (driving_since == 0) {
+        driving_since = now | 1u;
+    } else if (now - driving_since >= PL_TEST_HANG_AFTER_DRIVING_MS) {
+        for (;;) {
+        }
+    }
+}
+#endif
 
 void setup()
 {
@@ -37,14 +80,14 @@ void setup()
         if (id != 0u && id != 0xFFu) cfg.robot_id = id;
         if (model == PL_OI_MODEL_CREATE1 || model == PL_OI_MODEL_CREATE2) cfg.oi_model = model;
     }
-    cfg.reset_cause = MCUSR; /* why we restarted, reported in the BOOT event */
-    MCUSR = 0;
+    cfg.reset_cause = reset_flags; /* why we restarted, reported in the BOOT event */
     /* Seed of the session ids: the floating analog input's noise and the boot time. The
      * arrival times of radio bytes keep stirring the pool (loop()). */
     cfg.entropy = ((uint32_t)analogRead(A0) << 16) ^ (uint32_t)analogRead(A1) ^ micros();
     Serial.begin(57600);
     Serial1.begin(cfg.oi_model == PL_OI_MODEL_CREATE2 ? 115200UL : 57600UL);
     pl_core_init(&core, &cfg, millis());
+    wdt_enable(PL_WDT_PERIOD);
 }
 
 void loop()
@@ -54,6 +97,10 @@ void loop()
     while (Serial.available() > 0) pl_core_radio_rx(&core, (uint8_t)Serial.read(), now);
     while (Serial1.available() > 0) pl_core_oi_rx(&core, (uint8_t)Serial1.read(), now);
     pl_core_step(&core, now);
+    wdt_reset(); /* the one place the watchdog is fed: this pass of loop() got through */
+#ifdef PL_TEST_HANG_AFTER_DRIVING_MS
+    test_hang_if_driving(now);
+#endif
     /* Drain without blocking: only what the UART buffers can take now. */
     while (Serial.availableForWrite() > 0) {
         int b = pl_core_radio_tx_pop(&core);
