@@ -27,6 +27,7 @@ _COMMAND_MODULES = [
     "locate",     # pipeless locate FRAME...
     "plan",       # pipeless plan / pipeless schedule
     "run",        # pipeless run RECIPE
+    "stop",       # pipeless stop --plant PLANT: STOP to every AGV (through a running run)
     "bench",      # pipeless bench odometry|vision|plan|run|firmware
     "vda5050",    # pipeless vda5050 vehicle|dock: VDA 5050 over MQTT
     "dashboard",  # pipeless dashboard JOURNAL_OR_REPORT_DIR (replay in the browser)

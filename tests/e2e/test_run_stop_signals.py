@@ -51,3 +51,37 @@ def test_stop_signals_end_the_run_like_ctrl_c(tmp_path, sig):
     end = _records(journal)[-1]
     assert end["type"] == "end" and end["status"] == "interrupted", end
     assert "pipeless run --resume" in end["message"]
+
+
+def test_pipeless_stop_ends_a_simulated_run_like_ctrl_c(tmp_path):
+    """`pipeless stop --plant` reaches the run through its stop channel (execute/stop_channel.py)."""
+    plant = tmp_path / "plant.yaml"      # its own file: the stop reaches only this run
+    plant.write_text((REPO_ROOT / "examples" / "plants" / "default.yaml").read_text())
+    journal = tmp_path / "run.jsonl"
+    run = subprocess.Popen([str(CLI), "run", str(RECIPE), "--plant", str(plant), "--journal", str(journal),
+                            "--json", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, cwd=REPO_ROOT)
+    try:
+        deadline = time.monotonic() + 240
+        while sum(1 for r in _records(journal) if r["type"] == "cmd") < 20:
+            assert run.poll() is None, run.stderr.read()[-2000:]
+            assert time.monotonic() < deadline, "the run never started commanding the AGVs"
+            time.sleep(0.2)
+        stop = subprocess.run([str(CLI), "stop", "--plant", str(plant), "--json"], capture_output=True,
+                              text=True, timeout=120, cwd=REPO_ROOT)
+        out, err = run.communicate(timeout=60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert stop.returncode == 0, stop.stdout + stop.stderr
+    [r] = json.loads(stop.stdout)["runs"]
+    assert (r["state"], r["status"], r["pid"]) == ("ended", "interrupted", run.pid), r
+    assert run.returncode == 130, err[-2000:]
+    assert json.loads(out)["status"] == "interrupted"
+    end = _records(journal)[-1]
+    assert end["type"] == "end" and end["status"] == "interrupted", end
+    assert "pipeless stop" in end["message"] and "pipeless run --resume" in end["message"], end
+    # The run's robots are gone with it: a second stop finds no run and nothing to do.
+    again = subprocess.run([str(CLI), "stop", "--plant", str(plant), "--json"], capture_output=True,
+                           text=True, timeout=120, cwd=REPO_ROOT)
+    assert again.returncode == 0 and json.loads(again.stdout)["via"] == "none", again.stdout + again.stderr

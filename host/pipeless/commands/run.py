@@ -118,6 +118,7 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
     simulated plant is used."""
     from ..execute.faults import parse_faults
     from ..execute.run import run_recipe
+    from ..execute.run_control import RunControl
 
     if recipe is None and resume is None:
         bad_input("give a RECIPE, or --resume JOURNAL")
@@ -126,18 +127,24 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
         from .plan import load_inputs
         load_inputs(recipe, plant)  # bad files are reported here, with a note on storage room
     dash = _open_dashboard(dashboard, realtime) if dashboard is not None else None
+    control = dash.control if dash else RunControl()
+    channel = _open_stop_channel(plant, resume, control)
     progress = _Progress(quiet or as_json)
+    res = None
     try:
         res = run_recipe(recipe, plant, strategy=strategy, seed=seed, faults=faults if faults else None,
                          report_dir=report_dir, resume=resume, firmware=firmware,
                          journal_path=journal_path, time_limit_s=time_limit, on_progress=progress,
-                         use_agvs=parse_agvs(agvs), realtime=realtime, control=dash.control if dash else None,
+                         use_agvs=parse_agvs(agvs), realtime=realtime, control=control,
                          observers=[dash.observer] if dash else (), force=force,
                          overrun_s=overrun_ms / 1000.0)
     finally:
         progress.close()
         if dash is not None:
             dash.close()
+        if channel is not None:
+            channel.finish(res.status if res else "failed", res.message if res else "the run ended in its set-up",
+                           str(res.journal) if res and res.journal else None)
     if res.report and res.journal:
         from ..dashboard import add_replay_to_report
         add_replay_to_report(res.report, res.journal)
@@ -153,6 +160,26 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
         # Every layer may be done, but AGVs touched: that is a failed run, not a success.
         click.echo(f"run failed its safety bar: {res.collisions} collision(s) between AGVs", err=True)
         sys.exit(EXIT_FAILED)
+
+
+def _open_stop_channel(plant: str | None, resume: str | None, control):
+    """Listen for `pipeless stop --plant PLANT` (execute/stop_channel.py) on the plant this
+    run uses: --plant, else the one its resumed journal names, else the default plant."""
+    from ..execute.journal import JournalError, load_resume_state
+    from ..execute.stop_channel import StopChannel, StopChannelError
+    from ..model.resources import default_plant
+
+    if plant is None and resume is not None:
+        try:
+            plant = load_resume_state(resume).run.plant
+        except (JournalError, OSError):
+            return None   # run_recipe reports the journal's problem with its line
+    try:
+        return StopChannel.open(plant or default_plant(), control)
+    except StopChannelError as exc:
+        # The run still stops on Ctrl-C, SIGTERM and the robots' watchdogs; say what is missing.
+        click.echo(f"warning: {exc}; `pipeless stop` cannot reach this run", err=True)
+        return None
 
 
 def _open_dashboard(value: str, realtime: bool):

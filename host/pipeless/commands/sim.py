@@ -34,9 +34,12 @@ def sim() -> None:
 @click.option("--truth", "truth_path", type=click.Path(dir_okay=False), default=None,
               help="With --plant: write the simulator's ground-truth poses (JSON lines, wall "
                    "clock) to this file, e.g. to measure a run's real hand-over errors.")
+@click.option("--truth-period", type=click.FloatRange(min=0.002, max=10.0), default=0.1, show_default=True,
+              help="Seconds between two ground-truth records.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary when done.")
 def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
-          motor_speed: float, duration: float | None, truth_path: str | None, as_json: bool) -> None:
+          motor_speed: float, duration: float | None, truth_path: str | None, truth_period: float,
+          as_json: bool) -> None:
     """Run simulated hardware in REAL time for other programs to talk to.
 
     \b
@@ -63,7 +66,7 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
     signal.signal(signal.SIGINT, _stop)
 
     if not use_pty:
-        _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, as_json,
+        _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth_period, as_json,
                      lambda: stopping["flag"])
         return
     from ..session import serve_sim_pty
@@ -88,7 +91,7 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
                    f"{summary['bytes_from_agv']} out", err=True)
 
 
-def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, as_json, should_stop) -> None:
+def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth_period, as_json, should_stop) -> None:
     from ..link import LinkError
     from ..model.plant import PlantError
     from ..session.serve_plant import ServeError, serve_plant
@@ -105,7 +108,7 @@ def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, as_js
     try:
         summary = serve_plant(plant, seed=seed, firmware=firmware, duration=duration,
                               motor_speed=motor_speed, on_ready=ready, should_stop=should_stop,
-                              truth_path=truth_path)
+                              truth_path=truth_path, truth_period_s=truth_period)
     except PlantError as exc:
         fail(str(exc), EXIT_BAD_INPUT)
     except (ServeError, LinkError, OSError, ValueError) as exc:

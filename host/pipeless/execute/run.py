@@ -458,8 +458,10 @@ def _drive(rig: RunResources, ex: Executor, journal: Journal, limit_s: float,
                 ex.stop(session.now, "failed", f"the run did not finish within {limit_s:.0f} s of plant time")
     except KeyboardInterrupt:
         interrupted = True
+        _stop_now(session)   # on the wire before the journal's fsync, which may take a while
+        why = control.stop_reason if control is not None and control.stop_reason else "interrupted by the user"
         journal.write("end", session.now, status="interrupted",
-                      message=f"interrupted by the user; continue with `pipeless run --resume {journal.path}`")
+                      message=f"{why}; continue with `pipeless run --resume {journal.path}`")
     finally:
         link = session.stats()
         # The run is over: closing stops moving robots by ticking the session, and that
@@ -497,6 +499,17 @@ def _stop_all(session) -> None:
                 c.stop()
             except Exception:  # noqa: BLE001 - stopping is best effort; the watchdog is the backstop
                 pass
+
+
+def _stop_now(session) -> None:
+    """STOP to every AGV and out on its link in this instant, not at the next tick: the run
+    ends, and a stop must not wait for the journal or the devices to close."""
+    _stop_all(session)
+    for c in session.clients.values():
+        try:
+            c.step(session.now)
+        except Exception:  # noqa: BLE001 - best effort; session.close() retries until acked
+            pass
 
 
 def _restore_sigint() -> None:

@@ -87,6 +87,22 @@ def _run_command(uri: str, sim_options: dict[str, Any], make: Callable[[AgvClien
         return out
 
 
+def agv_stop(uri: str, timeout: float = 3.0, **sim_options: Any) -> dict[str, Any]:
+    """Handshake (a new session already stops any motion in the firmware), then STOP until it
+    is acknowledged; the robot id and the state the robot reports after it."""
+    with _session(uri, sim_options) as s:
+        c = s.client()
+        cmd = s.execute(c.stop(), timeout)
+        n = c.stats.telemetry
+        try:
+            s.run_until(lambda: c.stats.telemetry > n, 1.0, "telemetry after STOP")
+        except SessionTimeout:
+            pass
+        t = c.telemetry
+        return {"uri": uri, "robot_id": (c.info or {}).get("robot_id"), **cmd.as_dict(),
+                "state": t.state if t else None}
+
+
 def agv_move(uri: str, distance_mm: float, speed_mm_s: float = 100, accel_mm_s2: float = 0,
              timeout: float | None = None, **sim_options: Any) -> dict[str, Any]:
     """Closed-loop straight move; waits for MOVE_DONE."""

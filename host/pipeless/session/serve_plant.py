@@ -314,7 +314,9 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
     Calls on_ready({resource: where}) once everything listens; serves until `duration`
     seconds or should_stop(); returns per-resource statistics. With `truth_path`, writes
     the simulator's ground truth as JSON lines {"wall": epoch s, "sim_t", "lag_s" (how far
-    the simulation is behind real time), "poses": {agv: [x, y, heading_rad]}} every
+    the simulation is behind real time), "poses": {agv: [x, y, heading_rad]}, "wheels":
+    {agv: [left, right]} (the wheels' real speeds, mm/s), "commanded": {agv: [left, right]}
+    (what the Create's OI was last told, mm/s)} every
     truth_period_s — what a motion-capture system would give a lab, and
     what lets a loopback test measure real hand-over errors of the host's run."""
     plant = load_plant(plant_path)
@@ -396,8 +398,11 @@ def _start_plc(drv, motor_speed: float) -> "PlcSimServer | None":
 def _write_truth(out, sim, lag: float) -> None:
     """One ground-truth line (serve_plant's docstring has the format)."""
     poses = {n: [round(p.x, 2), round(p.y, 2), round(p.theta, 5)] for n, p in sim.ground_truth().items()}
-    out.write(json.dumps({"wall": round(time.time(), 4), "sim_t": round(sim.now, 4),
-                          "lag_s": round(lag, 4), "poses": poses}) + "\n")
+    robots = {n: sim.robots[n] for n in poses}
+    wheels = {n: [round(w, 1) for w in r.wheel_speeds] for n, r in robots.items()}
+    commanded = {n: [round(w, 1) for w in r.commanded_wheels] for n, r in robots.items()}
+    out.write(json.dumps({"wall": round(time.time(), 4), "sim_t": round(sim.now, 4), "lag_s": round(lag, 4),
+                          "poses": poses, "wheels": wheels, "commanded": commanded}) + "\n")
     out.flush()
 
 

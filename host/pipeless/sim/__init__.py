@@ -23,7 +23,8 @@ Public API (everything else in this package is internal):
     sim.advance_to(t)          step until sim.now == t
     sim.robots[name]           .pose (Pose, ground truth, mm/rad), .battery_pct (settable),
                                .bumper (bool), .bump_bits, .docked_at (station or None),
-                               .wheel_speeds (left, right mm/s), .oi_mode (0..3)
+                               .wheel_speeds (left, right mm/s), .commanded_wheels
+                               (what the OI was last told, mm/s), .oi_mode (0..3)
     sim.ground_truth()         {name: Pose}
     sim.firmware(name)         the Firmware (ctypes) instance of that AGV
     sim.faults                 .radio_loss(name, p, direction="both"|"up"|"down")

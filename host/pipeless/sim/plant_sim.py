@@ -84,6 +84,11 @@ class SimRobot:
         return (self.body.w_l, self.body.w_r)
 
     @property
+    def commanded_wheels(self) -> tuple[float, float]:
+        """(left, right) mm/s the Create was last told to drive (the OI drive command)."""
+        return (self.body.cmd_l, self.body.cmd_r)
+
+    @property
     def oi_mode(self) -> int:
         return self.oi.mode
 

@@ -182,7 +182,7 @@ def test_every_damaged_recipe_is_one_located_message(tmp_path):
 
 PLANT_COMMANDS = [["schedule", RECIPE, "--plant"], ["plan", RECIPE, "--plant"], ["run", RECIPE, "--quiet", "--plant"],
                   ["agv", "info", "sim://agv1", "--plant"], ["bench", "plan", "--instances", "1", "--plant"],
-                  ["bench", "firmware", "--seconds", "1", "--plant"]]
+                  ["bench", "firmware", "--seconds", "1", "--plant"], ["stop", "--plant"]]
 
 def test_every_damaged_plant_is_one_located_message(tmp_path):
     fails = Failures()
@@ -251,6 +251,8 @@ def test_bad_flags_are_rejected_before_anything_runs(tmp_path):
         (["bench", "plan", "--pieces", "99"], "pieces"),
         (["bench", "run", "--recipe", tmp_path / "missing.yaml"], "missing.yaml"),
         (["sim", "serve"], "--pty"),
+        (["stop", "--timeout", "0"], "timeout"),
+        (["stop", "--plant", tmp_path / "missing.yaml"], "missing.yaml"),
         (["no-such-command"], "no-such-command"),
     ]
     for args, where in cases:
