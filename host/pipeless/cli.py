@@ -90,6 +90,19 @@ class _Pipeless(click.Group):
                 _quiet_broken_pipe()
                 sys.exit(EXIT_BROKEN_PIPE)
 
+    # A command's module is imported when the command runs, not at start-up: `pipeless stop`
+    # must not wait seconds for OR-Tools and pandas to load (the planning commands' imports)
+    # while robots drive. Help and completion list every command, so they import them all.
+    def get_command(self, ctx: click.Context, cmd_name: str):
+        module = _MODULE_OF_COMMAND.get(cmd_name, cmd_name)
+        if module in _COMMAND_MODULES:
+            _register(module)
+        return super().get_command(ctx, cmd_name)
+
+    def list_commands(self, ctx: click.Context):
+        _register_all()
+        return super().list_commands(ctx)
+
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
@@ -126,11 +139,21 @@ def main() -> None:
     """
 
 
-def _register() -> None:
+# Commands named otherwise than their module (every other command is its module's name).
+_MODULE_OF_COMMAND = {"schedule": "plan"}
+_loaded: set[str] = set()
+
+
+def _register(name: str) -> None:
+    """Import one command module and add its commands (an import error is never skipped)."""
+    if name in _loaded:
+        return
+    module = importlib.import_module(f"pipeless.commands.{name}")
+    for cmd in getattr(module, "COMMANDS", ()):
+        main.add_command(cmd)
+    _loaded.add(name)
+
+
+def _register_all() -> None:
     for name in _COMMAND_MODULES:
-        module = importlib.import_module(f"pipeless.commands.{name}")
-        for cmd in getattr(module, "COMMANDS", ()):
-            main.add_command(cmd)
-
-
-_register()
+        _register(name)

@@ -83,6 +83,10 @@ def _moving(rec: dict) -> bool:
     return any(l or r for l, r in rec["commanded"].values())
 
 
+def _fastest_wheel(rec: dict) -> float:
+    return max(abs(w) for ws in rec["wheels"].values() for w in ws)
+
+
 def _start_run_and_wait_driving(loopback, journal: Path, driving_s: float = 1.5) -> subprocess.Popen:
     run = subprocess.Popen([str(CLI), "run", str(RECIPE), "--plant", str(loopback["plant"]), "--journal",
                             str(journal), "--json", "--quiet"], stdout=subprocess.PIPE,
@@ -95,8 +99,8 @@ def _start_run_and_wait_driving(loopback, journal: Path, driving_s: float = 1.5)
         recs = _records(loopback["truth"])[-5:]
         if recs and all(_moving(r) for r in recs):
             since = since or time.monotonic()
-            if time.monotonic() - since >= driving_s:
-                return run
+            if time.monotonic() - since >= driving_s and _fastest_wheel(recs[-1]) >= 50.0:
+                return run   # driving, and at speed (not the slow start of a leg)
         else:
             since = None
         time.sleep(0.05)
@@ -107,7 +111,7 @@ def _stop_times(truth: Path, after_wall: float) -> tuple[float, float, float]:
     wheel speed at after_wall) from the ground truth after `after_wall`."""
     recs = [r for r in _records(truth) if r["wall"] >= after_wall]
     assert recs, "no ground truth after the stop"
-    v0 = max(abs(w) for ws in recs[0]["wheels"].values() for w in ws)
+    v0 = _fastest_wheel(recs[0])
     # From the last record that drives on, nothing is driven any more (a controller's
     # momentary zero before the stop does not count).
     last_driven = max((i for i, r in enumerate(recs) if _moving(r)), default=-1)
@@ -125,6 +129,47 @@ def _assert_ended_resumable(journal: Path) -> None:
     assert "pipeless run --resume" in end["message"], end
 
 
+def test_pipeless_stop_stops_idle_robots_over_their_links(loopback):
+    """No run holds the link: a host that left its robot driving (a long TURN, the link
+    watchdog at 10 s) went away; `pipeless stop` opens the link and stops it. (First in
+    this file: the robot still stands in the open at its start pose.)"""
+    from pipeless.model.plant import load_plant
+    from pipeless.session import Session
+
+    uri = load_plant(loopback["plant"]).agvs[0].uri
+    s = Session([uri])
+    try:
+        s.connect()
+        c = s.client()
+        s.run_until(lambda: c.telemetry is not None, 3.0, "telemetry")
+        if c.telemetry.state == "DOCKED":       # where an earlier run may have left it
+            s.execute(c.undock(), 30.0)
+        s.execute(c.set_param("WATCHDOG_MS", 10000), 3.0)
+        turn = c.turn(12.0, 100)               # two turns in place, ~16 s
+        s.run_until(lambda: turn.status not in ("queued", "sent"), 3.0, "the TURN's ACK")
+        assert turn.status == "acked", turn.as_dict()
+        s.run_for(1.0)
+        assert c.telemetry.moving, f"the TURN ended by itself: {list(c.events)}"
+    finally:
+        for cl in s.clients.values():
+            cl.transport.close()               # gone without a STOP
+    t0 = time.time()
+    stop = subprocess.run([str(CLI), "stop", "--plant", str(loopback["plant"]), "--json"],
+                          capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
+    t1 = time.time()
+    assert stop.returncode == 0, stop.stdout + stop.stderr
+    res = json.loads(stop.stdout)
+    assert res["via"] == "links", res
+    [agv] = res["agvs"]
+    assert agv["stopped"] and agv["robot_id"] == 1, agv
+    time.sleep(0.2 + STAND_BOUND_S)
+    told, still, v0 = _stop_times(loopback["truth"], t0)
+    print(f"pipeless stop (links): took {t1 - t0:.2f} s; the OI told to stop {told - t0:.2f} s after it "
+          f"started, wheels standing after {still - t0:.2f} s")
+    assert v0 > 20, "the robot was not driving when `pipeless stop` started"
+    assert told <= t1 and still - told <= STAND_BOUND_S
+
+
 def test_sigterm_stops_every_agv_within_100_ms(loopback, tmp_path):
     journal = tmp_path / "run.jsonl"
     run = _start_run_and_wait_driving(loopback, journal)
@@ -138,7 +183,7 @@ def test_sigterm_stops_every_agv_within_100_ms(loopback, tmp_path):
     told, still, v0 = _stop_times(loopback["truth"], t_signal)
     print(f"SIGTERM: wheels at {v0:.0f} mm/s; the OI told to stop {1000 * (told - t_signal):.0f} ms after "
           f"the signal, wheels standing after {1000 * (still - t_signal):.0f} ms")
-    assert v0 > 20, f"the AGV was not driving when the signal came ({v0} mm/s)"
+    assert v0 > 20, f"the AGV was not driving at speed when the signal came ({v0} mm/s)"
     assert told - t_signal <= STOP_BOUND_S, f"stopped {told - t_signal:.3f} s after SIGTERM"
     assert still - t_signal <= STAND_BOUND_S
 
@@ -169,43 +214,6 @@ def test_pipeless_stop_stops_a_running_plant(loopback, tmp_path):
           f"started, wheels standing after {still - t0:.2f} s")
     assert v0 > 20
     assert told <= t1, "`pipeless stop` returned before the AGV was told to stop"
+    # The command's start-up and the run's next tick; loose for a loaded machine.
+    assert told - t0 <= 10.0, f"the AGV was told to stop {told - t0:.1f} s after `pipeless stop` started"
     assert still - told <= STAND_BOUND_S
-
-
-def test_pipeless_stop_stops_idle_robots_over_their_links(loopback):
-    """No run holds the link: a host that left its robot driving (a long TURN, the link
-    watchdog at 10 s) went away; `pipeless stop` opens the link and stops it."""
-    from pipeless.model.plant import load_plant
-    from pipeless.session import Session
-
-    uri = load_plant(loopback["plant"]).agvs[0].uri
-    s = Session([uri])
-    try:
-        s.connect()
-        c = s.client()
-        s.run_until(lambda: c.telemetry is not None, 3.0, "telemetry")
-        if c.telemetry.state == "DOCKED":       # where an earlier run may have left it
-            s.execute(c.undock(), 30.0)
-        s.execute(c.set_param("WATCHDOG_MS", 10000), 3.0)
-        turn = c.turn(12.0, 100)               # two turns in place, ~16 s
-        s.run_until(lambda: turn.status not in ("queued", "sent"), 3.0, "the TURN's ACK")
-        assert turn.status == "acked", turn.as_dict()
-        s.run_for(1.0)
-    finally:
-        for cl in s.clients.values():
-            cl.transport.close()               # gone without a STOP
-    t0 = time.time()
-    stop = subprocess.run([str(CLI), "stop", "--plant", str(loopback["plant"]), "--json"],
-                          capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
-    t1 = time.time()
-    assert stop.returncode == 0, stop.stdout + stop.stderr
-    res = json.loads(stop.stdout)
-    assert res["via"] == "links", res
-    [agv] = res["agvs"]
-    assert agv["stopped"] and agv["robot_id"] == 1, agv
-    time.sleep(0.2 + STAND_BOUND_S)
-    told, still, v0 = _stop_times(loopback["truth"], t0)
-    print(f"pipeless stop (links): took {t1 - t0:.2f} s; the OI told to stop {told - t0:.2f} s after it "
-          f"started, wheels standing after {still - t0:.2f} s")
-    assert v0 > 20, "the robot was not driving when `pipeless stop` started"
-    assert told <= t1 and still - told <= STAND_BOUND_S
