@@ -6,9 +6,12 @@ keys and their meaning are documented in examples/plants/default.yaml.
 
 from __future__ import annotations
 
+from .link_uri import UriSyntaxError, parse_uri
 from .yamlcheck import (Problems, check_keys, is_number, need_list, need_mapping, need_number,
                         need_text, type_name)
 
+# Camera streams OpenCV's FFmpeg back end opens by URL.
+CAMERA_URL_SCHEMES = ("rtsp", "rtsps", "http", "https", "rtmp", "udp", "tcp")
 STATION_TYPES = ("storage", "mixing", "filling", "charging")
 TOP_REQUIRED = {"floor", "stations", "agvs"}
 TOP_OPTIONAL = {"name", "limits", "lane_defaults", "hardening_s", "battery", "obstacles", "camera",
@@ -71,6 +74,11 @@ def _camera(pr, cam) -> None:
     if "source" in cam and not ((isinstance(src, int) and not isinstance(src, bool) and src >= 0)
                                 or (isinstance(src, str) and src.strip())):
         pr.add(("camera", "source"), f"camera.source must be a device index, /dev/videoN, a URL or a file, got {type_name(src)} {src!r}")
+    elif isinstance(src, str) and "://" in src:
+        scheme = src.split("://", 1)[0].lower()
+        if scheme not in CAMERA_URL_SCHEMES:
+            pr.add(("camera", "source"), f"camera.source {src!r}: unknown URL scheme {scheme!r}; use one of "
+                   f"{', '.join(s + '://' for s in CAMERA_URL_SCHEMES)}, a device or a file")
     if "calibration" in cam:
         need_text(pr, cam["calibration"], ("camera", "calibration"), "camera.calibration (a camera model file)")
     if "latency_s" in cam:
@@ -213,8 +221,9 @@ def _agvs(pr, agvs, floor, stations: dict[str, str]) -> None:
             ids.add(a["robot_id"])
         if "model" in a and a["model"] not in ("create1", "create2"):
             pr.add(path + ("model",), f"model must be create1 or create2, got {a['model']!r}")
-        if "uri" in a and not (isinstance(a["uri"], str) and "://" in a["uri"]):
-            pr.add(path + ("uri",), f"uri must look like sim://NAME, serial:///dev/… or udp://HOST:PORT, got {a['uri']!r}")
+        uri_problem = _uri_problem(a["uri"]) if "uri" in a else None
+        if uri_problem:
+            pr.add(path + ("uri",), f"AGV {name!r}: {uri_problem}")
         else:
             uri = a.get("uri", f"sim://{name}")
             if uri in uris:
@@ -276,3 +285,14 @@ def _travel_times(pr, tt, stations: dict[str, str]) -> None:
         for b in work[i + 1:]:
             if not (isinstance(tt.get(a), dict) and b in tt[a]) and not (isinstance(tt.get(b), dict) and a in tt[b]):
                 pr.add(("travel_times",), f"travel_times gives no time between {a!r} and {b!r} (either direction)")
+
+
+def _uri_problem(uri) -> str | None:
+    """Why an AGV's link URI cannot be used (the scheme and the valid ones), or None."""
+    if not isinstance(uri, str):
+        return f"uri must be text such as sim://NAME, serial:///dev/… or udp://HOST:PORT, got {type_name(uri)} {uri!r}"
+    try:
+        parse_uri(uri)
+    except UriSyntaxError as exc:
+        return str(exc)
+    return None

@@ -327,3 +327,27 @@ def test_a_reader_that_goes_away_ends_the_command_quietly():
         os.close(write_end)
     assert p.returncode == 141, (p.returncode, p.stderr)
     assert not p.stderr.strip(), p.stderr.decode()
+
+
+HARDWARE_PLANT = REPO_ROOT / "examples" / "plants" / "lab-hardware.yaml"
+
+
+@pytest.mark.parametrize("good, bad, names", [
+    ('"serial:///dev/ttyUSB0', '"serail:///dev/ttyUSB0', ["'serail'", "serial://, udp://, sim://", "'agv1'"]),
+    ('"udp://192.168.1.103:3202', '"udp://192.168.1.103:99999', ["99999", "'agv3'"]),
+    ("source: /dev/video0", "source: rstp://cam/1", ["'rstp'", "rtsp://"]),
+])
+def test_a_mistyped_link_or_camera_uri_is_found_at_plant_load(tmp_path, good, bad, names):
+    text = HARDWARE_PLANT.read_text()
+    assert good in text
+    f = tmp_path / "hw.yaml"
+    f.write_text(text.replace(good, bad, 1))
+    line = next(n for n, ln in enumerate(f.read_text().splitlines(), 1) if bad in ln)
+    fails = Failures()
+    for cmd in PLANT_COMMANDS[:3]:
+        r = _invoke(cmd + [f])
+        fails.check(r, cmd, where=f"{f}:{line}:")
+        for name in names:
+            if name not in r.stderr:
+                fails.append(f"{cmd}: the message does not name {name!r}: {r.stderr}")
+    fails.done()

@@ -132,7 +132,7 @@ PLANT_CASES = [
     ("duplicate robot id", {"robot_id: 2,": "robot_id: 1,"}, "1, model: create1, uri: \"sim://agv2", ("robot_id 1 is used twice",)),
     ("start_docked unknown", {"start_docked: charger1": "start_docked: charger9"}, "charger9", ("names no station",)),
     ("floor inverted", {"x_min: -1600, x_max: 1600": "x_min: 1600, x_max: -1600"}, "-1600, y_min", ("must be greater than x_min",)),
-    ("bad uri", {'uri: "sim://agv3"': 'uri: "agv3"'}, '"agv3"', ("uri must look like",)),
+    ("bad uri", {'uri: "sim://agv3"': 'uri: "agv3"'}, '"agv3"', ("not a transport URI", "sim://NAME")),
     ("unknown top key", {"hardening_s: 60": "hardenning_s: 60"}, "hardenning_s", ("unknown key 'hardenning_s'",)),
     ("park off floor", {"park: [-1400, 650, -90]": "park: [-1400, 6500, -90]"}, "[-1400, 6500", ("outside the floor",)),
 ]
