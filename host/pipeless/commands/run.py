@@ -115,7 +115,12 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
             firmware, time_limit, agvs, realtime, dashboard, as_json, quiet) -> None:
     """Run RECIPE on the plant: plan, then execute it event by event with every AGV's
     firmware, the camera and the stations in the loop. Without --plant the default
-    simulated plant is used."""
+    simulated plant is used.
+
+    After a fresh run it prints the physical limit (limit_s: the shortest makespan the
+    recipe could have with every transit at the fastest physically possible drive;
+    limit_ratio = makespan / limit_s) and the critical path's time budget; --json gives
+    them with the budget of every AGV (time_budget), the report draws it."""
     from ..execute.faults import parse_faults
     from ..execute.run import run_recipe
     from ..execute.run_control import RunControl
