@@ -374,7 +374,17 @@ class AgvClient:
         if self.peer_version is not None:
             return self._version_error(self.peer_version)
         s = self.stats
-        if s.bytes_in == 0:
+        remote = getattr(self.transport, "remote", None)
+        if s.bytes_in == 0 and remote is not None:
+            why = f"nothing answers on {remote[0]}:{remote[1]}"
+            if getattr(self.transport, "own_datagrams", 0):
+                why += (" (that is this host's own listening port: the link heard only its own "
+                        "frames; a robot on this host needs ?local=ANOTHER_PORT)")
+            elif getattr(self.transport, "refused", 0):
+                why += f" (the host refused {self.transport.refused} datagrams: no program listens on that port)"
+            else:
+                why += ": check that the robot is powered, its radio, and the address and port"
+        elif s.bytes_in == 0:
             why = ("nothing at all came back: check that the robot is powered, the cable or "
                    "radio, and the port")
         elif s.frames_in == 0:

@@ -49,6 +49,10 @@ class _SharedSocket:
             self._open.pop(self.key, None)
             self.sock.close()
 
+    def _is_own(self, source: tuple[str, int]) -> bool:
+        bind, port = self.sock.getsockname()[:2]
+        return source[1] == port and (source[0] == bind or source[0].startswith("127."))
+
     def drain(self) -> None:
         # Bounded: a flood of datagrams costs one call at most _MAX_DRAIN of them; the rest
         # wait in the kernel for the next tick (or are dropped there).
@@ -58,8 +62,18 @@ class _SharedSocket:
             except (BlockingIOError, InterruptedError):
                 return
             except ConnectionRefusedError:
-                continue   # ICMP port unreachable from an earlier send; not data
+                # ICMP port unreachable from an earlier send: not data, but a sign that
+                # nothing listens where one of the members sends.
+                for member in self.members.values():
+                    member.refused += 1
+                continue
             source = (source[0], source[1])
+            if self._is_own(source):
+                # A robot "on this host at this socket's own port" is this socket: what
+                # arrives are the frames it just sent, never a robot's answer.
+                for member in self.members.values():
+                    member.own_datagrams += 1
+                continue
             if source in self.members:
                 self.inboxes[source] += data
             else:
@@ -75,6 +89,8 @@ class UdpTransport(Transport):
         self.uri = link.uri
         self.dropped_datagrams = 0          # from any other address
         self.last_foreign_source: str | None = None
+        self.own_datagrams = 0              # our own frames, heard back on a loopback address
+        self.refused = 0                    # ICMP port unreachable reports
         try:
             infos = socket.getaddrinfo(link.target, link.port, socket.AF_INET, socket.SOCK_DGRAM)
         except socket.gaierror as exc:

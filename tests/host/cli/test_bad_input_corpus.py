@@ -351,3 +351,17 @@ def test_a_mistyped_link_or_camera_uri_is_found_at_plant_load(tmp_path, good, ba
             if name not in r.stderr:
                 fails.append(f"{cmd}: the message does not name {name!r}: {r.stderr}")
     fails.done()
+
+
+@pytest.mark.parametrize("query", ["", "?local=0"])
+def test_a_udp_agv_on_a_silent_port_is_unreachable_and_said_so(query):
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    uri = f"udp://127.0.0.1:{port}{query}"
+    r = _invoke(["agv", "info", uri])
+    fails = Failures()
+    fails.check(r, uri, where=f"nothing answers on 127.0.0.1:{port}", code=3)
+    fails.done()
+    assert "came back" not in r.stderr, r.stderr
