@@ -26,26 +26,30 @@ def random_recipe(rng: random.Random, pieces: tuple[int, int], layers: tuple[int
 
 
 def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, seed: int, trials: int = 1,
-              progress=None) -> dict:
+              progress=None, started=None) -> dict:
     """The benchmark (used by `pipeless bench plan` and by tests).
 
     Plans go through plan.make_plan, i.e. on the same planning view of the plant that
     `pipeless run` executes (lane mouths, tape guards), with its re-scheduling retries.
     Router time per group: wall time of the group's own work plus all whole-plan work
-    (set-up, legs, dependency graph), also as thread CPU time (the machine may be shared)."""
+    (set-up, legs, dependency graph), also as thread CPU time (the machine may be shared).
+    started(i, row) is called as instance i (0-based) begins, with its size; progress(i, row)
+    when it is done, with its figures."""
     rng = random.Random(seed)
     colours = sorted({c for s in plant.of_type("filling") for c in s.colours})
     rows = []
     for i in range(instances):
         rec = random_recipe(rng, pieces, layers, colours)
         n_agvs = rng.randint(*agvs)
+        if started:
+            started(i, {"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs})
         t0 = time.perf_counter()
         try:
             plan = make_plan(rec, plant, time_limit_s=time_limit_s, agvs=n_agvs, view=True)
         except ScheduleError as exc:
             rows.append({"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs, "error": str(exc)})
             if progress:
-                progress(1)
+                progress(i, rows[-1])
             continue
         total = time.perf_counter() - t0
         res = check(plan.routes, plant, trials=trials, seed=seed + i)
@@ -63,7 +67,7 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
                      "min_sep_mm": round(res.min_separation_mm, 1), "acyclic": res.acyclic,
                      "first_violation": res.violations[0] if res.violations else None})
         if progress:
-            progress(1)
+            progress(i, rows[-1])
     errors = [r for r in rows if "error" in r]
     rows_ok = [r for r in rows if "error" not in r]
     fin = [r["min_sep_mm"] for r in rows_ok if math.isfinite(r["min_sep_mm"])]

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+
 import click
 
 from ..bench.plan import run_bench
@@ -18,6 +21,14 @@ def _range(text: str, lo: int, hi: int, what: str) -> tuple[int, int]:
     if len(parts) > 2 or not lo <= a <= b <= hi:
         bad_input(f"--{what} must be within {lo}-{hi}, got {text!r}")
     return a, b
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def _mm(v: float) -> str:
+    return f"{v:.0f} mm" if math.isfinite(v) else "—"
 
 
 @bench.command("plan")
@@ -46,8 +57,23 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
     a = _range(agvs or f"1-{n_movable}", 1, n_movable, "agvs")
     if instances < 1:
         bad_input("--instances must be at least 1")
-    with click.progressbar(length=instances, label="bench plan", file=click.get_text_stream("stderr")) as bar:
-        out = run_bench(plant, instances, p, l, a, time_limit, seed, progress=bar.update)
+    t0 = time.perf_counter()
+
+    def started(i: int, r: dict) -> None:
+        click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {_plural(r['pieces'], 'piece')} "
+                   f"({_plural(r['layers'], 'layer')} in all) on {_plural(r['agvs'], 'AGV')}: planning …", err=True)
+
+    def progress(i: int, r: dict) -> None:
+        if "error" in r:
+            what = f"unsolved: {r['error']}"
+        else:
+            quality = "optimal" if r["proven_optimal"] else f"gap {r['gap_pct']:.1f} %"
+            what = (f"makespan {r['makespan']:.0f} s, {quality}, "
+                    f"{r['violations']} violations, min separation {_mm(r['min_sep_mm'])}, planned in {r['plan_s']:.1f} s")
+        click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {what}", err=True)
+
+    click.echo(f"bench plan: {instances} random recipes, scheduler budget {time_limit:g} s each", err=True)
+    out = run_bench(plant, instances, p, l, a, time_limit, seed, progress=progress, started=started)
     failed = out["checker_violations"] or out["route_failures"] or out["unsolved"]
     if as_json:
         emit_json(out)

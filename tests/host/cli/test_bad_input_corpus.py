@@ -365,3 +365,13 @@ def test_a_udp_agv_on_a_silent_port_is_unreachable_and_said_so(query):
     fails.check(r, uri, where=f"nothing answers on 127.0.0.1:{port}", code=3)
     fails.done()
     assert "came back" not in r.stderr, r.stderr
+
+
+def test_bench_plan_says_which_instance_it_is_on():
+    r = _invoke(["bench", "plan", "--instances", "2", "--pieces", "1", "--layers", "1", "--agvs", "1",
+                 "--time-limit", "1"])
+    assert r.exit_code == 0, r.stderr
+    lines = r.stderr.splitlines()
+    for i in (1, 2):
+        assert any(ln.startswith(f"[{i}/2 ") and "1 piece (1 layer in all) on 1 AGV: planning" in ln for ln in lines), r.stderr
+        assert any(ln.startswith(f"[{i}/2 ") and "makespan" in ln and "violations" in ln for ln in lines), r.stderr
