@@ -24,6 +24,7 @@ from ..planning.motion import line, polyline_pieces
 from ..planning.roadmap import NoPath, Roadmap, pre_approach
 from ..planning.view import planning_plant
 from .departure import lane_of, undock_distance
+from .dock_sequence import DockSequence, UndockSequence
 
 if TYPE_CHECKING:  # pragma: no cover
     from .executor import Agent, Executor
@@ -99,7 +100,7 @@ class Exchange:
         self.phase = "wait_rest"
         self.started = now
         self.follower: MoveFollower | None = None
-        self.cmd = None
+        self.seq: DockSequence | UndockSequence | None = None
         self.storage = self.low.docked_at or next(s.name for s in ex.plant.of_type("storage"))
         self.spare_from = spare.docked_at
         self.view = planning_plant(ex.plant)
@@ -153,16 +154,16 @@ class Exchange:
         j = ex.journal
         if self.phase == "wait_rest":
             if self._others_at_rest():
-                self.cmd = self.low.back_out(undock_distance(ex.plant.stations[self.storage]))
+                self.seq = self._undock(self.low, self.storage, now)
                 self.phase = "low_undock"
             return
         if self.phase in ("low_undock", "spare_undock"):
             rt = self.low if self.phase == "low_undock" else self.spare
-            if not self.cmd.finished:
+            self.seq.step(now)
+            if not self.seq.done:
                 return
-            if not self.cmd.ok:
-                return self.fail(now, f"{rt.name} could not undock: {self.cmd.error or self.cmd.event}")
-            rt.docked_at = None
+            if not self.seq.ok:
+                return self.fail(now, f"{rt.name}: {self.seq.error}")
             goal = self.charger if rt is self.low else self.storage
             try:
                 path = timed_path_to(self.view, self.rm, rt.pose(now), goal, self._blockers(rt, now))
@@ -181,21 +182,20 @@ class Exchange:
                 return
             station = self.charger if rt is self.low else self.storage
             self._record_handover(rt, station, now)
-            st = ex.plant.stations[station]
-            self.cmd = rt.command("DOCK", max_distance_mm=st.lane_mm + 200)
+            self.seq = DockSequence(rt, ex.plant.stations[station], j, now, max_attempts=ex.cfg.max_dock_attempts,
+                                    follower_cfg=lambda: ex.follower_for_link(ex.cfg.follower, rt),
+                                    on_handover=lambda t, attempt: self._record_handover(rt, station, t, attempt))
             self.phase = "low_dock" if rt is self.low else "spare_dock"
             return
         if self.phase in ("low_dock", "spare_dock"):
             rt = self.low if self.phase == "low_dock" else self.spare
-            if not self.cmd.finished:
+            self.seq.step(now)
+            if not self.seq.done:
                 return
-            station = self.charger if rt is self.low else self.storage
-            if not self.cmd.ok:
-                return self.fail(now, f"{rt.name} could not dock at {station}: {self.cmd.error or self.cmd.event}")
-            rt.docked_at = station
-            j.write("event", now, agv=rt.name, code="DOCKED", station=station)
+            if not self.seq.ok:
+                return self.fail(now, f"{rt.name}: {self.seq.error}")
             if rt is self.low:
-                self.cmd = self.spare.back_out(undock_distance(ex.plant.stations[self.spare_from]))
+                self.seq = self._undock(self.spare, self.spare_from, now)
                 self.phase = "spare_undock"
                 return
             # The spare takes over the role.
@@ -209,6 +209,12 @@ class Exchange:
                                   "charger": self.charger, "start": self.started, "end": now,
                                   "low_battery": self.low_pct})
 
-    def _record_handover(self, rt: "AgvRuntime", station: str, now: float) -> None:
+    def _undock(self, rt: "AgvRuntime", station: str, now: float) -> UndockSequence:
+        """Back out of the whole lane of the station it is docked at."""
         st = self.ex.plant.stations[station]
-        self.ex.record_handover(rt, self.agent.role + "/exchange", station, st.approach, now)
+        return UndockSequence(rt, st, self.ex.journal, now, distance_mm=undock_distance(st),
+                              max_attempts=self.ex.cfg.max_dock_attempts)
+
+    def _record_handover(self, rt: "AgvRuntime", station: str, now: float, attempt: int = 1) -> None:
+        st = self.ex.plant.stations[station]
+        self.ex.record_handover(rt, self.agent.role + "/exchange", station, st.approach, now, attempt)

@@ -8,9 +8,9 @@ been stepped, before the simulator advances). It
   battery exchange) advances its current action:
     move    MoveFollower along the planned trajectory; holds before a waypoint whose
             dependencies are not met yet; ends on the approach pose within tolerance;
-    dock    firmware DOCK; a failed dock is backed out and retried from the approach pose
-            (bounded), then the run stops with a clear message;
-    undock  firmware UNDOCK;
+    dock    firmware DOCK (dock_sequence.py); a failed dock is backed out and retried from
+            the approach pose (bounded), then the run stops with a clear message;
+    undock  firmware UNDOCK back to the lane mouth (dock_sequence.py);
     op      the station operation (StationRun on the station driver) starts when DOCKED
             has arrived and ends when the PLC reports the last step done;
 * runs battery exchanges (2015 report, ch. 6) when telemetry shows an AGV below the threshold at
@@ -45,7 +45,8 @@ from ..stations.base import OpStatus
 from .actions import Action
 from .activity import ActivityLog
 from .agv_runtime import AgvRuntime
-from .departure import back_out_mm, lane_of, undock_distance
+from .departure import lane_of
+from .dock_sequence import DockSequence, UndockSequence, dock_max_mm
 from .exchange import Exchange, pick_exchange, timed_path_to, timed_path_to_pose
 from .handover import Handover, measure_handover
 from .journal import Journal
@@ -73,9 +74,7 @@ class Agent:
     follower: MoveFollower | None = None
     cmd: Any = None                   # firmware command in progress
     station_run: StationRun | None = None
-    dock_attempts: int = 0
-    substate: str = ""                # dock: "" | wait_stop | backing | reapproach
-    wait_since: float = 0.0           # dock: since when it waits for the stop to arrive
+    dock: DockSequence | UndockSequence | None = None   # a dock or undock in progress
     waiting_for: str = ""             # why the next action has not started (display)
     held: bool = False                # a move is held at a dependency
     blocked_by: str | None = None     # role whose progress the current action waits for
@@ -247,9 +246,13 @@ class Executor:
         follower in a lane backs straight off the tape instead of pushing on (see
         MoveFollower.on_mode_change)."""
         for agent in self.agents.values():
+            if agent.phys is not phys:
+                continue
             react = getattr(agent.follower, "on_mode_change", None)
-            if agent.phys is phys and react is not None:
+            if react is not None:
                 react(now)
+                phys.halt(now)
+            elif isinstance(agent.dock, DockSequence) and agent.dock.on_mode_change(now):
                 phys.halt(now)
 
     def on_camera(self, agv: str, t_capture: float, pose: Pose) -> None:
@@ -423,6 +426,7 @@ class Executor:
                 agent.idx += 1
                 agent.follower = None
                 agent.cmd = None
+                agent.dock = None
                 agent.station_run = None
                 agent.held = False
                 continue
@@ -437,16 +441,16 @@ class Executor:
             self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
                                agv=phys.name, role=agent.role, station=a.station)
         elif a.kind == "dock":
-            agent.dock_attempts = 1
-            self._handover(agent, a, now)
-            self._dock_when_stopped(agent, a, now)
-        elif a.kind == "undock":
             st = self.plant.stations[a.station]
-            # Back out to the lane mouth, where the plan's next move starts (departure.py);
-            # one that is not docked (a resumed run found it part-way down the lane) backs
-            # out only the rest.
-            docked = phys.docked_at == a.station
-            agent.cmd = phys.back_out(undock_distance(st) if docked else back_out_mm(st, phys.pose(now)))
+            self._handover(agent, a, now, 1)
+            agent.dock = DockSequence(
+                phys, st, self.journal, now, max_mm=self.dock_max_mm(st), max_attempts=self.cfg.max_dock_attempts,
+                follower_cfg=lambda: self.follower_for_link(self.cfg.follower, agent.phys),
+                on_handover=lambda t, attempt: self._handover(agent, a, t, attempt))
+        elif a.kind == "undock":
+            # Back out to the lane mouth, where the plan's next move starts (dock_sequence.py).
+            agent.dock = UndockSequence(phys, self.plant.stations[a.station], self.journal, now,
+                                        max_attempts=self.cfg.max_dock_attempts)
         elif a.kind == "op":
             self._start_op(agent, a, now)
 
@@ -499,30 +503,15 @@ class Executor:
                   lane_speed_mm_s=max(60.0, cfg.lane_speed_mm_s * k), lane_slow_mm_s=max(30.0, cfg.lane_slow_mm_s * k),
                   lane_max_turn_rad_s=cfg.lane_max_turn_rad_s * k)
 
-    def _dock_when_stopped(self, agent: Agent, a: Action, now: float) -> None:
-        """DOCK once the firmware has the wheels-zero DRIVE: sent earlier (a slow radio),
-        it would be refused BUSY while the firmware still drives."""
-        if agent.phys.stop_delivered:
-            self._send_dock(agent, a, now)
-        else:
-            agent.cmd = None
-            agent.substate = "wait_stop"
-            agent.wait_since = now
-
-    def _send_dock(self, agent: Agent, a: Action, now: float) -> None:
-        st = self.plant.stations[a.station]
-        agent.cmd = agent.phys.command("DOCK", max_distance_mm=self.dock_max_mm(st))
-        agent.substate = ""
-
     def dock_max_mm(self, st) -> float:
-        return st.lane_mm + 200
+        return dock_max_mm(st)
 
     def handover_pose(self, st) -> Pose:
         return (st.approach.x, st.approach.y, st.approach.theta)
 
-    def _handover(self, agent: Agent, a: Action, now: float) -> None:
+    def _handover(self, agent: Agent, a: Action, now: float, attempt: int) -> None:
         target = self.handover_pose(self.plant.stations[a.station])
-        self.record_handover(agent.phys, agent.role, a.station, target, now, agent.dock_attempts)
+        self.record_handover(agent.phys, agent.role, a.station, target, now, attempt)
 
     def record_handover(self, rt: AgvRuntime, role: str, station: str, target: Pose, now: float,
                         attempt: int = 1) -> Handover:
@@ -539,31 +528,15 @@ class Executor:
         phys = agent.phys
         if a.kind == "move":
             self.run_move(agent, a, now)
-        elif a.kind == "dock":
-            self._run_dock(agent, a, now)
-        elif a.kind == "undock":
-            cmd = agent.cmd
-            if cmd is not None and cmd.finished:
-                if not cmd.ok:
-                    agent.dock_attempts += 1
-                    st = self.plant.stations[a.station]
-                    pose = phys.pose(now)
-                    if agent.dock_attempts <= self.cfg.max_dock_attempts and pose is not None \
-                            and cmd.event in ("WATCHDOG_STOP", "MODE_CHANGE", "STOPPED", None):
-                        # Stopped on the way out (e.g. the watchdog during a radio gap): finish
-                        # the reverse from where it stands.
-                        left = back_out_mm(st, pose)
-                        self.journal.write("event", now, agv=phys.name, code="UNDOCK_RETRY",
-                                           why=str(cmd.error or cmd.event), remaining_mm=round(left))
-                        agent.cmd = phys.back_out(left)
-                        return
-                    self.fail(now, f"{phys.name} ({agent.role}): undocking from {a.station} failed: "
-                                    f"{cmd.error or cmd.event}")
-                    return
-                agent.dock_attempts = 0
-                phys.docked_at = None
-                self.journal.write("event", now, agv=phys.name, code="UNDOCKED", station=a.station)
-                self.finish_action(agent, a, now)
+        elif a.kind in ("dock", "undock"):
+            seq = agent.dock
+            seq.step(now)
+            if not seq.done:
+                return
+            if not seq.ok:
+                self.fail(now, f"{phys.name} ({agent.role}): {seq.error}")
+                return
+            self.finish_action(agent, a, now)
         elif a.kind == "op":
             res = agent.station_run.poll(now)
             if res.status is OpStatus.FAILED:
@@ -665,64 +638,6 @@ class Executor:
 
     def _resume_hint(self) -> str:
         return f"Fix the cause, then continue with `pipeless run --resume {self.journal.path}`"
-
-    def _run_dock(self, agent: Agent, a: Action, now: float) -> None:
-        phys = agent.phys
-        st = self.plant.stations[a.station]
-        if agent.substate == "wait_stop":
-            if phys.stop_delivered or now - agent.wait_since > 2.0:
-                self._send_dock(agent, a, now)
-            return
-        if agent.substate == "":
-            cmd = agent.cmd
-            if cmd is None or not cmd.finished:
-                return
-            if cmd.ok:
-                phys.docked_at = a.station
-                self.journal.write("event", now, agv=phys.name, code="DOCKED", station=a.station)
-                self.finish_action(agent, a, now)
-                return
-            why = cmd.error or f"{cmd.event} (detail {cmd.detail})"
-            self.journal.write("event", now, agv=phys.name, code="DOCK_FAILED", station=a.station,
-                               attempt=agent.dock_attempts, why=why)
-            if agent.dock_attempts >= self.cfg.max_dock_attempts:
-                self.fail(now, f"{phys.name} ({agent.role}): docking at {a.station} failed "
-                                f"{agent.dock_attempts} times (last: {why}); the AGV is stopped in front of "
-                                f"the station")
-                return
-            # Back out along the lane to the approach pose, then approach again.
-            pose = phys.pose(now)
-            target = (st.approach.x, st.approach.y, st.approach.theta)
-            back = 0.0 if pose is None else max(0.0, (pose[0] - target[0]) * math.cos(target[2])
-                                                 + (pose[1] - target[1]) * math.sin(target[2]))
-            if back > 20.0:
-                agent.cmd = phys.command("MOVE", distance_mm=-(back + 60.0), speed_mm_s=80)
-                agent.substate = "backing"
-            else:
-                agent.substate = "reapproach"
-                agent.follower = None
-            return
-        if agent.substate == "backing":
-            if agent.cmd is not None and agent.cmd.finished:
-                agent.substate = "reapproach"
-                agent.follower = None
-            return
-        if agent.substate == "reapproach":
-            pose = phys.pose(now)
-            if pose is None:
-                return
-            if agent.follower is None:
-                # Backed out along the lane: drive straight in again (the lane approach).
-                agent.follower = MoveFollower(TimedPath([(0.0, *pose)]), phys.limiter,
-                                              self.follower_for_link(self.cfg.follower, phys), lane=lane_of(st))
-            left, right = agent.follower.step(now, pose)
-            phys.drive(now, left, right)
-            if agent.follower.done:
-                phys.halt(now)
-                agent.follower = None
-                agent.dock_attempts += 1
-                self._handover(agent, a, now)
-                self._dock_when_stopped(agent, a, now)
 
     def _task_fields(self, agent: Agent, a: Action) -> dict:
         return {"task": a.task_id, "piece": a.piece, "layer": a.layer, "op": a.op,

@@ -18,7 +18,8 @@ from ..control import MoveFollower
 from ..planning.roadmap import NoPath, Roadmap
 from ..stations import StationRun, build_steps
 from ..stations.base import OpStatus
-from .departure import back_out_mm, lane_of, undock_distance
+from .departure import lane_of
+from .dock_sequence import DockSequence, UndockSequence
 from .exchange import timed_path_to, timed_path_to_pose
 from ..planning.start_state import lane_depth
 from ..planning.view import MOUTH_MM, planning_plant
@@ -44,7 +45,7 @@ class Recovery:
         self.storage = plant.of_type("storage")[0]
         self.phase = "next"
         self.cur = None
-        self.cmd = None
+        self.seq: DockSequence | UndockSequence | None = None
         self.follower = None
         self.run = None
         self.stored: list[str] = []
@@ -78,12 +79,14 @@ class Recovery:
         r = self.plant.limits.footprint_mm + 60.0
         return [(p[0], p[1], r) for rt in self.agvs.values() if rt is not mover and (p := rt.pose(now))]
 
-    def _command_done(self, rt, what: str) -> bool:
-        """True once the current command succeeded; a failed one ends the recovery with why."""
-        if not self.cmd.finished:
+    def _sequence_done(self, rt, now: float, what: str) -> bool:
+        """Step the dock or undock in progress; True once it succeeded, a failed one ends
+        the recovery with why."""
+        self.seq.step(now)
+        if not self.seq.done:
             return False
-        if not self.cmd.ok:
-            self.error = f"recovery: {rt.name} could not {what} ({self.cmd.error or self.cmd.event})"
+        if not self.seq.ok:
+            self.error = f"recovery: {rt.name} could not {what} ({self.seq.error})"
             self.done = True
             return False
         return True
@@ -111,8 +114,7 @@ class Recovery:
                 if self._in_storage_way(rt.name, now) and self._home(rt.name) is not None:
                     self.journal.write("event", now, agv=rt.name, code="RECOVERY_CLEAR", lane=self.storage.name)
                     if lane_depth(self.plant, pose, -0.5 * MOUTH_MM)[0] == self.storage.name:
-                        self.cmd = rt.back_out(back_out_mm(self.storage, pose) if rt.docked_at is None
-                                               else undock_distance(self.storage))
+                        self.seq = UndockSequence(rt, self.storage, self.journal, now)
                         self.phase = "leave"
                     else:
                         self.phase = "away"
@@ -124,15 +126,15 @@ class Recovery:
                 self.phase = "store"  # already docked at storage
                 return
             if station is not None:
-                self.cmd = rt.back_out(max(50.0, depth + MOUTH_MM))
+                self.seq = UndockSequence(rt, self.plant.stations[station], self.journal, now,
+                                          distance_mm=max(50.0, depth + MOUTH_MM))
                 self.phase = "undock"
             else:
                 self.phase = "route"
             return
         rt = self.agvs[self.cur[0]]
         if self.phase == "undock":
-            if self.cmd.finished:
-                rt.docked_at = None
+            if self._sequence_done(rt, now, "back out of its lane"):
                 self.phase = "route"
             return
         if self.phase == "route":
@@ -153,14 +155,12 @@ class Recovery:
             rt.drive(now, *self.follower.step(now, pose))
             if self.follower.done:
                 rt.halt(now)
-                self.cmd = rt.command("DOCK", max_distance_mm=self.storage.lane_mm + 200)
+                self.seq = DockSequence(rt, self.storage, self.journal, now, follower_cfg=lambda: self.cfg)
                 self.phase = "dock"
             return
         if self.phase == "dock":
-            if not self._command_done(rt, "dock at storage"):
-                return
-            rt.docked_at = self.storage.name
-            self.phase = "store"
+            if self._sequence_done(rt, now, "dock at storage"):
+                self.phase = "store"
             return
         if self.phase == "store":
             if self.run is None:
@@ -183,14 +183,12 @@ class Recovery:
                 self.phase = "next"
                 if self.queue and self._home(rt.name) is not None:
                     # The next carrier needs this lane: back out and park first.
-                    self.cmd = rt.back_out(undock_distance(self.storage))
+                    self.seq = UndockSequence(rt, self.storage, self.journal, now)
                     self.phase = "leave"
             return
         if self.phase == "leave":
-            if not self._command_done(rt, "back out of storage"):
-                return
-            rt.docked_at = None
-            self.phase = "away"
+            if self._sequence_done(rt, now, "back out of storage"):
+                self.phase = "away"
             return
         if self.phase == "away":
             try:
