@@ -24,6 +24,7 @@ def draw_budget(ax, budget: dict, limit_s: float | None = None) -> None:
     """Stacked bars, one per AGV and one for the critical path (on top)."""
     rows = _rows(budget)
     acts = budget.get("activities") or list(ACTIVITY_COLOURS)
+    shown: set[str] = set()  # one legend entry per activity drawn
     for i, (_name, d) in enumerate(rows):
         left = 0.0
         for act in acts:
@@ -31,8 +32,8 @@ def draw_budget(ax, budget: dict, limit_s: float | None = None) -> None:
             if v <= 0:
                 continue
             ax.barh(i, v, left=left, color=ACTIVITY_COLOURS.get(act, "black"), edgecolor="white", lw=0.5,
-                    label=_label(act) if i == 0 or act not in {a for _n, r in rows[:i] for a, x in r.items() if x > 0}
-                    else None)
+                    label=None if act in shown else _label(act))
+            shown.add(act)
             if v >= 0.06 * budget["makespan_s"]:
                 ax.text(left + v / 2, i, f"{v:.0f}", ha="center", va="center", fontsize=7)
             left += v
@@ -43,8 +44,7 @@ def draw_budget(ax, budget: dict, limit_s: float | None = None) -> None:
     ax.set_xlabel("seconds of the makespan")
     ax.set_xlim(0, budget["makespan_s"] * 1.01)
     ax.set_title(f"Where the time went: makespan {budget['makespan_s']:.0f} s")
-    handles, labels = ax.get_legend_handles_labels()
-    ax.legend(handles, labels, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.28), ncol=5)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def budget_table(budget: dict) -> str:
