@@ -44,7 +44,7 @@ from .recovery import Recovery
 from .resources import RunResources
 from .result import RunResult
 from .run_control import RunControl
-from .sim_setup import SimSetupError, open_simulation
+from .sim_setup import SimSetupError, open_simulation, sim_camera_model
 from .time_budget import read_records, time_budget
 
 DT = 0.01
@@ -139,6 +139,11 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     if strategy not in ("event", "classic"):
         raise RunError(f"--strategy {strategy!r}: use event or classic")
     _check_agv_options(plant, fs, use_agvs)
+    if plant.is_simulated and vision:
+        try:  # the camera file the plant names, before anything is planned or written
+            sim_camera_model(plant)
+        except SimSetupError as exc:
+            raise RunError(str(exc), exit_code=exc.exit_code) from None
 
     all_layers = {(p.name, i): dict(layer.colours) for p in recipe.pieces for i, layer in enumerate(p.layers)}
     done_layers = set(state.finished_layers) if state else set()

@@ -375,3 +375,40 @@ def test_bench_plan_says_which_instance_it_is_on():
     for i in (1, 2):
         assert any(ln.startswith(f"[{i}/2 ") and "1 piece (1 layer in all) on 1 AGV: planning" in ln for ln in lines), r.stderr
         assert any(ln.startswith(f"[{i}/2 ") and "makespan" in ln and "violations" in ln for ln in lines), r.stderr
+
+
+@pytest.mark.parametrize("camera, names", [
+    ("camera: calibration/no-such-camera.yaml", ["no-such-camera.yaml", "does not exist"]),
+    (f"camera: {{source: 0, calibration: {REPO_ROOT / 'calibration' / 'gopro-hero3.yaml'}}}", ["no floor pose"]),
+])
+def test_a_camera_file_the_simulated_plant_names_is_read_or_rejected(tmp_path, camera, names):
+    text = PLANT.read_text()
+    line = next(n for n, ln in enumerate(text.splitlines(), 1) if ln.startswith("camera:"))
+    f = tmp_path / "plant.yaml"
+    f.write_text("\n".join(camera if n == line else ln for n, ln in enumerate(text.splitlines(), 1)) + "\n")
+    report = tmp_path / "report"
+    r = _invoke(["run", RECIPE, "--plant", f, "--quiet", "--report", report])
+    fails = Failures()
+    fails.check(r, camera, where=f"{f}:{line}")
+    fails.done()
+    assert all(n in r.stderr for n in names), r.stderr
+    assert not report.exists() or not any(report.iterdir())
+
+
+def test_a_plc_the_simulated_plant_names_is_reached_before_anything_moves(tmp_path):
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nothing listens there
+    text = PLANT.read_text()
+    assert "\nstations_driver: sim" in text
+    f = tmp_path / "plant.yaml"
+    f.write_text(text.replace("\nstations_driver: sim",
+                              f"\nstations_driver: {{type: plc-tcp, host: 127.0.0.1, port: {port}, io_timeout_s: 1.0}} #"))
+    report = tmp_path / "report"
+    r = _invoke(["run", RECIPE, "--plant", f, "--quiet", "--report", report])
+    fails = Failures()
+    fails.check(r, "plc", where=f"127.0.0.1:{port}", code=3)
+    fails.done()
+    assert "nothing was started" in r.stderr and f"{f}:" in r.stderr, r.stderr
+    assert not report.exists() or not any(report.iterdir())
