@@ -578,19 +578,20 @@ def resume_state(read: JournalRead) -> ResumeState:
             prog = st.in_progress.setdefault((rec.piece, rec.layer), LayerProgress())
             prog.agv = rec.agv or prog.agv
         elif isinstance(rec, LayerDoneRecord):
+            # Records hold the layer's index (0 = the first); messages count as people do.
             key = (rec.piece, rec.layer)
             at = st.vessels.get(rec.piece, {}).get("at", "storage")
             if layers is not None and key not in layers:
-                raise bad(rec, f"piece {rec.piece!r} has no layer {rec.layer} in this run")
+                raise bad(rec, f"piece {rec.piece!r} has no layer {rec.layer + 1} in this run")
             if key in st.finished_layers:
-                raise bad(rec, f"layer {rec.layer} of {rec.piece} was already finished")
+                raise bad(rec, f"layer {rec.layer + 1} of {rec.piece} was already finished")
             if at != "storage":
                 raise bad(rec, f"the vessel of {rec.piece} is on {at[4:] if at.startswith('agv:') else at}, "
                                f"not back in storage")
             if key not in mixed:
-                raise bad(rec, f"layer {rec.layer} of {rec.piece} was never mixed")
+                raise bad(rec, f"layer {rec.layer + 1} of {rec.piece} was never mixed")
             if rec.layer > 0 and (rec.piece, rec.layer - 1) not in st.finished_layers:
-                raise bad(rec, f"layer {rec.layer - 1} of {rec.piece} is not finished yet")
+                raise bad(rec, f"layer {rec.layer} of {rec.piece} is not finished yet")
             st.finished_layers.add(key)
             st.layer_done_t[key] = rec.t
             st.in_progress.pop(key, None)
@@ -617,7 +618,7 @@ def resume_state(read: JournalRead) -> ResumeState:
             if rec.status == "completed" and layers is not None and not layers <= st.finished_layers:
                 left = sorted(layers - st.finished_layers)
                 raise bad(rec, f"says completed, but {len(left)} layer(s) are not finished "
-                               f"(first: {left[0][0]} layer {left[0][1]})")
+                               f"(first: {left[0][0]} layer {left[0][1] + 1})")
             st.ended = rec
     return st
 

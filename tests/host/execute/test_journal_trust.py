@@ -67,8 +67,8 @@ def test_forged_layer_done_for_a_vessel_still_on_an_agv_is_located(tmp_path):
 
 @pytest.mark.parametrize("forged, why", [
     ({"type": "layer_done", "t": 31, "piece": "chip", "layer": 1}, "never mixed"),
-    ({"type": "layer_done", "t": 31, "piece": "chip", "layer": 7}, "no layer 7"),
-    ({"type": "layer_done", "t": 31, "piece": "dot", "layer": 0}, "no layer 0"),
+    ({"type": "layer_done", "t": 31, "piece": "chip", "layer": 7}, "no layer 8"),
+    ({"type": "layer_done", "t": 31, "piece": "dot", "layer": 0}, "no layer 1"),
     ({"type": "end", "t": 40, "status": "completed"}, "says completed"),
 ])
 def test_inconsistent_records_are_located(tmp_path, forged, why):
