@@ -18,6 +18,10 @@ KIND_COLOURS = {"pickup": "#4c72b0", "fill": "#dd8452", "mix": "#55a868", "store
                 "harden": "#9e9e9e", "exchange": "#c44e52", "travel": "#e6cf8b"}
 
 
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def gantt(sched: Schedule, plant: Plant, path: Path) -> Path:
     """Rows: every station, every AGV, and hardening; bars coloured by task kind."""
     rows = [s.name for s in plant.stations.values() if any(t.station == s.name for t in sched.tasks)]
@@ -45,13 +49,15 @@ def gantt(sched: Schedule, plant: Plant, path: Path) -> Path:
     ax.set_yticklabels(rows[::-1])
     ax.set_xlabel("plan time [s]")
     ax.axvline(sched.makespan, color="red", linestyle="--", linewidth=1)
-    ax.set_title(f"schedule: makespan {sched.makespan:.1f} s, bound {sched.lower_bound:.1f} s, gap {100 * sched.gap:.1f} %"
-                 f"{' (optimal)' if sched.proven_optimal else ''} — {len(pieces)} pieces, {len(sched.agvs)} AGVs; "
-                 "bars name piece·layer")
-    handles = [Rectangle((0, 0), 1, 1, facecolor=c, edgecolor="black", linewidth=0.4, hatch="//" if k == "harden" else None)
-               for k, c in KIND_COLOURS.items()]
+    ax.set_title(f"schedule: makespan {sched.makespan:.0f} s, bound {sched.lower_bound:.0f} s, gap {100 * sched.gap:.1f} %"
+                 f"{' (optimal)' if sched.proven_optimal else ''} — {_count(len(pieces), 'piece')}, "
+                 f"{_count(len(sched.agvs), 'AGV')}; bars name piece·layer")
+    # The legend names only the kinds this schedule has (a battery exchange is rare).
+    kinds = [k for k in KIND_COLOURS if any(t.kind == k for t in sched.tasks)]
+    handles = [Rectangle((0, 0), 1, 1, facecolor=KIND_COLOURS[k], edgecolor="black", linewidth=0.4,
+                         hatch="//" if k == "harden" else None) for k in kinds]
     handles.append(plt.Line2D([], [], color="red", ls="--", lw=1))
-    labels = list(KIND_COLOURS) + ["makespan"]
+    labels = kinds + ["makespan"]
     ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(labels), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -72,17 +78,27 @@ def paths(routes: Routes, plant: Plant, path: Path) -> Path:
         ax.text(st.approach.x, st.approach.y, st.name, fontsize=8, ha="center", va="bottom")
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     handles = []
+    docked = set()
     for n, (name, r) in enumerate(routes.agvs.items()):
         c = colours[n % len(colours)]
         ax.add_patch(Circle((r.start[0], r.start[1]), plant.limits.footprint_mm / 2, fill=False, color=c, linestyle=":"))
         for leg in r.legs:
             xs = [w[0] for w in leg.waypoints]
             ys = [w[1] for w in leg.waypoints]
-            ax.plot(xs, ys, color=c, linewidth=0.8 if leg.kind == "move" else 2.5, alpha=0.6)
-        handles.append(plt.Line2D([], [], color=c, lw=1.2, label=name))
-    handles += [plt.Line2D([], [], color="grey", lw=2.5, alpha=0.6, label="docking in a lane (firmware)"),
+            if leg.kind == "move":
+                ax.plot(xs, ys, color=c, linewidth=1.0, alpha=0.75, zorder=3)
+            elif len(xs) > 1:
+                # Every AGV docks along the same lane centre line: one neutral colour under the
+                # coloured paths, instead of whichever AGV was drawn last covering the others.
+                key = tuple(sorted([(round(xs[0]), round(ys[0])), (round(xs[-1]), round(ys[-1]))]))
+                if key not in docked:
+                    docked.add(key)
+                    ax.plot(xs, ys, color="#777777", linewidth=3.0, alpha=0.5, zorder=2, solid_capstyle="butt")
+        moves = any(leg.kind == "move" and len(leg.waypoints) > 1 for leg in r.legs)
+        handles.append(plt.Line2D([], [], color=c, lw=1.2, label=name if moves else f"{name} (does not move)"))
+    handles += [plt.Line2D([], [], color="#777777", lw=3.0, alpha=0.5, label="docking in a lane (firmware)"),
                 plt.Line2D([], [], color="black", lw=1, label="dock tape"),
-                plt.Line2D([], [], color="grey", ls="", marker="o", mfc="none", ms=11, label="AGV at its start (footprint)")]
+                plt.Line2D([], [], color="grey", ls="", marker="o", mfc="none", ms=11, label="AGV at its start (footprint, its colour)")]
     if plant.obstacles:
         handles.append(Rectangle((0, 0), 1, 1, color="#444444", label="obstacle"))
     ax.set_aspect("equal")
@@ -91,7 +107,7 @@ def paths(routes: Routes, plant: Plant, path: Path) -> Path:
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
-    ax.set_title("Routed paths of every AGV (thin: driven by the host, thick: docking by the firmware)", fontsize=9)
+    ax.set_title("Routed paths of every AGV (coloured: driven by the host, grey: docking by the firmware)", fontsize=9)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path

@@ -61,3 +61,31 @@ def test_bench_plan_json_keys():
     for k in ("instances", "proven_optimal", "max_gap_pct", "max_solve_s", "router_ms_max", "checker_violations", "min_sep_mm"):
         assert k in d
     assert d["instances"] == 2
+
+
+def test_plan_report_legends_name_only_what_is_drawn(tmp_path, monkeypatch):
+    """The Gantt legend lists the task kinds the schedule has (no 'exchange' without one), the
+    title counts in words ('1 piece'), and the paths legend marks an AGV that never moves."""
+    import matplotlib.axes
+
+    legends, titles = [], []
+    real_legend, real_title = matplotlib.axes.Axes.legend, matplotlib.axes.Axes.set_title
+
+    def legend(ax, *args, **kw):
+        handles = kw.get("handles") or (args[0] if args else [])
+        labels = list(args[1]) if len(args) > 1 else [h.get_label() for h in handles]
+        legends.append(labels)
+        return real_legend(ax, *args, **kw)
+
+    def set_title(ax, text, *args, **kw):
+        titles.append(text)
+        return real_title(ax, text, *args, **kw)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "legend", legend)
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_title", set_title)
+    r = _run("plan", SMALL, "--time-limit", "2", "--report", str(tmp_path / "rep"))
+    assert r.exit_code == 0, r.stderr
+    gantt_labels, paths_labels = legends
+    assert "exchange" not in gantt_labels and {"pickup", "fill", "mix", "store", "travel"} <= set(gantt_labels)
+    assert "1 piece," in titles[0] and "1 pieces" not in titles[0], titles[0]
+    assert "agv4 (does not move)" in paths_labels, paths_labels
