@@ -70,6 +70,9 @@ enums:
     9: {name: WHEEL_DROP, doc: "refused: a wheel is dropped"}
     10: {name: NO_SESSION, doc: "no session open (the firmware restarted?): send HELLO"}
     11: {name: OLD_SESSION, doc: "frame of another session than the one the last HELLO opened; not executed"}
+    12: {name: UNSIGNED, doc: "the robot has a key: this frame must be signed; not executed"}
+    13: {name: BAD_SIGNATURE, doc: "signature does not verify under the robot's key (or wrong link id); not executed"}
+    14: {name: REPLAYED, doc: "signed, but its timestamp is not newer than the last accepted (a recording?); not executed"}
   event:        # EVENT.code
     1: {name: MOVE_DONE, doc: "detail = distance travelled in mm"}
     2: {name: TURN_DONE, doc: "detail = angle turned in mrad"}

@@ -203,6 +203,12 @@ pl_fw *pl_fw_create(const pl_fw_config *cfg)
 
     /* The sketch reads its robot id and OI model from EEPROM bytes 0..2 when byte 0 is
      * 0xA5 (firmware/arduino/pipeless/pipeless.ino): one image serves every robot. */
+    /* The key and timestamp mark follow (firmware/src/pl_eeprom.h) when an image is given. */
+    if (cfg->eeprom != NULL && cfg->eeprom_len > 0) {
+        uint32_t n = cfg->eeprom_len <= avr->e2end + 1u ? cfg->eeprom_len : avr->e2end + 1u;
+        avr_eeprom_desc_t d = {.ee = (uint8_t *)cfg->eeprom, .offset = 0, .size = n};
+        avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d);
+    }
     if (cfg->robot_id != 0 || cfg->oi_model != 0) {
         uint8_t ee[3] = {0xA5, cfg->robot_id, cfg->oi_model};
         avr_eeprom_desc_t d = {.ee = ee, .offset = 0, .size = sizeof ee};
@@ -235,6 +241,15 @@ pl_fw *pl_fw_create(const pl_fw_config *cfg)
     fw->state = PL_AVR_STATE_RUNNING;
     register_instance(fw);
     return fw;
+}
+
+size_t pl_fw_eeprom(pl_fw *fw, uint8_t *buf, size_t cap)
+{
+    if (fw == NULL || buf == NULL) return 0;
+    size_t n = cap < (size_t)fw->avr->e2end + 1u ? cap : (size_t)fw->avr->e2end + 1u;
+    avr_eeprom_desc_t d = {.ee = buf, .offset = 0, .size = (uint32_t)n};
+    if (n == 0 || avr_ioctl(fw->avr, AVR_IOCTL_EEPROM_GET, &d) != 0) return 0;
+    return n;
 }
 
 void pl_fw_destroy(pl_fw *fw)

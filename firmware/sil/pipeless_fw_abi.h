@@ -24,7 +24,7 @@
 extern "C" {
 #endif
 
-#define PL_FW_ABI_VERSION 1
+#define PL_FW_ABI_VERSION 2
 
 typedef struct pl_fw_config {
     uint8_t robot_id;      /* 1..255, reported in INFO */
@@ -32,6 +32,8 @@ typedef struct pl_fw_config {
     uint32_t radio_baud;   /* 57600 */
     uint32_t oi_baud;      /* 57600 for Create 1, 115200 for Create 2 */
     const char *elf_path;  /* AVR build only: the Mega image to load; ignored by SIL */
+    const uint8_t *eeprom; /* initial EEPROM contents (firmware/src/pl_eeprom.h: key, */
+    uint32_t eeprom_len;   /* timestamp mark); NULL = erased. A reboot passes pl_fw_eeprom's */
 } pl_fw_config;
 
 typedef struct pl_fw pl_fw; /* opaque */
@@ -55,6 +57,9 @@ void pl_fw_advance(pl_fw *fw, uint64_t until_us);
 /* Bytes the firmware sent; returns the count copied (at most cap), oldest first. */
 size_t pl_fw_radio_tx(pl_fw *fw, uint8_t *buf, size_t cap);
 size_t pl_fw_oi_tx(pl_fw *fw, uint8_t *buf, size_t cap);
+
+/* The emulated EEPROM as the firmware left it (up to cap bytes from address 0). */
+size_t pl_fw_eeprom(pl_fw *fw, uint8_t *buf, size_t cap);
 
 #ifdef __cplusplus
 }

@@ -16,8 +16,10 @@
 #include <string.h>
 
 #include "pl_core.h"
+#include "pl_eeprom.h"
 
 #define QCAP 16384u
+#define EE_SIZE 4096u /* the ATmega2560's EEPROM */
 
 typedef struct {
     uint8_t buf[QCAP];
@@ -28,6 +30,7 @@ struct pl_fw {
     pl_core core;
     uint64_t now_us;
     byteq radio_in, oi_in, radio_out, oi_out;
+    uint8_t eeprom[EE_SIZE];
 };
 
 static const char *g_last_error = "";
@@ -69,6 +72,7 @@ pl_fw *pl_fw_create(const pl_fw_config *cfg)
 {
     pl_fw *fw;
     pl_core_config cc;
+    uint8_t key[PL_KEY_LEN];
     if (cfg == NULL) {
         g_last_error = "pl_fw_create: cfg is NULL";
         return NULL;
@@ -86,6 +90,13 @@ pl_fw *pl_fw_create(const pl_fw_config *cfg)
         g_last_error = "pl_fw_create: out of memory";
         return NULL;
     }
+    memset(fw->eeprom, 0xFF, sizeof fw->eeprom);
+    if (cfg->eeprom != NULL)
+        memcpy(fw->eeprom, cfg->eeprom, cfg->eeprom_len < EE_SIZE ? cfg->eeprom_len : EE_SIZE);
+    cc.robot_id = cfg->robot_id;
+    cc.oi_model = cfg->oi_model;
+    pl_eeprom_read_config(fw->eeprom, &cc, key);
+    /* The instance's own id and model win over the image's (one image per robot anyway). */
     cc.robot_id = cfg->robot_id;
     cc.oi_model = cfg->oi_model;
     cc.reset_cause = 0;
@@ -113,7 +124,8 @@ void pl_fw_oi_rx(pl_fw *fw, const uint8_t *data, size_t len)
 static void drain(pl_fw *fw)
 {
     int b;
-    uint8_t v;
+    uint8_t v, mark[PL_TS_LEN];
+    if (pl_core_take_ts_mark(&fw->core, mark)) pl_eeprom_put_mark(fw->eeprom, mark);
     while ((b = pl_core_radio_tx_pop(&fw->core)) >= 0) {
         v = (uint8_t)b;
         q_push(&fw->radio_out, &v, 1);
@@ -158,5 +170,14 @@ size_t pl_fw_oi_tx(pl_fw *fw, uint8_t *buf, size_t cap)
     int b;
     if (fw == NULL || buf == NULL) return 0;
     while (n < cap && (b = q_pop(&fw->oi_out)) >= 0) buf[n++] = (uint8_t)b;
+    return n;
+}
+
+size_t pl_fw_eeprom(pl_fw *fw, uint8_t *buf, size_t cap)
+{
+    size_t n;
+    if (fw == NULL || buf == NULL) return 0;
+    n = cap < EE_SIZE ? cap : EE_SIZE;
+    memcpy(buf, fw->eeprom, n);
     return n;
 }

@@ -96,15 +96,52 @@ static bool oi_send(pl_core *c, const uint8_t *data, size_t n)
 
 /* ---------------------------------------------------------------- host frames */
 
+/* The link clock moved to c->ts: step the high-water mark past it before it is used. */
+static void ts_advanced(pl_core *c)
+{
+    if (pl_ts_cmp(c->ts, c->ts_mark) < 0) return;
+    memcpy(c->ts_mark, c->ts, PL_TS_LEN);
+    pl_ts_add_block(c->ts_mark);
+    c->ts_mark_dirty = true;
+}
+
+bool pl_core_take_ts_mark(pl_core *c, uint8_t out[PL_TS_LEN])
+{
+    if (!c->ts_mark_dirty) return false;
+    memcpy(out, c->ts_mark, PL_TS_LEN);
+    c->ts_mark_dirty = false;
+    return true;
+}
+
+/* Sign frame f in place (link PL_LINK_AGV, the next timestamp). */
+static void sign_out(pl_core *c, pl_frame *f)
+{
+    pl_ts_inc(c->ts);
+    ts_advanced(c);
+    f->trailer.flags = PL_FLAG_SIGNED;
+    f->trailer.link_id = PL_LINK_AGV;
+    memcpy(f->trailer.timestamp, c->ts, PL_TS_LEN);
+    pl_sign_mac(&c->key, f, f->trailer.mac);
+}
+
 static void send_frame_in(pl_core *c, uint16_t session, uint8_t msg_id,
                           const uint8_t *payload, uint8_t len)
 {
     uint8_t out[PL_MAX_ENCODED];
-    pl_trailer t;
+    pl_frame *f = &c->out_frame;
     size_t n;
-    memset(&t, 0, sizeof t);
-    t.session = session;
-    n = pl_frame_encode(msg_id, c->tx_seq, payload, len, &t, out, sizeof out);
+    memset(&f->trailer, 0, sizeof f->trailer);
+    f->trailer.session = session;
+    if (c->keyed) {
+        f->major = PL_PROTO_MAJOR;
+        f->minor = PL_PROTO_MINOR;
+        f->msg_id = msg_id;
+        f->seq = c->tx_seq;
+        f->len = len;
+        memcpy(f->payload, payload, len);
+        sign_out(c, f);
+    }
+    n = pl_frame_encode(msg_id, c->tx_seq, payload, len, &f->trailer, out, sizeof out);
     if (n == 0u) return;
     if (ring_put(&c->radio_idx, c->radio_buf, out, n)) c->tx_seq++;
 }
@@ -168,7 +205,7 @@ static void send_info(pl_core *c)
     if (c->oi_model == PL_OI_MODEL_CREATE2)
         i.capabilities |= (uint16_t)(1u << PL_CAPABILITY_ENCODER_COUNTS);
     i.session_id = c->session;
-    i.keyed = 0;
+    i.keyed = c->keyed ? 1u : 0u;
     send_frame(c, PL_MSG_INFO, p, pl_pack_info(&i, p));
 }
 
@@ -974,9 +1011,34 @@ static void on_hello(pl_core *c, const pl_frame *f)
     send_info(c); /* a repeated HELLO (lost INFO) gets the same session */
 }
 
+/* With a key: 0 if f may run (a valid signature, newer than the last; or an unsigned
+ * STOP: anyone may stop a robot), else the NACK error. HELLO is signed too, or a replayed
+ * HELLO would end the owner's session. An accepted timestamp moves the link clock; every
+ * NACK carries the robot's clock, so a host behind it (the robot rebooted) catches up. */
+static uint8_t signature_refusal(pl_core *c, const pl_frame *f)
+{
+    const pl_trailer *t = &f->trailer;
+    if (!c->keyed) return 0;
+    if (!(t->flags & PL_FLAG_SIGNED)) return f->msg_id == PL_MSG_STOP ? 0u : PL_ERROR_UNSIGNED;
+    if (!pl_sign_check(&c->key, f, PL_LINK_HOST)) return PL_ERROR_BAD_SIGNATURE;
+    if (pl_ts_cmp(t->timestamp, c->rx_ts) <= 0) return PL_ERROR_REPLAYED;
+    memcpy(c->rx_ts, t->timestamp, PL_TS_LEN);
+    if (pl_ts_cmp(t->timestamp, c->ts) > 0) {
+        memcpy(c->ts, t->timestamp, PL_TS_LEN);
+        ts_advanced(c);
+    }
+    return 0;
+}
+
 static void handle_frame(pl_core *c, const pl_frame *f)
 {
-    uint8_t err;
+    uint8_t err = signature_refusal(c, f);
+    if (err != 0u) {
+        /* Not from the key's holder (or a recording): never executed, feeds no watchdog. */
+        c->bad_frames++;
+        send_nack_in(c, f->trailer.session, f, err);
+        return;
+    }
     if (f->msg_id == PL_MSG_HELLO) {
         on_hello(c, f);
         return;
@@ -1138,5 +1200,13 @@ void pl_core_init(pl_core *c, const pl_core_config *cfg, uint32_t now_ms)
     c->battery_low_armed = true;
     c->entropy = cfg->entropy;
     pl_core_add_entropy(c, cfg->robot_id);
+    if (cfg->key != NULL) {
+        c->keyed = true;
+        pl_hmac_key_init(&c->key, cfg->key, PL_KEY_LEN);
+        /* Everything accepted or sent before this boot is at or below the mark. */
+        memcpy(c->ts, cfg->ts_mark, PL_TS_LEN);
+        memcpy(c->rx_ts, cfg->ts_mark, PL_TS_LEN);
+        memcpy(c->ts_mark, cfg->ts_mark, PL_TS_LEN);
+    }
     send_event(c, PL_EVENT_BOOT, 0, cfg->reset_cause);
 }

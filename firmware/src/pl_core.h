@@ -45,6 +45,12 @@
  * Link watchdog: in DRIVE/MOVE/TURN/DOCKING/UNDOCKING a gap of WATCHDOG_MS without a
  * valid command of the current session (unknown ids, bad payloads and other sessions do
  * not count) stops the wheels (EVENT WATCHDOG_STOP): hosts PING during long moves.
+ * Signatures: with a key (pl_core_config.key), every host frame but STOP must be
+ * SIGNED (link id PL_LINK_HOST, MAC under the key, timestamp newer than the last accepted)
+ * or it is NACKed UNSIGNED / BAD_SIGNATURE / REPLAYED, never executed, feeds no watchdog;
+ * a stop is always obeyed. Every frame the firmware sends is signed (PL_LINK_AGV). The
+ * timestamps the firmware accepts and sends never pass a persisted high-water mark, so a
+ * frame recorded before a reset is still refused after it.
  * A DRIVE holds only until its expiry (expiry_ms, 0 = WATCHDOG_MS): without a new DRIVE
  * by then the wheels stop (EVENT DRIVE_EXPIRED); PINGs do not renew it.
  */
@@ -60,6 +66,8 @@
 #include "pl_motion.h"
 #include "pl_odom.h"
 #include "pl_oi.h"
+#include "pl_sha256.h"
+#include "pl_sign.h"
 #include "pl_wheel.h"
 #include "protocol_gen.h"
 
@@ -88,6 +96,8 @@ typedef struct {
     uint8_t oi_model;    /* PL_OI_MODEL_CREATE1 / PL_OI_MODEL_CREATE2 */
     uint8_t reset_cause; /* detail of the BOOT event (MCUSR on the AVR) */
     uint32_t entropy;    /* seed of the session-id pool (board noise; the simulator's seed) */
+    const uint8_t *key;  /* PL_KEY_LEN-byte signing key (pl_eeprom.h), NULL = unsigned link */
+    uint8_t ts_mark[PL_TS_LEN]; /* timestamp high-water mark persisted before this boot */
 } pl_core_config;
 
 typedef struct {
@@ -107,6 +117,7 @@ typedef struct pl_core {
     /* host link */
     pl_rx rx;
     pl_frame frame;
+    pl_frame out_frame;  /* the frame being signed and sent (static: keeps the stack small) */
     uint8_t tx_seq;
     uint16_t bad_frames;
     uint32_t last_host_ms;
@@ -120,6 +131,15 @@ typedef struct pl_core {
     uint16_t session;        /* current session id; 0 = none since boot */
     uint32_t hello_nonce;    /* host nonce of the HELLO that opened it */
     uint32_t entropy;        /* pool the session ids come from */
+
+    /* signatures (pl_sign.h): with a key, host frames other than STOP must be
+     * signed with a timestamp newer than the last accepted; every frame sent is signed */
+    bool keyed;
+    pl_hmac_key key;
+    uint8_t ts[PL_TS_LEN];      /* link clock: the newest timestamp accepted or sent */
+    uint8_t rx_ts[PL_TS_LEN];   /* the newest host timestamp accepted */
+    uint8_t ts_mark[PL_TS_LEN]; /* persisted high-water mark: ts never passes it unsaved */
+    bool ts_mark_dirty;         /* a new mark for the board to store */
 
     /* output rings */
     pl_ring_idx radio_idx, oi_idx;
@@ -194,6 +214,10 @@ size_t pl_core_oi_tx(pl_core *c, uint8_t *buf, size_t cap);
 /* Introspection (tests, simulator diagnostics). */
 uint8_t pl_core_state(const pl_core *c);
 int32_t pl_core_param(const pl_core *c, uint8_t id);
+/* A new timestamp high-water mark to persist (EEPROM, pl_eeprom_put_mark): true once per
+ * block step, with the mark in out. Boards call it every loop; it is rare (once per boot
+ * and then once per 2^28 timestamp steps). */
+bool pl_core_take_ts_mark(pl_core *c, uint8_t out[PL_TS_LEN]);
 /* Set a parameter as SET_PARAM would; returns 0 or a PL_ERROR_* code. */
 uint8_t pl_core_set_param(pl_core *c, uint8_t id, int32_t value);
 

@@ -39,9 +39,58 @@ static void load_h0(uint32_t h[8])
     for (i = 0; i < 8u; i++) h[i] = H0_AT(i);
 }
 
-static uint32_t rotr(uint32_t x, uint8_t n)
+/* Rotations. avr-gcc turns a 32-bit shift by a constant that is not a multiple of 8 into
+ * a loop of 1-bit shifts (~6 cycles a bit), so a rotation by 13 would cost ~200 cycles.
+ * Here every rotation is one by whole bytes (register moves) and at most 3 single-bit
+ * steps: a SHA-256 block is several times faster on the AVR, and no slower elsewhere. */
+#if defined(__GNUC__)
+#define PL_INLINE static inline __attribute__((always_inline))
+#else
+#define PL_INLINE static inline
+#endif
+
+PL_INLINE uint32_t ror1(uint32_t x)
 {
-    return (x >> n) | (x << (32u - n));
+    uint8_t low = (uint8_t)(x & 1u);
+    x >>= 1;
+    if (low) x |= 0x80000000UL;
+    return x;
+}
+
+PL_INLINE uint32_t rol1(uint32_t x)
+{
+    uint8_t high = (uint8_t)(x >> 24) & 0x80u;
+    x <<= 1;
+    if (high) x |= 1u;
+    return x;
+}
+
+#define ROR8(x) (((x) >> 8) | ((x) << 24))
+#define ROR16(x) (((x) >> 16) | ((x) << 16))
+#define ROR24(x) (((x) >> 24) | ((x) << 8))
+
+PL_INLINE uint32_t big_sigma0(uint32_t x) /* ror 2 ^ ror 13 ^ ror 22 */
+{
+    uint32_t a = ror1(ror1(x)), b = ROR16(x), c = ROR24(x);
+    return a ^ rol1(rol1(rol1(b))) ^ rol1(rol1(c));
+}
+
+PL_INLINE uint32_t big_sigma1(uint32_t x) /* ror 6 ^ ror 11 ^ ror 25 */
+{
+    uint32_t b = ROR8(x);
+    return rol1(rol1(b)) ^ ror1(ror1(ror1(b))) ^ ror1(ROR24(x));
+}
+
+PL_INLINE uint32_t small_sigma0(uint32_t x) /* ror 7 ^ ror 18 ^ shr 3 */
+{
+    uint32_t b = ROR16(x);
+    return rol1(ROR8(x)) ^ ror1(ror1(b)) ^ (x >> 3);
+}
+
+PL_INLINE uint32_t small_sigma1(uint32_t x) /* ror 17 ^ ror 19 ^ shr 10 */
+{
+    uint32_t a = ror1(ROR16(x));
+    return a ^ ror1(ror1(a)) ^ ((x >> 8) >> 2);
 }
 
 static uint32_t be32(const uint8_t *p)
@@ -68,16 +117,13 @@ static void compress(uint32_t h[8], const uint8_t *block)
         uint32_t x;
         if (i >= 16u) {
             uint32_t w15 = w[(i + 1u) & 15u], w2 = w[(i + 14u) & 15u];
-            x = w[i & 15u] + (rotr(w15, 7) ^ rotr(w15, 18) ^ (w15 >> 3)) + w[(i + 9u) & 15u] +
-                (rotr(w2, 17) ^ rotr(w2, 19) ^ (w2 >> 10));
+            x = w[i & 15u] + small_sigma0(w15) + w[(i + 9u) & 15u] + small_sigma1(w2);
             w[i & 15u] = x;
         } else {
             x = w[i];
         }
-        t1 = v[7] + (rotr(v[4], 6) ^ rotr(v[4], 11) ^ rotr(v[4], 25)) +
-             ((v[4] & v[5]) ^ (~v[4] & v[6])) + K_AT(i) + x;
-        t2 = (rotr(v[0], 2) ^ rotr(v[0], 13) ^ rotr(v[0], 22)) +
-             ((v[0] & v[1]) ^ (v[0] & v[2]) ^ (v[1] & v[2]));
+        t1 = v[7] + big_sigma1(v[4]) + ((v[4] & v[5]) ^ (~v[4] & v[6])) + K_AT(i) + x;
+        t2 = big_sigma0(v[0]) + ((v[0] & v[1]) ^ (v[0] & v[2]) ^ (v[1] & v[2]));
         for (j = 7u; j > 0u; j--) v[j] = v[j - 1u];
         v[4] += t1;
         v[0] = t1 + t2;

@@ -65,6 +65,9 @@ extern "C" {
 #define PL_ERROR_WHEEL_DROP 9
 #define PL_ERROR_NO_SESSION 10
 #define PL_ERROR_OLD_SESSION 11
+#define PL_ERROR_UNSIGNED 12
+#define PL_ERROR_BAD_SIGNATURE 13
+#define PL_ERROR_REPLAYED 14
 
 /* enum event */
 #define PL_EVENT_MOVE_DONE 1

@@ -16,6 +16,10 @@ good.json  {"version": [major, minor], "vectors": [{name, message, msg_id, seq, 
            decode_only: the frame cannot be re-encoded from its fields (it was sent by a
            newer minor version, with trailing bytes this side ignores).
 bad.json   {"vectors": [{name, doc, stream_hex, results, frame_hex?, error?, peer_version?}]}
+signed.json {"key_hex", "vectors": [{name, doc, link_id, frame_hex, mac_input_hex, valid}]}
+           frames signed under key_hex (a fixed test key): valid says whether a receiver
+           expecting link_id accepts the signature (timestamps aside); mac_input_hex is what
+           the MAC covers, for a reader checking the spec by hand.
            stream_hex is fed to a stream decoder in one piece; results lists what it must
            yield in order: an error code ("crc", ...) or the name of a good message.
            frame_hex/error: the same bad frame without delimiter, for a whole-frame decode.
@@ -31,9 +35,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "host"))
 
+from pipeless.protocol.signing import (  # noqa: E402
+    LINK_AGV, LINK_HOST, frame_mac, mac_input,
+)
 from pipeless.protocol import (  # noqa: E402
     MAX_ENCODED, MESSAGE_IDS, PROTOCOL_VERSION, ProtocolError, StreamDecoder, Trailer, VersionMismatch,
-    cobs_encode, crc16, decode_frame, encode_frame, encode_raw, enum_value, pack_payload,
+    cobs_decode, cobs_encode, crc16, decode_frame, encode_frame, encode_raw, enum_value, pack_payload,
 )
 
 HERE = Path(__file__).resolve().parent
@@ -298,6 +305,59 @@ def bad_vectors() -> list[dict]:
     return out
 
 
+SIGN_KEY = bytes(range(0x40, 0x60))  # the vectors' key: 32 bytes 40 41 .. 5F
+
+
+def _signed(name: str, seq: int, link_id: int, timestamp: int, session: int = SESSION,
+            key: bytes = SIGN_KEY, **fields) -> tuple[bytes, bytes]:
+    """(wire frame, MAC input) of a frame signed under key."""
+    msg_id = MESSAGE_IDS[name]
+    head = bytes((PROTOCOL_VERSION[0] << 4 | PROTOCOL_VERSION[1], msg_id, seq)) \
+        + pack_payload(name, **fields)
+    t = Trailer(session, True, link_id, timestamp)
+    t = Trailer(session, True, link_id, timestamp, frame_mac(key, head, t))
+    return encode_raw(msg_id, seq, head[3:], trailer=t), mac_input(head, t)
+
+
+def signed_vectors() -> list[dict]:
+    ts = 0x2F1A_5B3C_4D5E  # a 2026 host timestamp (10 us since 2015)
+    cases = [
+        ("move_signed", "a host MOVE, signed", "MOVE", 12, LINK_HOST, ts, {},
+         dict(distance_mm=500, speed_mm_s=100), True),
+        ("stop_signed", "a host STOP, the smallest signed frame", "STOP", 13, LINK_HOST, ts + 1,
+         {}, {}, True),
+        ("set_param_signed", "a host SET_PARAM of SPEED_CAP_MM_S", "SET_PARAM", 14, LINK_HOST,
+         ts + 2, {}, dict(param=E("param", "SPEED_CAP_MM_S"), value=150), True),
+        ("telemetry_signed", "a robot TELEMETRY (link 1), the longest fixed frame", "TELEMETRY", 3,
+         LINK_AGV, 0x10000001, {}, dict(t_ms=123456, distance_mm=-5, battery_mv=15800), True),
+        ("info_signed_no_session", "a robot INFO before any session (session 0)", "INFO", 0,
+         LINK_AGV, 1, dict(session=0), dict(proto_major=2, robot_id=3, keyed=1), True),
+        ("ts_max", "the largest timestamp", "PING", 200, LINK_HOST, (1 << 48) - 1, {}, {}, True),
+        ("wrong_key", "a MOVE signed under another key", "MOVE", 12, LINK_HOST, ts,
+         dict(key=bytes(32)), dict(distance_mm=500, speed_mm_s=100), False),
+    ]
+    out = []
+    for name, doc, msg, seq, link, t, kw, fields, valid in cases:
+        frame, covered = _signed(msg, seq, link, t, **kw, **fields)
+        out.append(dict(name=name, doc=doc, message=msg, link_id=link, frame_hex=frame.hex(),
+                        mac_input_hex=covered.hex(), valid=valid))
+    # The same robot frame presented as a host frame (a reflection): the MAC is right for
+    # link 1, so a receiver expecting link 0 must refuse it.
+    frame, covered = _signed("ACK", 9, LINK_AGV, ts, ack_seq=12, ack_id=MESSAGE_IDS["MOVE"])
+    out.append(dict(name="reflected_as_host", doc="a robot ACK offered as a host frame",
+                    message="ACK", link_id=LINK_HOST, frame_hex=frame.hex(),
+                    mac_input_hex=covered.hex(), valid=False))
+    # One payload bit changed after signing (CRC recomputed): the MAC no longer matches.
+    good, _ = _signed("MOVE", 12, LINK_HOST, ts, distance_mm=500, speed_mm_s=100)
+    body = bytearray(cobs_decode(good[:-1])[:-2])
+    body[3] ^= 0x01
+    out.append(dict(name="payload_bit_flipped", doc="a signed MOVE with one payload bit "
+                    "flipped and its CRC fixed up", message="MOVE", link_id=LINK_HOST,
+                    frame_hex=(cobs_encode(bytes(body) + crc_bytes(bytes(body))) + b"\x00").hex(),
+                    mac_input_hex="", valid=False))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="write protocol/vectors/{good,bad}.json")
     ap.add_argument("--check", action="store_true", help="exit 1 if the files would change")
@@ -305,6 +365,8 @@ def main(argv: list[str] | None = None) -> int:
     files = {
         HERE / "good.json": {"version": list(PROTOCOL_VERSION), "vectors": good_vectors()},
         HERE / "bad.json": {"version": list(PROTOCOL_VERSION), "vectors": bad_vectors()},
+        HERE / "signed.json": {"version": list(PROTOCOL_VERSION), "key_hex": SIGN_KEY.hex(),
+                               "vectors": signed_vectors()},
     }
     stale = []
     for path, data in files.items():

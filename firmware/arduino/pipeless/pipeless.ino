@@ -8,7 +8,8 @@
  *
  * Robot id and OI model: EEPROM bytes 0..2 = [0xA5][robot id][oi model 1|2] if set (so one
  * image serves every robot, and the simavr harness can configure it), else the build-time
- * defaults: make firmware ROBOT_ID=2 OI_MODEL=2
+ * defaults: make firmware ROBOT_ID=2 OI_MODEL=2. The signing key and the timestamp
+ * high-water mark follow (pl_eeprom.h; written by `pipeless agv key` / make flash KEY_FILE=).
  *
  * Hardware watchdog: enabled at the end of setup() with PL_WDT_PERIOD, fed once per pass of
  * loop() and nowhere else, so a loop() that hangs (a bug, a stuck peripheral) resets the
@@ -22,8 +23,10 @@
 #include <avr/io.h>
 #include <avr/sleep.h>
 #include <avr/wdt.h>
+#include <string.h>
 
 #include "pl_core.h"
+#include "pl_eeprom.h"
 
 #ifndef PL_ROBOT_ID
 #define PL_ROBOT_ID 1
@@ -33,10 +36,29 @@
 #endif
 
 /* Well inside the link watchdog (WATCHDOG_MS, 250 ms by default); a healthy pass of loop()
- * takes well under a millisecond, and it sleeps at most until the 1 ms timer tick. */
+ * takes well under a millisecond unkeyed and a few signature computations (each a few ms,
+ * `pipeless bench firmware`) keyed, and it sleeps at most until the 1 ms timer tick. */
 #define PL_WDT_PERIOD WDTO_120MS
 
 static pl_core core;
+static uint8_t ee_img[PL_EE_LEN]; /* the EEPROM record as read at boot, marks updated */
+static uint8_t ee_at, ee_left;    /* mark slot bytes still to write, from ee_at */
+
+/* One EEPROM byte per loop while a new mark is pending: a write takes 3.4 ms in the
+ * background, and waiting for eight of them would stall the radio for 27 ms. */
+static void store_mark(void)
+{
+    uint8_t mark[PL_TS_LEN];
+    if (ee_left == 0u && pl_core_take_ts_mark(&core, mark)) {
+        ee_at = pl_eeprom_put_mark(ee_img, mark);
+        ee_left = PL_EE_SLOT_LEN;
+    }
+    if (ee_left > 0u && eeprom_is_ready()) {
+        eeprom_write_byte((uint8_t *)(uintptr_t)ee_at, ee_img[ee_at]);
+        ee_at++;
+        ee_left--;
+    }
+}
 
 /* MCUSR as the reset left it. Saved and cleared, and the watchdog turned off, before the C
  * start-up runs: after a watchdog reset the watchdog stays on (WDRF forces WDE) at its
@@ -72,14 +94,11 @@ static void test_hang_if_driving(uint32_t now)
 void setup()
 {
     pl_core_config cfg;
+    uint8_t key[PL_KEY_LEN]; /* only until pl_core_init has derived its key states */
     cfg.robot_id = PL_ROBOT_ID;
     cfg.oi_model = PL_OI_MODEL;
-    if (eeprom_read_byte((const uint8_t *)0) == 0xA5u) {
-        uint8_t id = eeprom_read_byte((const uint8_t *)1);
-        uint8_t model = eeprom_read_byte((const uint8_t *)2);
-        if (id != 0u && id != 0xFFu) cfg.robot_id = id;
-        if (model == PL_OI_MODEL_CREATE1 || model == PL_OI_MODEL_CREATE2) cfg.oi_model = model;
-    }
+    eeprom_read_block(ee_img, (const void *)0, PL_EE_LEN);
+    pl_eeprom_read_config(ee_img, &cfg, key);
     cfg.reset_cause = reset_flags; /* why we restarted, reported in the BOOT event */
     /* Seed of the session ids: the floating analog input's noise and the boot time. The
      * arrival times of radio bytes keep stirring the pool (loop()). */
@@ -87,6 +106,7 @@ void setup()
     Serial.begin(57600);
     Serial1.begin(cfg.oi_model == PL_OI_MODEL_CREATE2 ? 115200UL : 57600UL);
     pl_core_init(&core, &cfg, millis());
+    memset(key, 0, sizeof key);
     wdt_enable(PL_WDT_PERIOD);
 }
 
@@ -97,6 +117,7 @@ void loop()
     while (Serial.available() > 0) pl_core_radio_rx(&core, (uint8_t)Serial.read(), now);
     while (Serial1.available() > 0) pl_core_oi_rx(&core, (uint8_t)Serial1.read(), now);
     pl_core_step(&core, now);
+    store_mark();
     wdt_reset(); /* the one place the watchdog is fed: this pass of loop() got through */
 #ifdef PL_TEST_HANG_AFTER_DRIVING_MS
     test_hang_if_driving(now);

@@ -27,6 +27,10 @@ while the wheels are meant to turn, the keep-alive is the DRIVE again, not a PIN
 Motions (MOVE, TURN, DOCK, UNDOCK) end with an EVENT carrying their seq. Should that EVENT
 be lost, telemetry that shows the robot no longer in the motion's state for `event_grace`
 seconds ends the command instead (marked `inferred`).
+Signed links (protocol/SPEC.md, section 3 "Signed frames"): given the robot's `key`, the
+client signs every frame, drops robot frames that are unsigned, badly signed or replayed
+(`stats.bad_signature`), and refuses a robot whose INFO says it has no key (or, without a
+key here, one that has a key: its plant file must name the key file).
 """
 
 from __future__ import annotations
@@ -39,16 +43,18 @@ from typing import Any, Callable
 
 from ..link.base import LinkError, Transport
 from ..protocol import (MESSAGE_IDS, PARAMS, PROTOCOL_VERSION, Message, ProtocolError,
-                        StreamDecoder, Trailer, VersionMismatch, encode_frame, enum_name,
-                        enum_value)
+                        StreamDecoder, Trailer, VersionMismatch, default_codec, encode_frame,
+                        enum_name, enum_value)
+from ..protocol.signing import LinkSigner
 from .command import ACKED, DONE, FAILED, MOTION_END, NACKED, QUEUED, SENT, Command
-from .errors import AgvError, CommandError, HandshakeError, VersionError
+from .errors import AgvError, CommandError, HandshakeError, KeyMismatchError, VersionError
 from .stats import LinkStats
 from .telemetry import Telemetry
 
 NEW, HANDSHAKE, READY, DEAD = "new", "handshake", "ready", "dead"
 _NO_SESSION = enum_value("error", "NO_SESSION")
 _OLD_SESSION = enum_value("error", "OLD_SESSION")
+_UNSIGNED = enum_value("error", "UNSIGNED")
 _BOOT = enum_value("event", "BOOT")
 
 # While the robot moves, a host frame (keep-alive PING, or the resend of the command in
@@ -94,9 +100,10 @@ class AgvClient:
                  keepalive_idle: float = KEEPALIVE_IDLE_S, event_grace: float = 0.8,
                  link_timeout: float = 2.0, drive_expiry: float = 0.25,
                  host_version: tuple[int, int] = PROTOCOL_VERSION,
-                 nonce: Callable[[], int] | None = None) -> None:
+                 nonce: Callable[[], int] | None = None, key: bytes | None = None) -> None:
         """`nonce` draws the HELLO nonce of each session (default: the OS's random source;
-        the simulator passes a seeded one, so that the same seed gives the same run)."""
+        the simulator passes a seeded one, so that the same seed gives the same run).
+        `key`: the robot's 32-byte signing key (None: an unsigned link)."""
         self.transport = transport
         self.uri: str = getattr(transport, "uri", "?")
         self.name = name or self.uri
@@ -114,6 +121,7 @@ class AgvClient:
         self.host_version = host_version
         self.drive_expiry = drive_expiry
         self._nonce = nonce or (lambda: secrets.randbits(32))
+        self.signer = LinkSigner(key, default_codec()) if key is not None else None
         self.session = 0                 # the session id of the last INFO; 0 = none yet
         self.sessions_opened = 0
 
@@ -323,7 +331,13 @@ class AgvClient:
         return self._seq
 
     def _send(self, name: str, seq: int, **fields: Any) -> None:
-        frame = encode_frame(name, seq, trailer=Trailer(self.session), **fields)
+        # Every frame is signed, HELLO too. A robot that rebooted may be ahead of this
+        # host's clock: it NACKs the HELLO as replayed, the NACK's timestamp moves the
+        # signer past the robot's clock, and the next HELLO repeat is taken.
+        if self.signer is not None:
+            frame = self.signer.encode(name, seq, self.session, **fields)
+        else:
+            frame = encode_frame(name, seq, trailer=Trailer(self.session), **fields)
         self.transport.write(frame)
         self.stats.frames_out += 1
         self.stats.bytes_out += len(frame)
@@ -418,6 +432,14 @@ class AgvClient:
         if peer[0] != self.host_version[0]:
             self._die(self._version_error(peer))
             return
+        keyed = bool(fields.get("keyed", 0))
+        if keyed != (self.signer is not None):
+            self._die(KeyMismatchError(
+                f"{self.uri}: the robot has a signing key but this host none: name its key file "
+                f"in the plant file (agvs: key_file: PATH) or pass --key-file" if keyed else
+                f"{self.uri}: this host signs with a key, but the robot has none (or another "
+                f"record): write it with `pipeless agv key {self.uri} --key-file FILE`"))
+            return
         if peer[1] != self.host_version[1]:
             self.warnings.append(
                 f"{self.uri}: firmware protocol {peer[0]}.{peer[1]}, host {self.host_version[0]}."
@@ -466,6 +488,14 @@ class AgvClient:
     def _on_message(self, msg: Message) -> None:
         f = msg.fields
         name = msg.name
+        if self.signer is not None and self.signer.check(msg) is not None:
+            if name == "INFO" and self.state == HANDSHAKE and not f.get("keyed", 0):
+                self._die(KeyMismatchError(
+                    f"{self.uri}: this host signs with a key, but the robot has none: write "
+                    f"it with `pipeless agv key {self.uri} --key-file FILE`"))
+                return
+            self.stats.bad_signature += 1   # not from the robot holding the key: ignored
+            return
         if not self._session_ok(msg):
             self.stats.foreign_session += 1
             return
@@ -507,6 +537,12 @@ class AgvClient:
                 cmd._idle_since = self.now
 
     def _on_ack(self, seq: int, msg_id: int, error: int | None) -> None:
+        if error == _UNSIGNED and self.signer is None:
+            self._die(KeyMismatchError(
+                f"{self.uri}: the robot has a signing key and refuses unsigned frames (NACK "
+                f"UNSIGNED): name its key file in the plant file (agvs: key_file: PATH) or "
+                f"pass --key-file"))
+            return
         if error == _NO_SESSION:
             if self.state == READY:
                 self._reopen("the AGV has no session (it restarted?)")

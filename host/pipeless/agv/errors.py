@@ -11,6 +11,10 @@ class HandshakeError(AgvError):
     """The AGV did not answer HELLO with INFO in time."""
 
 
+class KeyMismatchError(AgvError):
+    """One side of the link has a signing key, the other none: fix the plant file or the robot."""
+
+
 class VersionError(AgvError):
     """The AGV's firmware speaks another major protocol version than this host.
 

@@ -26,6 +26,7 @@ class LinkStats:
     events_inferred: int = 0          # motions whose end event was lost; ended from telemetry
     foreign_session: int = 0          # frames of another session, dropped
     late_acks: int = 0                # ACKs for something already answered or given up
+    bad_signature: int = 0            # keyed link: robot frames unsigned, forged or replayed
     ack_wait_max: float | None = None   # longest first-send -> ACK of any command, retries
                                         # included (RTT samples skip retried ones: Karn)
     rtt_samples: int = 0

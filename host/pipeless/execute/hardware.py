@@ -231,7 +231,7 @@ def open_agvs(plant: Plant, *, on_command: Callable | None, dt: float,
         return HardwareError(f"{text} — links configured at {plant_line(plant, ('agvs',))}")
 
     try:
-        session = Session(uris, dt=dt)
+        session = Session(uris, plant=plant, dt=dt)
     except (LinkError, ValueError) as exc:
         raise located(exc) from None
     try:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from .keyfile import KeyFileError, read_key_file
 from .plant_check import validate_plant_doc
 from .pose import Pose
 from .resources import default_plant
@@ -72,6 +73,12 @@ class AgvSpec:
     # False: the robot may not be moved (under repair, no battery). Planning never gives it
     # work or a move; it is a standing obstacle that every route goes around.
     movable: bool = True
+    # The robot's signing key file (model/keyfile.py), absolute; None = unsigned link.
+    key_file: Path | None = None
+
+    def signing_key(self) -> bytes | None:
+        """The key from key_file (checked readable when the plant was loaded)."""
+        return read_key_file(self.key_file) if self.key_file is not None else None
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,12 @@ def load_plant(path: str | Path | None = None, checks: Sequence[PlantCheck] = ()
     validate_plant_doc(doc, pr)
     if not pr:
         plant = plant_from_dict(doc, source=p)
+        for i, a in enumerate(plant.agvs):   # a key file that cannot be used is the plant's error
+            if a.key_file is not None:
+                try:
+                    read_key_file(a.key_file)
+                except KeyFileError as exc:
+                    pr.add(("agvs", i, "key_file"), f"AGV {a.name!r}: {exc}")
         for check in checks:   # they need the whole, valid plant
             for where, message in check(plant):
                 pr.add(where, message)
@@ -164,6 +177,12 @@ def load_plant(path: str | Path | None = None, checks: Sequence[PlantCheck] = ()
         err.errors = pr.messages()
         raise err
     return plant
+
+
+def _relative_to(plant_file: Path | None, path: str) -> Path:
+    """A path named in the plant file: relative to the file's folder."""
+    base = plant_file.resolve().parent if plant_file is not None else Path.cwd()
+    return (base / Path(path).expanduser()).resolve()
 
 
 def plant_from_dict(doc: dict, source: Path | None = None) -> Plant:
@@ -193,6 +212,7 @@ def plant_from_dict(doc: dict, source: Path | None = None) -> Plant:
             battery_pct=float(a.get("battery_pct", 100)),
             park=_pose(a["park"]) if a.get("park") is not None else None,
             movable=bool(a.get("movable", True)),
+            key_file=(_relative_to(source, a["key_file"]) if a.get("key_file") else None),
         )
         for a in doc["agvs"]
     ]

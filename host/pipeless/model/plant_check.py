@@ -23,7 +23,8 @@ TIMES_REQUIRED = {"storage": {"pickup", "pickup_docked", "dropoff"}, "mixing": {
                   "filling": {"per_100ml"}, "charging": set()}
 PLANNING_KEYS = {"travel_slack", "travel_extra_s", "dock_speed_mm_s", "dock_s", "exchange_s", "clear_s", "grid_mm"}
 BATTERY_KEYS = {"capacity_mah", "exchange_below_pct", "moving_ma", "idle_ma"}
-AGV_KEYS = {"name", "robot_id", "model", "uri", "start", "start_docked", "spare", "battery_pct", "park", "movable"}
+AGV_KEYS = {"name", "robot_id", "model", "uri", "start", "start_docked", "spare", "battery_pct", "park", "movable",
+            "key_file"}
 # Hardware sections (used by `pipeless run` on a hardware plant): the camera block is model
 # (model/camera.py); a stations driver's block beyond its type is checked by that driver.
 CAMERA_KEYS = {"source", "calibration", "latency_s", "rate_hz"}
@@ -209,7 +210,13 @@ def _agvs(pr, agvs, floor, stations: dict[str, str]) -> None:
         path = ("agvs", i)
         if not need_mapping(pr, a, path, f"AGV {i + 1}"):
             continue
+        if "key" in a:
+            pr.add(path + ("key",), "plant files name key files (key_file: PATH, relative to the "
+                   "plant file), never keys", key=True)
+            a = {k: v for k, v in a.items() if k != "key"}
         check_keys(pr, a, path, {"name", "robot_id"}, AGV_KEYS - {"name", "robot_id"}, f"AGV {i + 1}")
+        if "key_file" in a:
+            need_text(pr, a["key_file"], path + ("key_file",), "key_file (a path)")
         name = a.get("name")
         if "name" in a and need_text(pr, name, path + ("name",), "an AGV name"):
             if name in names:

@@ -14,6 +14,7 @@ clients, `now`, `tick()` and `run_until()`; they never know which kind they have
 
 from __future__ import annotations
 
+import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,6 +31,33 @@ DEFAULT_DT = 0.005          # s; the simulator's step and the hardware loop's ti
 # Opening a serial port resets an Arduino Mega (DTR); its bootloader waits ~1–2 s.
 HARDWARE_HANDSHAKE_S = 5.0
 SIM_HANDSHAKE_S = 3.0
+_unsigned_said = False      # the unsigned-link warning goes out once per process (command)
+
+
+def warn_unsigned(names: Sequence[str]) -> None:
+    """Say once per command that these links are unsigned (anyone on the radio can drive)."""
+    global _unsigned_said
+    if _unsigned_said or not names:
+        return
+    _unsigned_said = True
+    sys.stderr.write(f"warning: unsigned link to {', '.join(names)} (no key file: plant file "
+                     f"agvs: key_file, or --key-file): anyone on the radio network can command "
+                     f"{'it' if len(names) == 1 else 'them'}\n")
+
+
+def link_keys(uris: Sequence[str], plant: Plant | None) -> dict[str, bytes | None]:
+    """Each URI's signing key from the plant file's AGV with that link (sim://NAME: the AGV
+    NAME); None where the plant names no key file or has no such AGV."""
+    out: dict[str, bytes | None] = {}
+    for uri in uris:
+        lk = parse_uri(uri)
+        spec = None
+        if plant is not None:
+            for a in plant.agvs:
+                if (lk.scheme == "sim" and a.name == lk.target) or a.uri == uri:
+                    spec = a
+        out[uri] = spec.signing_key() if spec is not None else None
+    return out
 
 
 class SessionTimeout(AgvError):
@@ -42,9 +70,10 @@ class Session:
     def __init__(self, uris: Sequence[str], *, plant: Any = None, seed: int = 0,
                  firmware: str = "sil", radio: Any = None, dt: float = DEFAULT_DT,
                  realtime: bool = False, sim: Any = None, close_sim: bool = True,
-                 **client_options: Any) -> None:
+                 keys: dict[str, bytes | None] | None = None, **client_options: Any) -> None:
         """`sim`: an existing SimPlant to use for sim:// URIs (else one is built from
-        plant/seed/firmware/radio); close() closes it unless close_sim=False."""
+        plant/seed/firmware/radio); close() closes it unless close_sim=False.
+        `keys`: each URI's signing key (else from the plant file's key_file entries)."""
         if not uris:
             raise ValueError("a session needs at least one AGV URI")
         links = [parse_uri(u) for u in uris]
@@ -70,13 +99,20 @@ class Session:
                                   SIM_HANDSHAKE_S if self.simulated else HARDWARE_HANDSHAKE_S)
         self.clients: dict[str, AgvClient] = {}
         try:
+            if keys is None:
+                source = self.sim.plant if self.simulated else plant
+                if source is not None and not isinstance(source, Plant):
+                    source = load_plant(Path(source))
+                keys = link_keys([lk.uri for lk in links], source)
             for lk in links:
                 transport = open_transport(lk.uri, sim=self.sim)
                 name = lk.target if lk.scheme == "sim" else lk.uri
-                self.clients[name] = AgvClient(transport, name, **client_options)
+                self.clients[name] = AgvClient(transport, name, key=keys.get(lk.uri),
+                                               **client_options)
         except BaseException:
             self.close()
             raise
+        warn_unsigned([n for n, c in self.clients.items() if c.signer is None])
 
     # ---------------------------------------------------------------- access
     @property

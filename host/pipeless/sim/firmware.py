@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..model.resources import NATIVE_DIR
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 TARGETS = {
     "sil": (NATIVE_DIR / "libpipeless_sil.so", "`pip install` the package, or `make sil` in a checkout"),
     "avr": (NATIVE_DIR / "libpipeless_avrsim.so", "`make avrsim` in a checkout (a developer build)"),
@@ -39,6 +39,8 @@ class _Config(ctypes.Structure):
         ("radio_baud", ctypes.c_uint32),
         ("oi_baud", ctypes.c_uint32),
         ("elf_path", ctypes.c_char_p),
+        ("eeprom", ctypes.c_char_p),
+        ("eeprom_len", ctypes.c_uint32),
     ]
 
 
@@ -85,7 +87,12 @@ class Firmware:
     """One firmware instance (one robot's Mega)."""
 
     def __init__(self, firmware: str, robot_id: int, oi_model: int, radio_baud: int = 57600,
-                 oi_baud: int | None = None, elf_path: str | None = None) -> None:
+                 oi_baud: int | None = None, elf_path: str | None = None,
+                 eeprom: bytes | None = None, start_s: float = 0.0) -> None:
+        """eeprom: the robot's EEPROM at power-on (pipeless.protocol.eeprom: key and
+        timestamp mark); None = erased. A reboot passes the previous instance's eeprom().
+        start_s: the simulated time this instance powers on (its own clock starts at 0)."""
+        self.start_s = start_s
         path = library_path(firmware)
         lib = _load_private(path)
         try:
@@ -99,7 +106,7 @@ class Firmware:
                 getattr(lib, name).restype = None
             lib.pl_fw_advance.argtypes = [ctypes.c_void_p, ctypes.c_uint64]
             lib.pl_fw_advance.restype = None
-            for name in ("pl_fw_radio_tx", "pl_fw_oi_tx"):
+            for name in ("pl_fw_radio_tx", "pl_fw_oi_tx", "pl_fw_eeprom"):
                 getattr(lib, name).argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_size_t]
                 getattr(lib, name).restype = ctypes.c_size_t
         except AttributeError as exc:
@@ -109,9 +116,11 @@ class Firmware:
             raise FirmwareError(f"{path} implements firmware ABI {version}, the simulator needs {ABI_VERSION}")
         if elf_path is None and firmware == "avr":
             elf_path = default_elf_path()
+        self._eeprom_in = bytes(eeprom) if eeprom else None   # alive while pl_fw_create reads it
         self._cfg = _Config(robot_id, oi_model, radio_baud,
                             oi_baud or (115200 if oi_model == 2 else 57600),
-                            elf_path.encode() if elf_path else None)
+                            elf_path.encode() if elf_path else None,
+                            self._eeprom_in, len(self._eeprom_in) if self._eeprom_in else 0)
         handle = lib.pl_fw_create(ctypes.byref(self._cfg))
         if not handle:
             err = lib.pl_fw_last_error()
@@ -136,7 +145,7 @@ class Firmware:
             self._oi_rx(self._h, data, len(data))
 
     def advance(self, until_s: float) -> None:
-        self._advance(self._h, int(round(until_s * 1e6)))
+        self._advance(self._h, int(round((until_s - self.start_s) * 1e6)))
 
     def _drain(self, fn) -> bytes:
         buf, cap = self._buf, len(self._buf)
@@ -154,6 +163,12 @@ class Firmware:
 
     def oi_tx(self) -> bytes:
         return self._drain(self._oi_tx)
+
+    def eeprom(self) -> bytes:
+        """The emulated EEPROM now (4 KB), as a reboot would find it."""
+        buf = ctypes.create_string_buffer(4096)
+        n = self._lib.pl_fw_eeprom(self._h, buf, len(buf))
+        return buf.raw[:n]
 
     def close(self) -> None:
         if self._h:

@@ -17,6 +17,7 @@ from ..model.clock import SimClock
 from ..link.base import LinkError, Transport
 from ..model.plant import Plant, Pose
 from .body import Body
+from ..protocol.eeprom import eeprom_image
 from .firmware import Firmware
 from .lines import RadioLink, SerialLine
 from .oi_device import OIDevice
@@ -33,8 +34,12 @@ class SimRobot:
     """One simulated AGV: Create body + OI device + firmware + its two radio directions."""
 
     def __init__(self, name: str, robot_id: int, params: CreateParams, pose: Pose, seed: int,
-                 floor: Floor, radio: RadioParams, firmware: str) -> None:
+                 floor: Floor, radio: RadioParams, firmware: str, key: bytes | None = None) -> None:
+        """key: the robot's signing key, written into its emulated EEPROM (None: unkeyed)."""
         self.name = name
+        self.robot_id = robot_id
+        self.firmware = firmware
+        self.keyed = key is not None
         self.params = params
         self.body = Body(params, pose, substream(seed, "body", name), floor)
         oi_baud = 115200 if params.model == 2 else 57600
@@ -44,10 +49,21 @@ class SimRobot:
         self.down = RadioLink(radio, substream(seed, "radio", name, "down"))  # host -> AGV
         self.up = RadioLink(radio, substream(seed, "radio", name, "up"))      # AGV -> host
         self.fw = Firmware(firmware, robot_id=robot_id, oi_model=params.model,
-                           radio_baud=radio.baud, oi_baud=oi_baud)
+                           radio_baud=radio.baud, oi_baud=oi_baud,
+                           eeprom=eeprom_image(robot_id, params.model, key) if key else None)
         if params.boot_text:
             self.to_fw.send(params.boot_text, params.boot_text_delay_s)
         self._transport: SimTransport | None = None
+
+    def reboot(self, now: float) -> None:
+        """The Mega resets at `now` (power blip, brown-out): the firmware starts over from
+        its EEPROM (key, timestamp mark), as a real board would; the Create carries on."""
+        eeprom = self.fw.eeprom()
+        self.fw.close()
+        self.fw = Firmware(self.firmware, robot_id=self.robot_id, oi_model=self.params.model,
+                           radio_baud=self.down.params.baud,
+                           oi_baud=115200 if self.params.model == 2 else 57600, eeprom=eeprom,
+                           start_s=now)
 
     # -- the view other stages use --------------------------------------------------------
     @property
@@ -219,6 +235,12 @@ class Faults:
         r = self._sim._robot(name)
         r.to_fw.send(r.params.boot_text or CREATE2_TEXT, self._sim.now)
 
+    def fw_reboot(self, name: str) -> None:
+        """That AGV's Mega resets now: its firmware boots again from its EEPROM (key and
+        timestamp mark kept); the Create keeps its last wheel command until the booting
+        firmware's start sequence takes it over."""
+        self._sim._robot(name).reboot(self._sim.now)
+
     def oi_reset(self, name: str) -> None:
         """The Create resets (power blip): OI off, motors stop, banner on the line."""
         r = self._sim._robot(name)
@@ -257,7 +279,7 @@ class SimPlant:
             params = replace(params, capacity_mah=plant.battery_capacity_mah)
             self.robots[spec.name] = SimRobot(
                 spec.name, spec.robot_id, params, plant.start_pose(spec), self.seed,
-                self.floor, self.radio, firmware)
+                self.floor, self.radio, firmware, key=spec.signing_key())
         self._order = list(self.robots.values())
         self.faults = Faults(self)
         self.steps = 0

@@ -38,7 +38,8 @@ def fw():
 
 def test_abi_version_and_clear_errors(tmp_path):
     lib = load_library()
-    assert lib.pl_fw_abi_version() == 1
+    from pipeless.sim.firmware import ABI_VERSION
+    assert lib.pl_fw_abi_version() == ABI_VERSION
     with pytest.raises(AvrSimError, match="not found"):
         AvrFirmware(tmp_path / "missing.elf")
     junk = tmp_path / "junk.elf"

@@ -91,3 +91,22 @@ def test_vectors_match_generator():
     r = subprocess.run([sys.executable, str(VECTORS / "gen_vectors.py"), "--check"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+SIGNED = json.loads((VECTORS / "signed.json").read_text(encoding="utf-8"))
+
+
+def test_signed_vectors_cover_accept_and_refuse():
+    assert {v["valid"] for v in SIGNED["vectors"]} == {True, False}
+    assert {v["link_id"] for v in SIGNED["vectors"]} == {0, 1}
+
+
+@pytest.mark.parametrize("v", SIGNED["vectors"], ids=lambda v: v["name"])
+def test_signed_vector(v):
+    from pipeless.protocol.signing import mac_input, signature_valid
+    key = bytes.fromhex(SIGNED["key_hex"])
+    m = decode_frame(bytes.fromhex(v["frame_hex"])[:-1])
+    assert m.name == v["message"] and m.trailer.signed
+    assert signature_valid(key, m, v["link_id"]) == v["valid"]
+    if v["mac_input_hex"]:
+        assert mac_input(m.raw, m.trailer).hex() == v["mac_input_hex"]

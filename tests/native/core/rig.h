@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <deque>
+#include <algorithm>
 #include <functional>
 #include <vector>
 
@@ -229,9 +230,25 @@ struct Rig {
     uint32_t last_ping = 0;
     std::function<void(Rig &)> on_tick;
 
-    explicit Rig(int model = 1, uint8_t robot_id = 7) : bot(model)
+    // Signing of the rig's own frames (host side): on when sign is set.
+    bool sign = false;
+    pl_hmac_key host_key{};
+    uint8_t host_ts[PL_TS_LEN] = {0};
+    uint8_t host_link = PL_LINK_HOST;
+    std::vector<uint8_t> last_sent; // wire bytes of the last frame the rig sent
+
+    // key: the robot's signing key (PL_KEY_LEN bytes) or none; mark: its persisted
+    // timestamp high-water mark. With a key the rig signs with the same key.
+    explicit Rig(int model = 1, uint8_t robot_id = 7, const uint8_t *key = nullptr,
+                 const uint8_t *mark = nullptr)
+        : bot(model)
     {
-        pl_core_config cfg{robot_id, (uint8_t)model, 0, 0x5EED};
+        pl_core_config cfg{robot_id, (uint8_t)model, 0, 0x5EED, key, {0}};
+        if (mark) std::copy(mark, mark + PL_TS_LEN, cfg.ts_mark);
+        if (key) {
+            sign = true;
+            pl_hmac_key_init(&host_key, key, PL_KEY_LEN);
+        }
         pl_core_init(&core, &cfg, 0);
         pl_rx_init(&hostrx);
         drain();
@@ -244,8 +261,18 @@ struct Rig {
             pl_frame f;
             bool ready = false;
             pl_rx_push(&hostrx, (uint8_t)b, &f, &ready);
-            if (ready) frames.push_back(f);
+            if (!ready) continue;
+            frames.push_back(f);
+            // The host's clock follows the robot's (protocol/SPEC.md, signed frames).
+            if ((f.trailer.flags & PL_FLAG_SIGNED) && pl_ts_cmp(f.trailer.timestamp, host_ts) > 0)
+                std::copy(f.trailer.timestamp, f.trailer.timestamp + PL_TS_LEN, host_ts);
         }
+    }
+    // Feed recorded wire bytes (a replay) to the radio.
+    void feed(const std::vector<uint8_t> &bytes)
+    {
+        for (uint8_t b : bytes) pl_core_radio_rx(&core, b, now);
+        drain();
     }
 
     void tick()
@@ -292,6 +319,10 @@ struct Rig {
         pl_hello_t h{PL_PROTO_MAJOR, PL_PROTO_MINOR, nonce++};
         uint8_t p[PL_HELLO_MAX_LEN];
         send(PL_MSG_HELLO, p, pl_pack_hello(&h, p));
+        // Signed and refused as replayed (the robot rebooted ahead of the rig's clock): the
+        // NACK carried the robot's clock, so the repeat is newer.
+        if (sign && !frames.empty() && frames.back().msg_id == PL_MSG_NACK)
+            send(PL_MSG_HELLO, p, pl_pack_hello(&h, p));
         pl_info_t i;
         if (!frames.empty() && frames.back().msg_id == PL_MSG_INFO &&
             pl_unpack_info(frames.back().payload, frames.back().len, &i) == PL_OK)
@@ -310,8 +341,24 @@ struct Rig {
         uint8_t enc[PL_MAX_ENCODED];
         pl_trailer t{};
         t.session = in_session;
+        if (sign && major == PL_PROTO_MAJOR) {
+            pl_frame f{};
+            f.major = major;
+            f.minor = minor;
+            f.msg_id = id;
+            f.seq = seq;
+            f.len = len;
+            if (len) std::copy(p, p + len, f.payload);
+            pl_ts_inc(host_ts);
+            t.flags = PL_FLAG_SIGNED;
+            t.link_id = host_link;
+            std::copy(host_ts, host_ts + PL_TS_LEN, t.timestamp);
+            f.trailer = t;
+            pl_sign_mac(&host_key, &f, t.mac);
+        }
         size_t n = pl_frame_encode_v(major, minor, id, seq, p, len,
                                      major == PL_PROTO_MAJOR ? &t : nullptr, enc, sizeof enc);
+        last_sent.assign(enc, enc + n);
         for (size_t i = 0; i < n; i++) pl_core_radio_rx(&core, enc[i], now);
         drain();
         return seq;

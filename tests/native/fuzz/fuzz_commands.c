@@ -1,7 +1,8 @@
 /*
  * libFuzzer target: frame sequences into the firmware core's command state machine.
  *
- * A pl_core (Create 1 or 2 by input byte 0) boots against a minimal fake Create that
+ * A pl_core (Create 1 or 2 by input byte 0 bit 0; with a signing key when bit 1 is set)
+ * boots against a minimal fake Create that
  * answers every 149 query with plausible sensor bytes, so commands reach every state
  * (IDLE, DRIVE, MOVE, TURN, DOCKING, DOCKED, UNDOCKING, FAULT). The rest of the input is a
  * program of 3-byte-headed operations:
@@ -11,11 +12,14 @@
  *   op % 8 == 3  raw bytes to the radio (garbage, partial frames)
  *   op % 8 == 4  time passes (4..256 ms in 4 ms steps, the fake Create keeps answering)
  *   op % 8 == 5  the bumper or a wheel drop changes (sensor bits)
+ *   op % 8 == 6  keyed robot: a command of the current session that is unsigned, signed
+ *                with another key, or a replay of the last signed frame (must change nothing)
  *   other        one millisecond
+ * On a keyed robot the host's frames of op 0 and 1 are signed with the robot's key.
  * Invariants checked after every operation: the state is a fw_state; the wheels commanded
  * to the Create stay within the speed cap; a frame of another session (or of no session)
- * leaves the state, the wheels, the watchdog clock and the session untouched; the session
- * is never 0 after a HELLO. Built and run by mk/fuzz.mk under ASan + UBSan.
+ * leaves the state, the wheels, the watchdog clock and the session untouched, and so does
+ * every frame of op 6; the session is never 0 after a HELLO. Built and run by mk/fuzz.mk under ASan + UBSan.
  */
 #include <stdint.h>
 #include <stdlib.h>
@@ -99,17 +103,51 @@ static void tick(pl_core *c, fake_create *f, uint32_t *now)
     tick_by(c, f, now, 1);
 }
 
+static const uint8_t KEY[PL_KEY_LEN] = {7, 1, 8, 2, 8, 1, 8, 2, 8, 4, 5, 9, 0, 4, 5, 2,
+                                         3, 5, 3, 6, 0, 2, 8, 7, 4, 7, 1, 3, 5, 2, 6, 6};
+static pl_hmac_key signer;          /* the host's key state, when it signs */
+static uint8_t host_ts[PL_TS_LEN];  /* the host's clock */
+static uint8_t last_signed[PL_MAX_ENCODED];
+static size_t last_signed_n;
+
+/* A frame of this session; signed with k when k is not NULL. */
+static void send_as(pl_core *c, uint8_t id, uint8_t seq, const uint8_t *p, uint8_t len,
+                    uint16_t session, uint32_t now, const pl_hmac_key *k)
+{
+    uint8_t enc[PL_MAX_ENCODED];
+    pl_frame f;
+    size_t n, i;
+    memset(&f.trailer, 0, sizeof f.trailer);
+    f.trailer.session = session;
+    if (k != NULL) {
+        f.major = PL_PROTO_MAJOR;
+        f.minor = PL_PROTO_MINOR;
+        f.msg_id = id;
+        f.seq = seq;
+        f.len = len;
+        memcpy(f.payload, p, len);
+        f.trailer.flags = PL_FLAG_SIGNED;
+        f.trailer.link_id = PL_LINK_HOST;
+        if (pl_ts_cmp(c->ts, host_ts) > 0) memcpy(host_ts, c->ts, PL_TS_LEN); /* follow it */
+        pl_ts_inc(host_ts);
+        memcpy(f.trailer.timestamp, host_ts, PL_TS_LEN);
+        pl_sign_mac(k, &f, f.trailer.mac);
+    }
+    n = pl_frame_encode(id, seq, p, len, &f.trailer, enc, sizeof enc);
+    if (k == &signer) {
+        memcpy(last_signed, enc, n);
+        last_signed_n = n;
+    }
+    pl_core_radio_rx(c, 0, now); /* a delimiter first ends whatever raw bytes came before */
+    for (i = 0; i < n; i++) pl_core_radio_rx(c, enc[i], now);
+}
+
+static int keyed; /* this input's robot has the key */
+
 static void send(pl_core *c, uint8_t id, uint8_t seq, const uint8_t *p, uint8_t len,
                  uint16_t session, uint32_t now)
 {
-    uint8_t enc[PL_MAX_ENCODED];
-    pl_trailer t;
-    size_t n, i;
-    memset(&t, 0, sizeof t);
-    t.session = session;
-    n = pl_frame_encode(id, seq, p, len, &t, enc, sizeof enc);
-    pl_core_radio_rx(c, 0, now); /* a delimiter first ends whatever raw bytes came before */
-    for (i = 0; i < n; i++) pl_core_radio_rx(c, enc[i], now);
+    send_as(c, id, seq, p, len, session, now, keyed ? &signer : NULL);
 }
 
 static const uint8_t COMMANDS[] = {PL_MSG_PING, PL_MSG_DRIVE, PL_MSG_STOP, PL_MSG_MOVE,
@@ -126,26 +164,30 @@ static void check_invariants(const pl_core *c)
 
 /* The core booted against the fake Create, once per model: every input starts from a copy
  * (booting takes 400 simulated ms, far longer than most programs). */
-static pl_core booted[2];
-static fake_create booted_oi[2];
-static uint32_t booted_at[2];
-static int have_booted[2];
+static pl_core booted[4];
+static fake_create booted_oi[4];
+static uint32_t booted_at[4];
+static int have_booted[4];
 
-static void boot(int model_bit, uint8_t entropy)
+/* m: bit 0 Create 2, bit 1 keyed. */
+static void boot(int m, uint8_t entropy)
 {
     pl_core_config cfg;
-    pl_core *c = &booted[model_bit];
+    pl_core *c = &booted[m];
+    int model_bit = m & 1;
     uint32_t now = 0;
-    memset(&booted_oi[model_bit], 0, sizeof booted_oi[model_bit]);
+    memset(&booted_oi[m], 0, sizeof booted_oi[m]);
+    memset(&cfg, 0, sizeof cfg);
     cfg.robot_id = 5;
     cfg.oi_model = model_bit ? PL_OI_MODEL_CREATE2 : PL_OI_MODEL_CREATE1;
     cfg.reset_cause = 0;
     cfg.entropy = entropy;
+    cfg.key = (m & 2) ? KEY : NULL;
     pl_core_init(c, &cfg, now);
-    while (now < 400) tick(c, &booted_oi[model_bit], &now); /* the OI answers: IDLE */
+    while (now < 400) tick(c, &booted_oi[m], &now); /* the OI answers: IDLE */
     CHECK(c->state == PL_FW_STATE_IDLE);
-    booted_at[model_bit] = now;
-    have_booted[model_bit] = 1;
+    booted_at[m] = now;
+    have_booted[m] = 1;
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -157,7 +199,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size_t i = 1;
     int m;
     if (size < 1) return 0;
-    m = data[0] & 1;
+    m = data[0] & 3;
+    keyed = (m & 2) != 0;
+    pl_hmac_key_init(&signer, KEY, PL_KEY_LEN);
+    memset(host_ts, 0, sizeof host_ts);
+    last_signed_n = 0;
     if (!have_booted[m]) boot(m, 0x5A);
     c = booted[m];
     f = booted_oi[m];
@@ -215,6 +261,34 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             f.bumps = (uint8_t)(a & (PL_OI_BUMPS | PL_OI_DROPS));
             len = 0;
             break;
+        case 6: {
+            pl_core before = c;
+            uint8_t id = COMMANDS[a % sizeof COMMANDS];
+            if (!keyed) break;
+            if (id == PL_MSG_STOP) id = PL_MSG_MOVE; /* an unsigned STOP may stop: by design */
+            if (a & 0x40u) {
+                pl_hmac_key other;
+                uint8_t wrong[PL_KEY_LEN];
+                memcpy(wrong, KEY, sizeof wrong);
+                wrong[a % PL_KEY_LEN] ^= (uint8_t)(1u + (a >> 3));
+                pl_hmac_key_init(&other, wrong, PL_KEY_LEN);
+                send_as(&c, id, seq++, arg, len, c.session, now, &other);
+            } else if ((a & 0x80u) && last_signed_n > 0) {
+                size_t k;
+                pl_core_radio_rx(&c, 0, now);
+                for (k = 0; k < last_signed_n; k++) pl_core_radio_rx(&c, last_signed[k], now);
+            } else {
+                send_as(&c, id, seq++, arg, len, c.session, now, NULL);
+            }
+            CHECK(c.state == before.state && c.session == before.session);
+            CHECK(c.cmd_left == before.cmd_left && c.cmd_right == before.cmd_right);
+            CHECK(c.want_left == before.want_left && c.want_right == before.want_right);
+            CHECK(c.last_host_ms == before.last_host_ms);
+            CHECK(c.dedup_n == before.dedup_n);
+            CHECK(memcmp(c.params, before.params, sizeof c.params) == 0);
+            i += len;
+            break;
+        }
         default:
             tick(&c, &f, &now);
             len = 0;

@@ -78,6 +78,7 @@ static void fuzz_core(const uint8_t *data, size_t size)
     uint32_t now = 0;
     uint16_t errors;
     size_t k;
+    memset(&cfg, 0, sizeof cfg); /* no signing key */
     cfg.robot_id = 3;
     cfg.oi_model = (data[0] & 2u) ? PL_OI_MODEL_CREATE2 : PL_OI_MODEL_CREATE1;
     cfg.reset_cause = 0;

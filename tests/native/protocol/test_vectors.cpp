@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "pl_frame.h"
+#include "pl_sign.h"
 #include "protocol_gen.h"
 
 using nlohmann::json;
@@ -300,4 +301,35 @@ TEST(BadVectors, WholeFrameError)
         checked++;
     }
     EXPECT_GE(checked, 15);
+}
+
+// Signed frames (protocol/SPEC.md section 4): the C signature check agrees with every
+// vector, and re-signing the valid ones reproduces their MAC.
+TEST(SignedVectors, CheckAndResign)
+{
+    const json doc = load("signed.json");
+    std::vector<uint8_t> key = unhex(doc["key_hex"]);
+    ASSERT_EQ(key.size(), PL_KEY_LEN);
+    pl_hmac_key k;
+    pl_hmac_key_init(&k, key.data(), key.size());
+    int valid = 0, invalid = 0;
+    for (const auto &v : doc["vectors"]) {
+        SCOPED_TRACE(v["name"].get<std::string>());
+        std::vector<uint8_t> frame = unhex(v["frame_hex"]);
+        pl_frame f;
+        ASSERT_EQ(pl_frame_decode(frame.data(), frame.size() - 1, &f), PL_OK);
+        ASSERT_TRUE(f.trailer.flags & PL_FLAG_SIGNED);
+        bool ok = pl_sign_check(&k, &f, v["link_id"].get<uint8_t>());
+        EXPECT_EQ(ok, v["valid"].get<bool>());
+        if (ok) {
+            uint8_t mac[PL_MAC_LEN];
+            pl_sign_mac(&k, &f, mac);
+            EXPECT_EQ(0, memcmp(mac, f.trailer.mac, PL_MAC_LEN));
+            valid++;
+        } else {
+            invalid++;
+        }
+    }
+    EXPECT_GT(valid, 0);
+    EXPECT_GT(invalid, 0);
 }
