@@ -95,116 +95,134 @@ class Recovery:
         if self.done:
             return
         if self.phase == "next":
-            if not self.queue:
-                self.done = True
-                return
-            if not self._ordered:
-                # A carrier that stands in the storage lane stores first: no other can dock
-                # there before it has left.
-                self._ordered = True
-                self.queue.sort(key=lambda item: (item[1] is not None, not self._in_storage_lane(item[0], now)))
-            self.cur = self.queue.pop(0)
-            rt = self.agvs[self.cur[0]]
-            pose = rt.pose(now)
-            if pose is None:
-                self.queue.insert(0, self.cur)
-                return
-            if self.cur[1] is None:
-                # Not a carrier: it only clears the storage lane and its mouth for the carriers.
-                if self._in_storage_way(rt.name, now) and self._home(rt.name) is not None:
-                    self.journal.write("event", now, agv=rt.name, code="RECOVERY_CLEAR", lane=self.storage.name)
-                    if lane_depth(self.plant, pose, -0.5 * MOUTH_MM)[0] == self.storage.name:
-                        self.seq = UndockSequence(rt, self.storage, self.journal, now)
-                        self.phase = "leave"
-                    else:
-                        self.phase = "away"
-                return
-            station, depth = lane_depth(self.plant, pose, -0.5 * MOUTH_MM)
-            self.journal.write("event", now, agv=rt.name, code="RECOVERY_START", piece=self.cur[1],
-                               lane=station, depth_mm=round(depth, 1))
-            if station == self.storage.name and depth > self.storage.lane_mm - 40:
-                self.phase = "store"  # already docked at storage
-                return
-            if station is not None:
-                self.seq = UndockSequence(rt, self.plant.stations[station], self.journal, now,
-                                          distance_mm=max(50.0, depth + MOUTH_MM))
-                self.phase = "undock"
-            else:
-                self.phase = "route"
+            self._next(now)
             return
+        self.PHASES[self.phase](self, self.agvs[self.cur[0]], now)
+
+    def _next(self, now: float) -> None:
+        """Take the next AGV of the queue: a carrier starts its way to storage (backing out of
+        a lane first), any other only clears the storage lane and its mouth."""
+        if not self.queue:
+            self.done = True
+            return
+        if not self._ordered:
+            # A carrier that stands in the storage lane stores first: no other can dock
+            # there before it has left.
+            self._ordered = True
+            self.queue.sort(key=lambda item: (item[1] is not None, not self._in_storage_lane(item[0], now)))
+        self.cur = self.queue.pop(0)
         rt = self.agvs[self.cur[0]]
-        if self.phase == "undock":
-            if self._sequence_done(rt, now, "back out of its lane"):
-                self.phase = "route"
+        pose = rt.pose(now)
+        if pose is None:
+            self.queue.insert(0, self.cur)
             return
-        if self.phase == "route":
-            pose = rt.pose(now)
-            try:
-                path = timed_path_to(self.view, self.rm, pose, self.storage.name, self._blockers(rt, now))
-            except NoPath as exc:
-                self.error = f"recovery: no path for {rt.name} to storage: {exc}"
-                self.done = True
-                return
-            self.follower = MoveFollower(path, rt.limiter, self.cfg, lane=lane_of(self.storage))
-            self.phase = "drive"
-            return
-        if self.phase == "drive":
-            pose = rt.pose(now)
-            if pose is None:
-                return
-            rt.drive(now, *self.follower.step(now, pose))
-            if self.follower.done:
-                rt.halt(now)
-                self.seq = DockSequence(rt, self.storage, self.journal, now, follower_cfg=lambda: self.cfg)
-                self.phase = "dock"
-            return
-        if self.phase == "dock":
-            if self._sequence_done(rt, now, "dock at storage"):
-                self.phase = "store"
-            return
-        if self.phase == "store":
-            if self.run is None:
-                steps = build_steps(self.storage, "dropoff", slot=self.slots.get(self.cur[1], 1),
-                                    positions=self.positions)
-                self.run = StationRun(self.storage.name, "dropoff", steps, self.driver)
-                self.run.start(now)
-                return
-            res = self.run.poll(now)
-            if res.status is OpStatus.FAILED:
-                self.error = f"recovery: {res.error}"
-                self.done = True
-                return
-            if res.status is OpStatus.DONE:
-                piece = self.cur[1]
-                self.journal.write("vessel", now, piece=piece, at="storage", slot=self.slots.get(piece, 1),
-                                   recovered_from=rt.name)
-                self.stored.append(piece)
-                self.run = None
-                self.phase = "next"
-                if self.queue and self._home(rt.name) is not None:
-                    # The next carrier needs this lane: back out and park first.
+        if self.cur[1] is None:
+            # Not a carrier: it only clears the storage lane and its mouth for the carriers.
+            if self._in_storage_way(rt.name, now) and self._home(rt.name) is not None:
+                self.journal.write("event", now, agv=rt.name, code="RECOVERY_CLEAR", lane=self.storage.name)
+                if lane_depth(self.plant, pose, -0.5 * MOUTH_MM)[0] == self.storage.name:
                     self.seq = UndockSequence(rt, self.storage, self.journal, now)
                     self.phase = "leave"
+                else:
+                    self.phase = "away"
             return
-        if self.phase == "leave":
-            if self._sequence_done(rt, now, "back out of storage"):
-                self.phase = "away"
+        station, depth = lane_depth(self.plant, pose, -0.5 * MOUTH_MM)
+        self.journal.write("event", now, agv=rt.name, code="RECOVERY_START", piece=self.cur[1],
+                           lane=station, depth_mm=round(depth, 1))
+        if station == self.storage.name and depth > self.storage.lane_mm - 40:
+            self.phase = "store"  # already docked at storage
             return
-        if self.phase == "away":
-            try:
-                path = timed_path_to_pose(self.view, self.rm, rt.pose(now), self._home(rt.name), self._blockers(rt, now))
-            except NoPath as exc:
-                self.error = f"recovery: no path for {rt.name} out of the way of storage: {exc}"
-                self.done = True
-                return
-            self.follower = MoveFollower(path, rt.limiter, self.cfg)
-            self.phase = "clear"
+        if station is not None:
+            self.seq = UndockSequence(rt, self.plant.stations[station], self.journal, now,
+                                      distance_mm=max(50.0, depth + MOUTH_MM))
+            self.phase = "undock"
+        else:
+            self.phase = "route"
+
+    def _undock(self, rt, now: float) -> None:
+        """Backing out of the lane it stood in."""
+        if self._sequence_done(rt, now, "back out of its lane"):
+            self.phase = "route"
+
+    def _route(self, rt, now: float) -> None:
+        """A path to storage around the standing AGVs."""
+        pose = rt.pose(now)
+        try:
+            path = timed_path_to(self.view, self.rm, pose, self.storage.name, self._blockers(rt, now))
+        except NoPath as exc:
+            self.error = f"recovery: no path for {rt.name} to storage: {exc}"
+            self.done = True
             return
-        if self.phase == "clear":
-            pose = rt.pose(now)
-            if pose is None:
-                return
-            rt.drive(now, *self.follower.step(now, pose))
-            if self.follower.done:
-                rt.halt(now)
-                self.phase = "next"
+        self.follower = MoveFollower(path, rt.limiter, self.cfg, lane=lane_of(self.storage))
+        self.phase = "drive"
+
+    def _drive(self, rt, now: float) -> None:
+        """Driving to storage; at its approach pose, dock."""
+        pose = rt.pose(now)
+        if pose is None:
+            return
+        rt.drive(now, *self.follower.step(now, pose))
+        if self.follower.done:
+            rt.halt(now)
+            self.seq = DockSequence(rt, self.storage, self.journal, now, follower_cfg=lambda: self.cfg)
+            self.phase = "dock"
+
+    def _dock(self, rt, now: float) -> None:
+        """Docking at storage."""
+        if self._sequence_done(rt, now, "dock at storage"):
+            self.phase = "store"
+
+    def _store(self, rt, now: float) -> None:
+        """The storage's drop-off of the vessel; the next carrier needs the lane: back out."""
+        if self.run is None:
+            steps = build_steps(self.storage, "dropoff", slot=self.slots.get(self.cur[1], 1),
+                                positions=self.positions)
+            self.run = StationRun(self.storage.name, "dropoff", steps, self.driver)
+            self.run.start(now)
+            return
+        res = self.run.poll(now)
+        if res.status is OpStatus.FAILED:
+            self.error = f"recovery: {res.error}"
+            self.done = True
+            return
+        if res.status is OpStatus.DONE:
+            piece = self.cur[1]
+            self.journal.write("vessel", now, piece=piece, at="storage", slot=self.slots.get(piece, 1),
+                               recovered_from=rt.name)
+            self.stored.append(piece)
+            self.run = None
+            self.phase = "next"
+            if self.queue and self._home(rt.name) is not None:
+                # The next carrier needs this lane: back out and park first.
+                self.seq = UndockSequence(rt, self.storage, self.journal, now)
+                self.phase = "leave"
+
+    def _leave(self, rt, now: float) -> None:
+        """Backing out of storage."""
+        if self._sequence_done(rt, now, "back out of storage"):
+            self.phase = "away"
+
+    def _away(self, rt, now: float) -> None:
+        """A path to its park pose out of the way of storage."""
+        try:
+            path = timed_path_to_pose(self.view, self.rm, rt.pose(now), self._home(rt.name), self._blockers(rt, now))
+        except NoPath as exc:
+            self.error = f"recovery: no path for {rt.name} out of the way of storage: {exc}"
+            self.done = True
+            return
+        self.follower = MoveFollower(path, rt.limiter, self.cfg)
+        self.phase = "clear"
+
+    def _clear(self, rt, now: float) -> None:
+        """Driving out of the way of storage."""
+        pose = rt.pose(now)
+        if pose is None:
+            return
+        rt.drive(now, *self.follower.step(now, pose))
+        if self.follower.done:
+            rt.halt(now)
+            self.phase = "next"
+
+    # The phases of the current AGV after "next", in the order they usually come.
+    PHASES = {"undock": _undock, "route": _route, "drive": _drive, "dock": _dock, "store": _store,
+              "leave": _leave, "away": _away, "clear": _clear}
