@@ -331,47 +331,56 @@ def _sipp(stops, moves, ox, oy, ostep, sep, deadline):
         s, ivn = state
         lo, hi = ivs[s][ivn]
         if s == goal and hi >= deadline:
-            path = []
-            cur = state
-            while parent[cur] is not None:
-                prev, mv, td = parent[cur]
-                path.append((mv, td))
-                cur = prev
-            return path[::-1]
+            return _unwind(parent, state)
         for mv in out_moves.get(s, ()):
             n = len(mv.rel) - 1
             last_td = min(hi, deadline - n)
             if last_td < arr:
                 continue
-            tds = np.arange(arr, last_td + 1)
-            qx, qy, qstep = mv.rel[:, 0], mv.rel[:, 1], mv.step
-            rel_ag = near_agents(mv)
-            if rel_ag.size:
-                K = tds[:, None] + np.arange(n + 1)[None, :]  # (D, n+1)
-                px, py, ps, pf = oxf[rel_ag][:, K], oyf[rel_ag][:, K], ostep[rel_ag][:, K], finite[rel_ag][:, K]
-                d = np.hypot(px - qx[None, None, :], py - qy[None, None, :])
-                bad = np.any(pf & (d < sep + 2.0 * (ps + qstep[None, None, :]) + 1.0), axis=(0, 2))
-                good = tds[~bad]
-            else:
-                good = tds
-            if good.size == 0:
-                continue
-            ta_all = good + n
-            lo_j, hi_j = ivarr[mv.j]
-            if lo_j.size == 0:
-                continue
-            idx = np.searchsorted(lo_j, ta_all, side="right") - 1
-            valid = (idx >= 0) & (ta_all <= hi_j[np.maximum(idx, 0)])
-            uniq, first = np.unique(idx[valid], return_index=True)
-            for jv, f in zip(uniq, first):
-                ta = int(ta_all[valid][f])
-                td = ta - n
-                st2 = (mv.j, int(jv))
+            good = _free_departures(mv, np.arange(arr, last_td + 1), near_agents(mv), oxf, oyf, ostep, finite, sep)
+            for jv, ta in _arrival_intervals(good + n, ivarr[mv.j]):
+                st2 = (mv.j, jv)
                 if ta < best.get(st2, 1 << 30):
                     best[st2] = ta
-                    parent[st2] = (state, mv, int(td))
+                    parent[st2] = (state, mv, ta - n)
                     heapq.heappush(heap, (ta, st2))
     return None
+
+
+def _unwind(parent: dict, state) -> list:
+    """The (move, departure) steps from the start to `state`."""
+    path = []
+    while parent[state] is not None:
+        prev, mv, td = parent[state]
+        path.append((mv, td))
+        state = prev
+    return path[::-1]
+
+
+def _free_departures(mv, tds, rel_ag, oxf, oyf, ostep, finite, sep):
+    """The departure steps of `tds` at which the whole move keeps its separation from the
+    nearby AGVs `rel_ag` (each position's step length widening the margin)."""
+    if not rel_ag.size:
+        return tds
+    n = len(mv.rel) - 1
+    qx, qy, qstep = mv.rel[:, 0], mv.rel[:, 1], mv.step
+    K = tds[:, None] + np.arange(n + 1)[None, :]  # (D, n+1)
+    px, py, ps, pf = oxf[rel_ag][:, K], oyf[rel_ag][:, K], ostep[rel_ag][:, K], finite[rel_ag][:, K]
+    d = np.hypot(px - qx[None, None, :], py - qy[None, None, :])
+    bad = np.any(pf & (d < sep + 2.0 * (ps + qstep[None, None, :]) + 1.0), axis=(0, 2))
+    return tds[~bad]
+
+
+def _arrival_intervals(ta_all, intervals) -> list[tuple[int, int]]:
+    """For arrival steps (ascending), the free intervals of the next stop they land in:
+    [(interval index, earliest arrival in it)]."""
+    lo_j, hi_j = intervals
+    if ta_all.size == 0 or lo_j.size == 0:
+        return []
+    idx = np.searchsorted(lo_j, ta_all, side="right") - 1
+    valid = (idx >= 0) & (ta_all <= hi_j[np.maximum(idx, 0)])
+    uniq, first = np.unique(idx[valid], return_index=True)
+    return [(int(jv), int(ta_all[valid][f])) for jv, f in zip(uniq, first)]
 
 
 # --- the router --------------------------------------------------------------------------
