@@ -7,6 +7,8 @@
 #   make firmware ROBOT_ID=2 OI_MODEL=2   build-time defaults (EEPROM [0xA5][id][model]
 #                                 overrides them at boot)
 #   make flash PORT=/dev/ttyACM0  upload with avrdude (Mega 2560 bootloader, 115200)
+#   make flash PORT=... KEY_FILE=keys/agv1.key ROBOT_ID=1 OI_MODEL=1
+#                                 also the signing key and robot id into the EEPROM
 #   make sil                      host/pipeless/native/libpipeless_sil.so (firmware/sil,
 #                                 pipeless_fw_abi.h), where the editable package loads it
 .PHONY: firmware firmware-hangtest flash sil test-firmware-build
@@ -81,8 +83,14 @@ firmware-hangtest: $(FW_HANGTEST_ELF)
 $(FW_HANGTEST_ELF): $(FW_SRCS) $(FW_HDRS) $(FW_SKETCH) mk/firmware.mk | apt
 	$(call fw_image,$(BUILD)/firmware-hangtest/stage/pipeless,-DPL_TEST_HANG_AFTER_DRIVING_MS=500,$(@D))
 
+# With KEY_FILE=PATH the robot's signing key and ROBOT_ID/OI_MODEL go into its EEPROM too
+# (pipeless agv key writes the image; firmware/src/pl_eeprom.h).
+FW_EEP       := $(FW_OUT)/eeprom-$(ROBOT_ID).hex
 flash: firmware
-	avrdude -p atmega2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(FW_HEX):i
+	$(if $(KEY_FILE),$(ROOT)/.venv/bin/pipeless agv key --key-file $(KEY_FILE) --robot-id $(ROBOT_ID) \
+	  --model create$(OI_MODEL) --out $(FW_EEP))
+	avrdude -p atmega2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(FW_HEX):i \
+	  $(if $(KEY_FILE),-U eeprom:w:$(FW_EEP):i)
 
 # `make test` also proves the image builds and fits.
 test: test-firmware-build

@@ -401,6 +401,10 @@ class AgvClient:
         elif s.bytes_in == 0:
             why = ("nothing at all came back: check that the robot is powered, the cable or "
                    "radio, and the port")
+        elif s.frames_in == 0 and s.bad_signature > 0:
+            return KeyMismatchError(
+                f"{self.uri}: the robot answers, but none of its {s.bad_signature} frames "
+                f"verifies under this host's key: the key file is not this robot's")
         elif s.frames_in == 0:
             why = (f"{s.bytes_in} bytes came back but no valid frame "
                    f"({s.crc_errors} CRC, {s.decode_errors} other errors): wrong baud rate, "
@@ -438,7 +442,7 @@ class AgvClient:
                 f"{self.uri}: the robot has a signing key but this host none: name its key file "
                 f"in the plant file (agvs: key_file: PATH) or pass --key-file" if keyed else
                 f"{self.uri}: this host signs with a key, but the robot has none (or another "
-                f"record): write it with `pipeless agv key {self.uri} --key-file FILE`"))
+                f"record): write it with `pipeless agv key --key-file FILE --robot-id N --port PORT`"))
             return
         if peer[1] != self.host_version[1]:
             self.warnings.append(
@@ -492,7 +496,7 @@ class AgvClient:
             if name == "INFO" and self.state == HANDSHAKE and not f.get("keyed", 0):
                 self._die(KeyMismatchError(
                     f"{self.uri}: this host signs with a key, but the robot has none: write "
-                    f"it with `pipeless agv key {self.uri} --key-file FILE`"))
+                    f"it with `pipeless agv key --key-file FILE --robot-id N --port PORT`"))
                 return
             self.stats.bad_signature += 1   # not from the robot holding the key: ignored
             return

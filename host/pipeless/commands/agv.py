@@ -15,8 +15,9 @@ import click
 
 from ..agv import AgvClient, Telemetry
 from ..session import ops
-from ..agv.errors import CommandError, HandshakeError, VersionError
+from ..agv.errors import CommandError, HandshakeError, KeyMismatchError, VersionError
 from ..link import LinkError, UriError
+from ..model.keyfile import read_key_file
 from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_UNREACHABLE, PLANT_HELP, emit_json, fail
 
 
@@ -26,7 +27,7 @@ def _run_or_exit(label: str, fn: Callable[[], None]) -> None:
 
     try:
         fn()
-    except (VersionError, UriError) as exc:
+    except (VersionError, UriError, KeyMismatchError) as exc:
         fail(str(exc), EXIT_BAD_INPUT)
     except (HandshakeError, LinkError) as exc:
         fail(str(exc), EXIT_UNREACHABLE)
@@ -48,11 +49,20 @@ def _agv_command(fn: Callable) -> Callable:
                   help="sim:// only: random seed of the simulated plant.")
     @click.option("--plant", type=click.Path(dir_okay=False), default=None,
                   help="sim:// only: " + PLANT_HELP)
+    @click.option("--key-file", type=click.Path(dir_okay=False), default=None,
+                  help="The robot's signing key file (default: the key_file of the --plant "
+                  "file's AGV with this URI; none: an unsigned link).")
     @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
     @functools.wraps(fn)
-    def inner(uri: str, firmware: str, seed: int, plant: str | None, **kw: Any) -> None:
-        sim = {"firmware": firmware, "seed": seed, "plant": plant}
-        _run_or_exit(uri, lambda: fn(uri, sim, **kw))
+    def inner(uri: str, firmware: str, seed: int, plant: str | None, key_file: str | None,
+              **kw: Any) -> None:
+        sim: dict[str, Any] = {"firmware": firmware, "seed": seed, "plant": plant}
+
+        def go() -> None:
+            if key_file is not None:
+                sim["keys"] = {uri: read_key_file(key_file)}
+            fn(uri, sim, **kw)
+        _run_or_exit(uri, go)
     return inner
 
 
@@ -297,6 +307,75 @@ def link_cmd(uris: tuple[str, ...], duration: float, idle: bool, firmware: str, 
                    f"{p['stats']['retries']} retries")
     click.echo(f"  total {r['total_bytes_per_s']} B/s = {r['share_of_57600_baud_pct']} % of "
                f"one 57600 baud line")
+
+
+@agv.command("key")
+@click.option("--key-file", type=click.Path(dir_okay=False), required=True,
+              help="The robot's key file (64 hex digits); with --new it is created (mode 0600).")
+@click.option("--new", "new", is_flag=True, help="Create --key-file with a fresh random key "
+              "(refuses to overwrite one).")
+@click.option("--robot-id", type=click.IntRange(1, 254), required=True,
+              help="The robot id stored with the key (must match the plant file's robot_id).")
+@click.option("--model", type=click.Choice(["create1", "create2"]), default="create1",
+              show_default=True, help="The robot's Create model, stored with the key.")
+@click.option("--out", type=click.Path(dir_okay=False), default=None,
+              help="The EEPROM image to write (Intel HEX; default robot-ID-eeprom.hex).")
+@click.option("--port", default=None, help="Also write the image to the Mega on this USB "
+              "port with avrdude (its bootloader must support EEPROM writes).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+def key_cmd(key_file: str, new: bool, robot_id: int, model: str, out: str | None,
+            port: str | None, as_json: bool) -> None:
+    """Write a robot's signing key with its robot id into an EEPROM image (firmware/src/
+    pl_eeprom.h), and with --port onto the robot (make flash KEY_FILE=... does the same).
+
+    The first timestamp mark is the host's clock now, so no frame signed under the key
+    before this write is ever taken. Name the key file in the plant file (agvs: key_file:
+    PATH); simulated robots take their key from there."""
+    import subprocess
+
+    from ..model.keyfile import KeyFileError, new_key, write_key_file
+    from ..protocol.eeprom import eeprom_image, intel_hex
+    from ..protocol.signing import wall_timestamp
+
+    try:
+        if new:
+            write_key_file(key_file, new_key(), comment=f"pipeless signing key of robot {robot_id}")
+        key = read_key_file(key_file)
+    except KeyFileError as exc:
+        fail(str(exc), EXIT_BAD_INPUT)
+    mark = wall_timestamp()
+    image = eeprom_image(robot_id, 2 if model == "create2" else 1, key, mark)
+    path = out or f"robot-{robot_id}-eeprom.hex"
+    try:
+        with open(path, "w", encoding="ascii") as f:
+            f.write(intel_hex(image))
+    except OSError as exc:
+        fail(f"{path}: cannot write the EEPROM image: {exc.strerror}", EXIT_BAD_INPUT)
+    result: dict[str, Any] = {"key_file": key_file, "created": new, "robot_id": robot_id,
+                              "model": model, "eeprom_hex": path, "bytes": len(image),
+                              "timestamp_mark": mark, "written_to": None}
+    if port is not None:
+        cmd = ["avrdude", "-p", "atmega2560", "-c", "wiring", "-P", port, "-b", "115200", "-D",
+               "-U", f"eeprom:w:{path}:i"]
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except FileNotFoundError:
+            fail("avrdude not found: install it (make apt) or write the image with your "
+                 "programmer", EXIT_BAD_INPUT)
+        except subprocess.TimeoutExpired:
+            fail(f"{port}: avrdude did not finish in 120 s", EXIT_UNREACHABLE)
+        if r.returncode != 0:
+            last = (r.stderr.strip().splitlines() or ["no output"])[-1]
+            fail(f"{port}: avrdude could not write the EEPROM: {last}", EXIT_UNREACHABLE)
+        result["written_to"] = port
+    if as_json:
+        emit_json(result)
+        return
+    click.echo(f"{'created ' if new else ''}{key_file}: key of robot {robot_id} ({model}); "
+               f"EEPROM image {path} ({len(image)} bytes)"
+               + (f", written to the Mega on {port}" if port else
+                  f"; write it with `make flash PORT=... KEY_FILE={key_file} ROBOT_ID={robot_id}` "
+                  f"or `pipeless agv key ... --port PORT`"))
 
 
 COMMANDS = [agv]

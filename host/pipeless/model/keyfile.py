@@ -20,8 +20,8 @@ def read_key_file(path: str | Path) -> bytes:
     try:
         text = p.read_text(encoding="ascii")
     except FileNotFoundError:
-        raise KeyFileError(f"{p}: no such key file (create one with `pipeless agv key URI "
-                           f"--new-key-file {p}`)") from None
+        raise KeyFileError(f"{p}: no such key file (create one with `pipeless agv key "
+                           f"--new --key-file {p} --robot-id N`)") from None
     except (OSError, UnicodeDecodeError) as exc:
         why = exc.strerror if isinstance(exc, OSError) else "not ASCII text"
         raise KeyFileError(f"{p}: cannot read key file: {why}") from None

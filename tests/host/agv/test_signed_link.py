@@ -231,3 +231,62 @@ def test_a_host_with_a_key_refuses_a_robot_without_one():
             s.connect()
     finally:
         s.close()
+
+
+def test_a_host_with_another_key_is_told_so(tmp_path):
+    plant = load_plant(keyed_plant(tmp_path))
+    s = Session(["sim://agv1"], plant=plant, seed=0, dt=DT, keys={"sim://agv1": new_key()})
+    try:
+        with pytest.raises(KeyMismatchError, match="not this robot's"):
+            s.connect()
+    finally:
+        s.close()
+
+
+def test_agv_key_command_writes_key_file_and_eeprom_image(tmp_path):
+    import json
+    import os
+    from click.testing import CliRunner
+    from pipeless.cli import main
+    from pipeless.model.keyfile import read_key_file
+    from pipeless.protocol.eeprom import RECORD_LEN, read_mark
+    key_file, out = tmp_path / "agv3.key", tmp_path / "agv3.hex"
+    r = CliRunner().invoke(main, ["agv", "key", "--new", "--key-file", str(key_file),
+                                  "--robot-id", "3", "--model", "create2", "--out", str(out),
+                                  "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.stdout)
+    assert res["created"] and res["robot_id"] == 3 and res["bytes"] == RECORD_LEN
+    assert os.stat(key_file).st_mode & 0o777 == 0o600
+    key = read_key_file(key_file)
+    image = b""
+    for line in out.read_text().splitlines():
+        rec = bytes.fromhex(line[1:])
+        assert sum(rec) & 0xFF == 0           # Intel HEX checksum
+        if rec[3] == 0:
+            image += rec[4:-1]
+    assert image[:4] == bytes((0xA5, 3, 2, 0x5A)) and image[4:36] == key
+    assert read_mark(image) == res["timestamp_mark"] > 0
+    # A key file is never overwritten, and a bad one is a located error (exit 2).
+    r = CliRunner().invoke(main, ["agv", "key", "--new", "--key-file", str(key_file),
+                                  "--robot-id", "3", "--out", str(out)])
+    assert r.exit_code == 2 and "never overwritten" in r.output
+    key_file.write_text("# comment\nnot-hex\n")
+    r = CliRunner().invoke(main, ["agv", "key", "--key-file", str(key_file), "--robot-id", "3",
+                                  "--out", str(out)])
+    assert r.exit_code == 2 and f"{key_file}:2:" in r.output and "Traceback" not in r.output
+
+
+def test_agv_move_with_the_plant_key_and_with_a_wrong_key_file(tmp_path):
+    from click.testing import CliRunner
+    from pipeless.cli import main
+    plant = keyed_plant(tmp_path)
+    r = CliRunner().invoke(main, ["agv", "move", "sim://agv1", "--plant", str(plant),
+                                  "--distance", "200", "--speed", "150"])
+    assert r.exit_code == 0, r.output
+    assert "unsigned" not in r.output
+    wrong = tmp_path / "wrong.key"
+    write_key_file(wrong, new_key())
+    r = CliRunner().invoke(main, ["agv", "move", "sim://agv1", "--plant", str(plant),
+                                  "--key-file", str(wrong), "--distance", "200"])
+    assert r.exit_code == 2 and "not this robot's" in r.output and "Traceback" not in r.output
