@@ -66,8 +66,11 @@ def _draw_gantt(ax, res, hist) -> None:
     ax.set_yticks(range(len(roles)), [f"{r}  plan\n{r}  actual" for r in roles], fontsize=8)
     ax.set_xlabel("plant time [s]")
     ax.set_title("Station tasks per AGV role: planned (light, upper bar) vs actual (solid, lower bar)", fontsize=10)
-    handles = [plt.Rectangle((0, 0), 1, 1, color=c, label=k) for k, c in kinds.items()]
-    handles.append(plt.Rectangle((0, 0), 1, 1, facecolor="white", edgecolor="red", hatch="xx", label="failed"))
+    # The legend names what is drawn: a battery exchange or a failed task only when there is one.
+    drawn = {t["kind"] for t in planned} | {t["op"] for t in actual if t["role"] in roles}
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c, label=k) for k, c in kinds.items() if k in drawn]
+    if any(t.get("ok") is False and t["op"] in kinds for t in actual):
+        handles.append(plt.Rectangle((0, 0), 1, 1, facecolor="white", edgecolor="red", hatch="xx", label="failed"))
     handles += _interruption_marks(ax, hist)
     for c in (hist.collisions if hist else []):
         ax.axvline(c["t"], color="red", lw=1.5)
@@ -183,10 +186,10 @@ def _draw_battery(axes, res, plant, hist, style) -> None:
         ax.axis("off")
     if names:
         axes[0].set_title("Battery charge (telemetry) per AGV", fontsize=10)
-        axes[0].legend(handles=[plt.Line2D([], [], color="red", ls="--", lw=1,
-                                           label=f"exchange below {plant.exchange_below_pct:g} %"),
-                                plt.Line2D([], [], color="grey", ls=":", lw=1.2, label="a battery exchange")],
-                       fontsize=7, loc="lower left", ncol=2)
+        marks = [plt.Line2D([], [], color="red", ls="--", lw=1, label=f"exchange below {plant.exchange_below_pct:g} %")]
+        if any(name in (e.get("low"), e.get("spare")) for e in res.exchanges for name in names):
+            marks.append(plt.Line2D([], [], color="grey", ls=":", lw=1.2, label="a battery exchange"))
+        axes[0].legend(handles=marks, fontsize=7, loc="lower left", ncol=2)
         axes[len(names) - 1].set_xlabel("plant time [s]")
 
 
@@ -278,6 +281,23 @@ LINK_COLUMNS = [("frames_in", "frames in", 1), ("frames_out", "frames out", 1), 
                 ("bytes_out_per_s", "out [B/s]", 1)]
 
 
+def _fixed(v, decimals: int) -> str:
+    """A table figure with the column's one number of decimals ('—' when undefined)."""
+    return "—" if not isinstance(v, (int, float)) or v != v else f"{v:.{decimals}f}"
+
+
+def _vision_words(v: dict) -> str:
+    """The camera loop's figures in words, rounded for people ('—' without a camera)."""
+    if not v:
+        return "—"
+    parts = [f"{v.get('frames', 0)} frames, {v.get('dropped', 0)} dropped, {v.get('detections', 0)} tag detections"]
+    if v.get("localize_ms_mean") is not None:
+        parts.append(f"localizing {v['localize_ms_mean']:.1f} ms per frame (mean)")
+    if v.get("latency_s") is not None:
+        parts.append(f"frame latency {1000 * v['latency_s']:.0f} ms")
+    return "; ".join(parts)
+
+
 def _cell(v, scale: float) -> str:
     if isinstance(v, (int, float)) and not isinstance(v, bool) and scale != 1:
         v = v * scale
@@ -315,7 +335,7 @@ def write_report(res, plant, out_dir: Path) -> Path:
         ("pose estimate vs truth (mean)", ", ".join(f"{k} {v:.1f} mm" for k, v in res.pose_error_mm.items()) or "—"),
         ("battery exchanges", ", ".join(f"{e['low']}→{e['spare']} for {e['role']}" for e in res.exchanges) or "none"),
         ("faults applied", res.faults_applied() or "none"),
-        ("vision", ", ".join(f"{k} {v}" for k, v in res.vision.items()) or "—"),
+        ("vision", _vision_words(res.vision)),
         ("speed", f"{res.realtime_factor:.1f}× real time (wall {res.wall_s:.1f} s incl. planning)"),
         ("journal", res.journal),
     ]
@@ -325,8 +345,8 @@ def write_report(res, plant, out_dir: Path) -> Path:
     link_head = "".join(f"<th>{html.escape(h)}</th>" for _k, h, _s in LINK_COLUMNS)
     ho_rows = "".join(
         f"<tr><td>{h['t']:.1f}</td><td>{html.escape(str(h.get('role')))}</td><td>{html.escape(str(h['agv']))}</td>"
-        f"<td>{html.escape(str(h['station']))}</td><td>{_cell(h.get('pos_mm'), 1)}</td><td>{_cell(h.get('head_deg'), 1)}</td>"
-        f"<td>{_cell(h.get('est_pos_mm'), 1)}</td><td>{_cell(h.get('est_head_deg'), 1)}</td>"
+        f"<td>{html.escape(str(h['station']))}</td><td>{_fixed(h.get('pos_mm'), 1)}</td><td>{_fixed(h.get('head_deg'), 2)}</td>"
+        f"<td>{_fixed(h.get('est_pos_mm'), 1)}</td><td>{_fixed(h.get('est_head_deg'), 2)}</td>"
         f"<td>{'yes' if h.get('within') else '<b>NO</b>'}</td></tr>"
         for h in rows)
     budget = ("" if not res.time_budget else
