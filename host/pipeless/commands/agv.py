@@ -66,6 +66,12 @@ def _agv_command(fn: Callable) -> Callable:
     return inner
 
 
+
+
+def _n(v: float) -> str:
+    """A figure the user typed, as people read it: to 0.1 of its unit, no trailing zeros."""
+    return f"{round(v, 1):g}"
+
 @click.group()
 def agv() -> None:
     """Talk to one AGV by URI (the same commands on sim://agv1 and on a serial port).
@@ -140,7 +146,7 @@ def move_cmd(uri: str, sim: dict, as_json: bool, distance: float, speed: float,
              accel: float) -> None:
     """Closed-loop straight move on the robot's own odometry (waits for MOVE_DONE)."""
     r = ops.agv_move(uri, distance, speed, accel, **sim)
-    emit_json(r) if as_json else _print_result(f"move {distance:g} mm at {speed:g} mm/s", r)
+    emit_json(r) if as_json else _print_result(f"move {_n(distance)} mm at {_n(speed)} mm/s", r)
 
 
 @agv.command("turn")
@@ -159,7 +165,7 @@ def turn_cmd(uri: str, sim: dict, as_json: bool, angle: float, speed: float,
         return
     if r.get("event") == "TURN_DONE" and r.get("detail") is not None:
         r = dict(r, detail=f"{math.degrees(r['detail'] / 1000):.1f}°")
-    _print_result(f"turn {angle:g}° at {speed:g} mm/s", r)
+    _print_result(f"turn {_n(angle)}° at {_n(speed)} mm/s", r)
 
 
 @agv.command("drive")
@@ -175,7 +181,7 @@ def drive_cmd(uri: str, sim: dict, as_json: bool, left: float, right: float,
     if as_json:
         emit_json(r)
         return
-    click.echo(f"drove left {left:g} / right {right:g} mm/s for {duration:g} s, stopped")
+    click.echo(f"drove left {_n(left)} / right {_n(right)} mm/s for {_n(duration)} s, stopped")
     if r.get("odometry"):
         o = r["odometry"]
         click.echo(f"  robot odometry: {o['distance_mm']} mm, {o['angle_deg']}°, state {o['state']}")
