@@ -127,13 +127,8 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     wall0 = time.perf_counter()
     state = _load_resume(resume)
     if state is not None:
-        cfg = state.run
-        recipe_path = recipe_path or cfg.recipe
-        plant_path = plant_path if plant_path is not None else cfg.plant
-        strategy, seed, firmware = cfg.strategy, cfg.seed, cfg.firmware
-        use_agvs = use_agvs if use_agvs is not None else cfg.agvs
-        if faults is None:
-            faults = resume_faults(cfg.faults_spec)  # radio/camera only (faults.py)
+        recipe_path, plant_path, strategy, seed, firmware, use_agvs, faults = _resumed_settings(
+            state, recipe_path, plant_path, use_agvs, faults)
     plant, recipe = _load_inputs(recipe_path, plant_path, resume, state)
     fs = faults if isinstance(faults, FaultSpec) else parse_faults(faults)
     if strategy not in ("event", "classic"):
@@ -171,7 +166,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                           camera_rate_hz=camera_rate_hz, realtime=realtime)
     guard = None if plant.is_simulated else _guard_devices(rig, overrun_s)
     rig.driver = DurableStations(rig.driver, journal)
-    session, agvs, driver, vision_loop = rig.session, rig.agvs, rig.driver, rig.vision_loop
+    session, agvs, vision_loop = rig.session, rig.agvs, rig.vision_loop
 
     ex_box: list = []
     feed_camera = _camera_feed(vision_loop, agvs, ex_box)
@@ -179,16 +174,9 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     # Resume: vessels that were on AGVs go back into storage first (recovery.py).
     skip_steps: dict = {}
     if state:
-        try:
-            skip_steps = _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera,
-                                  vessels, done_layers, all_layers, rig.truth)
-        except KeyboardInterrupt:
-            # Ctrl-C while the vessels go back: end resumable, wheels stopped.
-            message = f"interrupted; resume with `pipeless run --resume {journal.path}`"
-            journal.write("end", session.now, status="interrupted", message=message)
-            journal.close()
-            session._hooks.clear()
-            session.close()
+        skip_steps, message = _recover_interruptible(state, plant, rig, slots, journal, ex_cfg, feed_camera,
+                                                     vessels, done_layers, all_layers)
+        if message is not None:
             return _result(recipe_path, plant, strategy, seed, "interrupted", message, None, all_layers,
                            done_layers, wall0, 0.0, journal, fs, state)
         todo, offsets = remaining_recipe(recipe, done_layers)
@@ -226,11 +214,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                   wall0, plant_s, journal, fs, state, sched=sched, link=link, vision_loop=vision_loop,
                   loop_wall=loop_wall)
     if state is None and not interrupted:
-        # After the run, so the robots never wait for it.
-        _add_limit(res, recipe, planning_plant(plant_run), time_limit_s, use_agvs)
-        if journal.path and ex.started_at is not None:
-            res.time_budget = time_budget(read_records(journal.path), ex.started_at,
-                                          ex.ended_at if ex.ended_at is not None else plant_s)
+        _add_after_run_figures(res, ex, journal, recipe, plant_run, time_limit_s, use_agvs, plant_s)
     if guard is not None:
         res.devices = guard.meter.figures()
         res.worst_tick_ms = round(1000 * guard.worst_tick_s, 2)
@@ -240,6 +224,16 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     for obs in observers:
         obs.on_end(res)
     return res
+
+
+def _add_after_run_figures(res: RunResult, ex: Executor, journal: Journal, recipe: Recipe, plant_run: Plant,
+                           time_limit_s: float, use_agvs, plant_s: float) -> None:
+    """The physical limit and the time budget of a whole (not resumed) run: computed after
+    the run, so the robots never wait for them."""
+    _add_limit(res, recipe, planning_plant(plant_run), time_limit_s, use_agvs)
+    if journal.path and ex.started_at is not None:
+        res.time_budget = time_budget(read_records(journal.path), ex.started_at,
+                                      ex.ended_at if ex.ended_at is not None else plant_s)
 
 
 def _camera_feed(vision_loop, agvs: dict, ex_box: list) -> Callable[[float], None]:
@@ -292,6 +286,15 @@ def _load_resume(resume) -> ResumeState | None:
     if state.completed:
         raise RunError(f"{resume}: that run already completed; nothing to resume")
     return state
+
+
+def _resumed_settings(state: ResumeState, recipe_path, plant_path, use_agvs, faults):
+    """A resumed run's settings: the interrupted run's, except the files and AGVs given
+    again; its radio and camera faults unless others are given (faults.py)."""
+    cfg = state.run
+    return (recipe_path or cfg.recipe, plant_path if plant_path is not None else cfg.plant,
+            cfg.strategy, cfg.seed, cfg.firmware, use_agvs if use_agvs is not None else cfg.agvs,
+            resume_faults(cfg.faults_spec) if faults is None else faults)
 
 
 def _load_inputs(recipe_path, plant_path, resume, state: ResumeState | None) -> tuple[Plant, Recipe]:
@@ -564,6 +567,23 @@ def _open_hardware(plant: Plant, fs: FaultSpec, journal: Journal, vision: bool, 
                   camera=None if hw.camera is None else str(hw.camera.source),
                   stations=plant.stations_driver)
     return hw
+
+
+def _recover_interruptible(state, plant, rig: RunResources, slots, journal: Journal, ex_cfg, feed_camera,
+                           vessels, done_layers, all_layers) -> tuple[dict, str | None]:
+    """_recover, ended resumable by Ctrl-C (the journal's end record written, the wheels
+    stopped): (steps to skip, None), or ({}, the message) when interrupted."""
+    session = rig.session
+    try:
+        return _recover(state, plant, rig.agvs, session, slots, rig.driver, journal, ex_cfg, feed_camera,
+                        vessels, done_layers, all_layers, rig.truth), None
+    except KeyboardInterrupt:
+        message = f"interrupted; resume with `pipeless run --resume {journal.path}`"
+        journal.write("end", session.now, status="interrupted", message=message)
+        journal.close()
+        session._hooks.clear()
+        session.close()
+        return {}, message
 
 
 def _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera, vessels,
