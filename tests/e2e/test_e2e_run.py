@@ -109,3 +109,8 @@ def test_battery_scenario_exchanges_and_completes(tmp_path):
     assert [(e["low"], e["spare"]) for e in res.exchanges] == [("agv1", "agv4")]
     assert res.exchanges[0]["low_battery"] < 30.0
     assert res.collisions == 0
+    # the exchange is in the time budget: both AGVs it swaps wait for it a while
+    agvs = res.time_budget["agvs"]
+    assert agvs["agv1"]["waiting_battery"] > 0 and agvs["agv4"]["waiting_battery"] > 0, agvs
+    for agv, d in agvs.items():
+        assert abs(sum(d.values()) - res.makespan_s) <= 0.1, (agv, d, res.makespan_s)

@@ -46,8 +46,9 @@ def _phys_of(ex, role: str | None) -> str | None:
 def classify(ex, agent) -> tuple[str, str | None]:
     """(activity, AGV waited for or None) of one role's AGV now."""
     exchange = getattr(ex, "exchange", None)
-    if exchange is not None and exchange.agent is agent:
-        return "waiting_battery", None
+    if exchange is not None and (exchange.agent is agent
+                                 or agent.phys.name in (exchange.low.name, exchange.spare.name)):
+        return "waiting_battery", None  # the low AGV and its spare, whichever role each plays
     a = agent.current
     if a is None:
         return "idle", None
