@@ -39,7 +39,7 @@ from ..model.create import MAX_DOCK_ATTEMPTS
 from ..model.pose import Pose
 from ..model.plant import Plant
 from ..planning.roadmap import NoPath, Roadmap
-from ..planning.view import planning_plant
+from ..planning.view import MOUTH_MM, planning_plant
 from ..stations import StationDriver, StationRun, build_steps
 from ..stations.base import OpStatus
 from .actions import Action
@@ -54,6 +54,7 @@ from .metrics import RunMetrics
 from .resources import TruthSource
 from .run_control import RunControl
 from .storage import StorageSlots
+from .vda_agv import Waypoint, leg_nodes
 
 CONTROL_PERIOD_S = 0.05
 POSE_SAMPLE_S = 0.5
@@ -309,6 +310,9 @@ class Executor:
             # Runs alone on a path of its own (not the planned one): only its start and its
             # end mean anything to the others, who stand still meanwhile.
             return k == 0
+        if a.kind == "move" and getattr(agent.phys, "node_level", False):
+            node_of = getattr(a, "_node_of", None)
+            return node_of is not None and agent.phys.node_reached >= node_of[min(k, len(node_of) - 1)]
         if a.kind == "move":
             f = agent.follower
             if f is None:
@@ -408,6 +412,8 @@ class Executor:
 
     # ---------------------------------------------------------------- actions
     def _advance(self, agent: Agent, now: float) -> None:
+        if getattr(agent.phys, "node_level", False) and not self._vehicle_ready(agent, now):
+            return
         for _ in range(4):  # several instant actions may complete in one control step
             a = agent.current
             if a is None:
@@ -436,6 +442,9 @@ class Executor:
         a.state, a.started_at = "running", now
         agent.blocked_by = None
         phys = agent.phys
+        if getattr(phys, "node_level", False):
+            self._start_vehicle_action(agent, a, now)
+            return
         if a.kind == "move":
             agent.follower = self._follower(a.path, a.station, phys)
             self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
@@ -526,6 +535,9 @@ class Executor:
 
     def _run(self, agent: Agent, a: Action, now: float) -> None:
         phys = agent.phys
+        if getattr(phys, "node_level", False) and a.kind != "op":
+            self._run_vehicle_action(agent, a, now)
+            return
         if a.kind == "move":
             self.run_move(agent, a, now)
         elif a.kind in ("dock", "undock"):
@@ -634,6 +646,147 @@ class Executor:
         self.journal.write("event", now, agv=phys.name, code="MOVE_ALONE", role=agent.role,
                            to=a.station or "park", length_mm=round(path.length),
                            why=getattr(a, "_alone_why", "no collision-free timing in the plan"))
+        return True
+
+    # ------------------------------------------------- VDA 5050 vehicles (vda_agv.py)
+    def _vehicle_ready(self, agent: Agent, now: float) -> bool:
+        """A vehicle offline or with stale state gets nothing new (the others are held by
+        their dependencies on it); back, it takes the rest of its leg from where it stands."""
+        phys = agent.phys
+        if not phys.ready:
+            if not getattr(agent, "_offline", False):
+                agent._offline = True
+                self.journal.write("event", now, agv=phys.name, code="VEHICLE_OFFLINE",
+                                   connection=phys.edge.connection, role=agent.role)
+            agent.waiting_for = f"{phys.name} to be online again ({phys.edge.connection})"
+            return False
+        if getattr(agent, "_offline", False):
+            agent._offline = False
+            self.journal.write("event", now, agv=phys.name, code="VEHICLE_ONLINE", role=agent.role)
+        a = agent.current
+        if a is not None and a.state == "running" and a.kind != "op" and phys.order_lost:
+            if a.kind == "dock":
+                phys.dock(a.station, self._approach(a.station), a._attempt)
+            else:
+                phys.resume_leg()
+        return True
+
+    def _approach(self, station: str) -> Pose:
+        ap = self.plant.stations[station].approach
+        return (ap.x, ap.y, ap.theta)
+
+    def _vehicle_release(self, agent: Agent, a: Action) -> int:
+        """How many of the leg's nodes may be driven now: up to the first waypoint whose
+        dependencies are not met (the lane itself is the dock action's, gated as for any
+        AGV); none further during a plant-wide pause or another AGV's move alone."""
+        node_of = a._node_of
+        n = len(a._nodes)
+        if self.operator_hold or (self.paused_by is not None and self.paused_by != agent.role) \
+                or self._alone_running(agent) is not None:
+            return max(1, agent.phys.node_reached + 1)
+        if a.exclusive:
+            unmet = []
+        else:
+            unmet = self.unmet(a)
+        if unmet:
+            j = min(min(d.waypoint for d in unmet), len(node_of) - 1)
+            d = next(d for d in unmet if d.waypoint == j)
+            agent.waiting_for = f"{d.agv} to get past it on its way"
+            agent.blocked_by = d.agv
+            n = min(n, node_of[j] + 1)      # it may reach that waypoint, not leave it
+        return max(1, n)
+
+    def _start_vehicle_action(self, agent: Agent, a: Action, now: float) -> None:
+        phys = agent.phys
+        if a.kind == "move":
+            # Nodes where the plan may hold it, and where the others wait for it to get.
+            fixed = {d.waypoint for d in a.deps} | {
+                d.reached for o in self.agents.values() for x in o.actions for d in x.deps
+                if d.agv == agent.role and d.leg == a.leg_index}
+            a._nodes, a._node_of = leg_nodes(f"{agent.role}-leg{a.leg_index}", a.path, a.waypoint_t,
+                                             fixed)
+            self.journal.write("task_start", now, task=f"{agent.role}.leg{a.leg_index}", kind="move",
+                               agv=phys.name, role=agent.role, station=a.station)
+            if a.exclusive and self._moving_others(agent):
+                phys.start_leg(a._nodes, 1)
+                return
+            phys.start_leg(a._nodes, self._vehicle_release(agent, a))
+        elif a.kind == "dock":
+            # The vehicle drives from the lane mouth into the approach pose itself (straight
+            # along the lane axis) and hands over to its firmware there: the hand-over is
+            # measured when its state says it reached the approach node.
+            a._attempt, a._handover_at = 1, None
+            phys.dock(a.station, self._approach(a.station), a._attempt)
+        elif a.kind == "undock":
+            st = self.plant.stations[a.station]
+            mouth = st.approach.offset(-MOUTH_MM)
+            pose = phys.pose(now) or self._approach(a.station)
+            a._nodes = [Waypoint(f"{agent.role}-out{a.index}", pose[0], pose[1]),
+                        Waypoint(f"{agent.role}-mouth{a.index}", mouth.x, mouth.y)]
+            phys.start_leg(a._nodes, 2)
+        elif a.kind == "op":
+            self._start_op(agent, a, now)
+
+    def _run_vehicle_action(self, agent: Agent, a: Action, now: float) -> None:
+        phys = agent.phys
+        why = phys.gave_up if a.kind in ("move", "undock") else None
+        if why:
+            # The vehicle gave its leg up (its commands failed): from where it stands once
+            # more, as a direct AGV's undock is retried; then the run stops saying why.
+            tries = getattr(a, "_vehicle_retries", 0) + 1
+            a._vehicle_retries = tries
+            self.journal.write("event", now, agv=phys.name, code="VEHICLE_LEG_RETRY", role=agent.role,
+                               why=why, attempt=tries)
+            if tries > self.cfg.max_dock_attempts:
+                self.fail(now, f"{phys.name} ({agent.role}): its {a.label} failed "
+                                f"{tries - 1} times (last: {why}). {self._resume_hint()}")
+                return
+            phys.resume_leg()
+            return
+        if a.kind == "move":
+            agent.blocked_by = None
+            if a.exclusive and self._moving_others(agent) and phys.node_reached < 1:
+                agent.held = True
+                agent.waiting_for = "the plant to stand still (this move runs alone)"
+                return
+            want = self._vehicle_release(agent, a)
+            phys.release(want)
+            agent.held = want < len(a._nodes) and phys.node_reached >= want - 1 and phys.wheels_idle
+            if phys.leg_done:
+                self.finish_action(agent, a, now)
+        elif a.kind == "dock":
+            status = phys.dock_status()
+            if a._handover_at != a._attempt and phys.node_reached >= 1:
+                a._handover_at = a._attempt
+                self._handover(agent, a, now, a._attempt)
+            if status == "FINISHED":
+                phys.docked_at = a.station
+                self.journal.write("event", now, agv=phys.name, code="DOCKED", station=a.station)
+                self.finish_action(agent, a, now)
+            elif status == "FAILED":
+                why = "; ".join(str(e.get("errorDescription", e.get("errorType")))
+                                for e in phys.edge.errors) or "finePositioning FAILED"
+                if self._dock_failed(agent, a, now, why):
+                    return
+                # The vehicle backs out of the lane and comes straight in again (its bridge).
+                a._attempt += 1
+                phys.dock(a.station, self._approach(a.station), a._attempt)
+        elif a.kind == "undock":
+            if phys.leg_done:
+                phys.docked_at = None
+                self.journal.write("event", now, agv=phys.name, code="UNDOCKED", station=a.station)
+                self.finish_action(agent, a, now)
+
+    def _dock_failed(self, agent: Agent, a: Action, now: float, why: str) -> bool:
+        """Journal a failed dock; True (and the run fails) when it was the last attempt."""
+        phys = agent.phys
+        self.journal.write("event", now, agv=phys.name, code="DOCK_FAILED", station=a.station,
+                           attempt=a._attempt, why=why)
+        if a._attempt < self.cfg.max_dock_attempts:
+            return False
+        self.fail(now, f"{phys.name} ({agent.role}): docking at {a.station} failed "
+                        f"{a._attempt} times (last: {why}); the AGV is stopped in front of "
+                        f"the station")
         return True
 
     def _resume_hint(self) -> str:
@@ -756,8 +909,8 @@ class Executor:
 
     # --------------------------------------------------------------- battery
     def _maybe_exchange(self, agent: Agent, now: float) -> None:
-        if self.exchange is not None or agent.finished:
-            return
+        if self.exchange is not None or agent.finished or getattr(agent.phys, "node_level", False):
+            return   # a VDA 5050 vehicle charges under its own master's rules, not by exchange
         pct = agent.phys.battery_pct
         if pct is None or pct >= self.cfg.exchange_below_pct:
             return

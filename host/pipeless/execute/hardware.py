@@ -19,6 +19,7 @@ The plant file's camera section is read by pipeless.model.camera.
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..agv import AgvError
-from ..link import LinkError
+from ..link import LinkError, UriError, parse_uri
 from ..model.camera import CameraConfig, CameraConfigError, camera_config
 from ..model.plant import Plant, plant_line
 from ..session import Session
@@ -36,12 +37,16 @@ from ..vision import CameraModel, CameraModelError, Localizer
 from ..vision.latest_frame import LatestFrame
 from ..vision.mjpeg import MjpegStreamSource
 from ..vision.sources import SourceError, open_source
+from ..vda5050 import MqttEndpoint, VdaError, parse_broker_uri
+from ..vda5050.master import VehicleEdge
 from .agv_runtime import AgvRuntime
 from .resources import RunResources
+from .vda_agv import VdaAgv
 from .vision_loop import VisionLoop
 
 CAMERA_OPEN_S = 5.0
 PLC_CHECK_S = 2.0
+VEHICLE_ONLINE_S = 20.0
 
 
 class HardwareError(RuntimeError):
@@ -56,19 +61,28 @@ def open_hardware(plant: Plant, *, on_command: Callable | None = None, dt: float
     vision_loop = None
     cam = None
     try:
-        if vision:
+        # Vehicles behind a broker see with their own camera process (`pipeless locate
+        # --publish`): the run opens the plant's camera only for AGVs it drives directly.
+        if vision and any(not a.uri.startswith("vda5050://") for a in plant.agvs):
             try:
                 cam = camera_config(plant)
             except CameraConfigError as exc:
                 raise HardwareError(str(exc)) from None
             vision_loop = open_camera(plant, cam)
-        session, agvs = open_agvs(plant, on_command=on_command, dt=dt, handshake_s=handshake_s)
+        brokers, vehicles = open_vehicles(plant, on_command=on_command)
+        try:
+            session, agvs = open_agvs(plant, on_command=on_command, dt=dt, handshake_s=handshake_s)
+        except BaseException:
+            for endpoint in brokers:
+                endpoint.close()
+            raise
     except BaseException:
         if vision_loop is not None:
             vision_loop.source.close()
         driver.close()
         raise
-    return RunResources(session, agvs, driver, vision_loop, truth=None, camera=cam)
+    return RunResources(session, {**agvs, **vehicles}, driver, vision_loop, truth=None, camera=cam,
+                        brokers=brokers)
 
 
 def open_stations(plant: Plant):
@@ -192,6 +206,8 @@ def _check_identity(plant: Plant, session: Session) -> None:
     """The robot behind each URI is the one the plant file names there (robot id and OI
     model from its INFO): swapped URIs would drive the wrong robot."""
     for i, spec in enumerate(plant.agvs):
+        if spec.uri.startswith("vda5050://"):
+            continue                    # a VDA 5050 vehicle (open_vehicles)
         info = session.client(spec.uri).info or {}
         rid, model = info.get("robot_id"), _MODELS.get(info.get("oi_model"), "?")
         if rid != spec.robot_id or model != spec.model:
@@ -210,6 +226,8 @@ def _assert_safety_params(plant: Plant, session: Session) -> None:
                                                 round(plant.limits.speed_mm_s)))
     cmds = []
     for spec in plant.agvs:
+        if spec.uri.startswith("vda5050://"):
+            continue
         c = session.client(spec.uri)
         cmds += [c.set_param("WATCHDOG_MS", PARAMS["WATCHDOG_MS"].default),
                  c.set_param("SPEED_CAP_MM_S", cap)]
@@ -217,10 +235,89 @@ def _assert_safety_params(plant: Plant, session: Session) -> None:
         session.execute(cmd, timeout=5.0)
 
 
+class _Inboxes:
+    """One broker's messages, read once per tick and handed to each vehicle by serial."""
+
+    def __init__(self, endpoint: MqttEndpoint) -> None:
+        self.endpoint = endpoint
+        self.boxes: dict[str, list] = {}
+
+    def poll_for(self, serial: str) -> Callable[[], list]:
+        self.boxes.setdefault(serial, [])
+
+        def poll() -> list:
+            for msg in self.endpoint.poll():
+                parts = msg[0].split("/")
+                if len(parts) == 5 and parts[3] in self.boxes:
+                    self.boxes[parts[3]].append(msg)
+            out, self.boxes[serial] = self.boxes[serial], []
+            return out
+        return poll
+
+
+def open_vehicles(plant: Plant, *, on_command: Callable | None,
+                  online_s: float = VEHICLE_ONLINE_S) -> tuple[list, dict]:
+    """The plant's VDA 5050 vehicles (vda5050:// URIs): one MQTT endpoint per broker, and
+    each vehicle online with a known position within `online_s`, or a located error."""
+    links = {}
+    for i, a in enumerate(plant.agvs):
+        if a.uri.startswith("vda5050://"):
+            try:
+                links[i] = parse_uri(a.uri)
+            except UriError as exc:
+                raise HardwareError(f"{plant_line(plant, ('agvs', i, 'uri'))}: AGV {a.name}: {exc}") from None
+    endpoints: dict[str, MqttEndpoint] = {}
+    vehicles: dict[str, VdaAgv] = {}
+    brokers_of: dict[str, str] = {}
+    where = {a.name: plant_line(plant, ("agvs", i, "uri")) for i, a in enumerate(plant.agvs)}
+    try:
+        for i, link in links.items():
+            spec = plant.agvs[i]
+            if link.broker not in endpoints:
+                ep = MqttEndpoint(parse_broker_uri(link.broker),
+                                  f"pipeless-run-{os.getpid()}-{len(endpoints)}")
+                ep.inboxes = _Inboxes(ep)
+                endpoints[link.broker] = ep
+            ep = endpoints[link.broker]
+            edge = VehicleEdge(ep.publish, link.manufacturer, link.target, plant.name, wall=time.time)
+            ep.subscriptions += edge.subscriptions()
+            vehicles[spec.name] = VdaAgv(spec.name, spec.robot_id, spec.model, edge,
+                                         ep.inboxes.poll_for(link.target), on_command)
+            vehicles[spec.name].docked_at = spec.start_docked
+            brokers_of[spec.name] = link.broker
+        for ep in endpoints.values():
+            try:
+                ep.start()
+            except VdaError as exc:
+                names = [n for n, b in brokers_of.items() if b == f"mqtt://{ep.broker.host}:{ep.broker.port}"]
+                raise HardwareError(f"AGV {', '.join(names) or '?'}: {exc} — configured at "
+                                    f"{', '.join(where[n] for n in names)}") from None
+        deadline = time.monotonic() + online_s
+        waiting = dict(vehicles)
+        while waiting and time.monotonic() < deadline:
+            for name, v in list(waiting.items()):
+                v.ingest(time.monotonic())
+                if v.ready:
+                    del waiting[name]
+            time.sleep(0.02)
+        for name, v in waiting.items():
+            raise HardwareError(f"AGV {name}: no VDA 5050 vehicle {v.edge.manufacturer}/{v.edge.serial} "
+                                f"online with a known position on {brokers_of[name]} "
+                                f"within {online_s:g} s (connection: {v.edge.connection}) — "
+                                f"configured at {where[name]}")
+    except BaseException:
+        for ep in endpoints.values():
+            ep.close()
+        raise
+    return list(endpoints.values()), vehicles
+
+
 def open_agvs(plant: Plant, *, on_command: Callable | None, dt: float,
               handshake_s: float | None = None):
-    """A wall-clock Session over every AGV's link, handshaken, and one AgvRuntime each."""
-    uris = [a.uri for a in plant.agvs]
+    """A wall-clock Session over every direct AGV's link, handshaken, and one AgvRuntime
+    each (the VDA 5050 vehicles are open_vehicles')."""
+    direct = [a for a in plant.agvs if not a.uri.startswith("vda5050://")]
+    uris = [a.uri for a in direct]
 
     def located(exc: Exception) -> HardwareError:
         text = str(exc)
@@ -231,7 +328,7 @@ def open_agvs(plant: Plant, *, on_command: Callable | None, dt: float,
         return HardwareError(f"{text} — links configured at {plant_line(plant, ('agvs',))}")
 
     try:
-        session = Session(uris, plant=plant, dt=dt)
+        session = Session(uris, plant=plant, dt=dt, allow_empty=True)
     except (LinkError, ValueError) as exc:
         raise located(exc) from None
     try:
@@ -255,7 +352,7 @@ def open_agvs(plant: Plant, *, on_command: Callable | None, dt: float,
             on_command(agv, name, fields)
 
     agvs = {}
-    for spec in plant.agvs:
+    for spec in direct:
         start = plant.start_pose(spec)
         rt = AgvRuntime(spec.name, spec.robot_id, spec.model, session.client(spec.uri),
                         plant.limits.speed_mm_s, plant.limits.accel_mm_s2, cmd_hook,

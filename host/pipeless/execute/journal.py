@@ -98,6 +98,9 @@ class EventCode(str, enum.Enum):
     OPERATOR_PAUSE = "OPERATOR_PAUSE"    # the dashboard's hold
     OPERATOR_RESUME = "OPERATOR_RESUME"
     LOOP_OVERRUN = "LOOP_OVERRUN"        # a tick took too long; every AGV was sent STOP
+    VEHICLE_OFFLINE = "VEHICLE_OFFLINE"  # a VDA 5050 vehicle offline or stale: given nothing new
+    VEHICLE_ONLINE = "VEHICLE_ONLINE"    # … and back (it takes the rest of its leg)
+    VEHICLE_LEG_RETRY = "VEHICLE_LEG_RETRY"  # a VDA 5050 vehicle gave its leg up: sent again
     # host: battery exchange and resume
     EXCHANGE_START = "EXCHANGE_START"
     EXCHANGE_MOVE = "EXCHANGE_MOVE"

@@ -7,7 +7,7 @@ TruthSource (ground truth for the figures), which is None on hardware.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
 from ..model.camera import CameraConfig
@@ -36,11 +36,14 @@ class RunResources:
     truth: TruthSource | None = None
     camera: CameraConfig | None = None   # the hardware camera's configuration
     kill_link: Callable[[str], None] | None = None  # fault injection (simulator only)
+    brokers: list = field(default_factory=list)  # MQTT endpoints of VDA 5050 vehicles
 
     def close_devices(self) -> None:
         """Camera and PLC connections (closing the session stops the robots)."""
         if self.vision_loop is not None:
             self.vision_loop.source.close()
+        for endpoint in self.brokers:
+            endpoint.close()
         self.driver.close()
 
     def close(self) -> None:

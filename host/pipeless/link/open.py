@@ -22,6 +22,9 @@ def open_transport(uri: str, sim: Any = None) -> Transport:
     if link.scheme == "udp":
         from .udp_link import UdpTransport
         return UdpTransport(link)
+    if link.scheme == "vda5050":
+        raise UriError(f"{uri}: a VDA 5050 vehicle has no transport of ours; `pipeless run` "
+                        f"drives it with orders through its broker")
     if sim is None:
         raise UriError(f"{uri}: sim:// needs a simulated plant to live in; "
                         f"open it through pipeless.session.open_session")

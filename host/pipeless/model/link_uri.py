@@ -6,6 +6,8 @@
     serial://rfc2217://host:port           a pyserial URL: RFC 2217 (telnet COM port) bridge
     udp://192.168.1.101:3202?local=3202    an XBee Wi-Fi module (local = port we listen on)
     sim://agv1                             the host end of a simulated AGV's radio
+    vda5050://create-1@10.0.0.5:1883       a VDA 5050 vehicle (serial number create-1) on
+                                           that MQTT broker (?manufacturer=pipeless)
 
 Every problem is a UriSyntaxError naming the URI and what is wrong with it. The parser is
 pure (nothing is opened), so that a plant file's AGV links are checked when it is loaded;
@@ -25,7 +27,10 @@ class UriSyntaxError(ValueError):
 
 UriError = UriSyntaxError  # the name the parser below raises
 
-SCHEMES = ("serial", "udp", "sim")
+SCHEMES = ("serial", "udp", "sim", "vda5050")
+# VDA 5050 2.1: serial numbers and manufacturers are MQTT topic levels of these characters.
+VDA_NAME_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.:-")
+VDA_DEFAULT_MANUFACTURER = "pipeless"
 DEFAULT_BAUD = 57600
 # pyserial URL handlers we pass through unchanged (serial.serial_for_url understands them).
 PYSERIAL_URL_SCHEMES = ("socket", "rfc2217", "loop", "spy", "alt", "hwgrep", "cp2110")
@@ -40,8 +45,19 @@ class LinkUri:
     uri: str
     scheme: str
     target: str
-    port: int | None = None          # udp only
+    port: int | None = None          # udp, and the broker's for vda5050
     params: dict[str, str] = field(default_factory=dict)
+    host: str | None = None          # vda5050: the broker's host
+
+    @property
+    def manufacturer(self) -> str:
+        return self.params.get("manufacturer", VDA_DEFAULT_MANUFACTURER)
+
+    @property
+    def broker(self) -> str:
+        """vda5050: the broker as an mqtt:// URI."""
+        host = f"[{self.host}]" if self.host and ":" in self.host else self.host
+        return f"mqtt://{host}:{self.port}"
 
     @property
     def baud(self) -> int:
@@ -54,6 +70,8 @@ class LinkUri:
     @property
     def device(self) -> str:
         """A short name for messages: the device path, URL, host:port or AGV name."""
+        if self.scheme == "vda5050":
+            return f"{self.manufacturer}/{self.target} on {self.broker}"
         return f"{self.target}:{self.port}" if self.scheme == "udp" else self.target
 
 
@@ -81,7 +99,8 @@ def _split_query(uri: str, rest: str) -> tuple[str, dict[str, str]]:
     return body, dict(pairs)
 
 
-_ALLOWED_PARAMS = {"serial": {"baud"}, "udp": {"local", "bind"}, "sim": set()}
+_ALLOWED_PARAMS = {"serial": {"baud"}, "udp": {"local", "bind"}, "sim": set(),
+                   "vda5050": {"manufacturer"}}
 
 
 def parse_uri(uri: str) -> LinkUri:
@@ -102,6 +121,8 @@ def parse_uri(uri: str) -> LinkUri:
         return _parse_serial(uri, rest)
     if scheme == "udp":
         return _parse_udp(uri, rest)
+    if scheme == "vda5050":
+        return _parse_vda5050(uri, rest)
     return _parse_sim(uri, rest)
 
 
@@ -164,3 +185,26 @@ def _parse_sim(uri: str, rest: str) -> LinkUri:
         raise UriError(f"{uri}: expected sim://NAME with the AGV's name from the plant file "
                         f"(e.g. sim://agv1)")
     return LinkUri(uri, "sim", name, None, params)
+
+
+def _parse_vda5050(uri: str, rest: str) -> LinkUri:
+    body, params = _split_query(uri, rest)
+    _check_params(uri, "vda5050", params)
+    serial, at, hostport = body.rstrip("/").partition("@")
+    if not at or not serial:
+        raise UriError(f"{uri}: expected vda5050://SERIAL@HOST:PORT (the vehicle's serial number "
+                        f"and its MQTT broker, e.g. vda5050://create-1@127.0.0.1:1883)")
+    for what, name in (("serial number", serial), ("manufacturer", params.get("manufacturer", "x"))):
+        bad = sorted(set(name) - VDA_NAME_CHARS)
+        if bad or not name:
+            raise UriError(f"{uri}: the {what} {name!r} may hold only letters, digits and _.:- "
+                            f"(VDA 5050 topic levels); found {''.join(bad) or 'nothing'}")
+    host, sep, port = hostport.rpartition(":")
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    if not sep or not host:
+        raise UriError(f"{uri}: expected vda5050://SERIAL@HOST:PORT with the broker's host and "
+                        f"port (e.g. vda5050://{serial}@127.0.0.1:1883)")
+    if not port.isdigit() or not 0 < int(port) < 65536:
+        raise UriError(f"{uri}: broker port {port!r} is not a number in 1..65535")
+    return LinkUri(uri, "vda5050", serial, int(port), params, host)

@@ -70,11 +70,14 @@ class Session:
     def __init__(self, uris: Sequence[str], *, plant: Any = None, seed: int = 0,
                  firmware: str = "sil", radio: Any = None, dt: float = DEFAULT_DT,
                  realtime: bool = False, sim: Any = None, close_sim: bool = True,
-                 keys: dict[str, bytes | None] | None = None, **client_options: Any) -> None:
+                 keys: dict[str, bytes | None] | None = None, allow_empty: bool = False,
+                 **client_options: Any) -> None:
         """`sim`: an existing SimPlant to use for sim:// URIs (else one is built from
         plant/seed/firmware/radio); close() closes it unless close_sim=False.
-        `keys`: each URI's signing key (else from the plant file's key_file entries)."""
-        if not uris:
+        `keys`: each URI's signing key (else from the plant file's key_file entries).
+        `allow_empty`: a wall-clock loop with no AGV of its own (a run whose vehicles are
+        all VDA 5050)."""
+        if not uris and not allow_empty:
             raise ValueError("a session needs at least one AGV URI")
         links = [parse_uri(u) for u in uris]
         sim_names = [lk.target for lk in links if lk.scheme == "sim"]
@@ -183,6 +186,8 @@ class Session:
 
     def connect(self, timeout: float | None = None) -> None:
         """Handshake with every AGV (raises HandshakeError / VersionError / LinkError)."""
+        if not self.clients:
+            return
         limit = timeout if timeout is not None else max(
             c.handshake_timeout for c in self.clients.values()) + 2.0
         self.run_until(lambda: all(c.connected for c in self.clients.values()), limit,

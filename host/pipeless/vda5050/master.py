@@ -182,7 +182,9 @@ class VehicleEdge:
             self.publish(topic(self.manufacturer, self.serial, "order"), self._sent.doc, 0, False)
         stale = self.online and (self.state_at is None
                                  or now - self.state_at > self.state_timeout_s)
-        if stale and not self._stale:
+        if stale and not self._stale and self.state_at is not None:
+            # An episode is state that stopped coming; a vehicle online that has not sent
+            # its first state yet (the retained connection arrives first) is not one.
             self.counts["stale_episodes"] += 1
         self._stale = stale
         if stale and now - self._last_request_at >= self.state_timeout_s:

@@ -36,6 +36,7 @@ LANE_ENTRY_MM = 350.0          # straight run along a dock lane's axis before it
 ON_AXIS_BEHIND_MM, ON_AXIS_LATERAL_MM = 100.0, 30.0   # "on the lane axis" (see _on_axis)
 LEG_RETRIES = 3                # failed commands on the way to one node before giving up
 ARRIVE_MM = 5.0                # closer than this, a leg drives no MOVE
+REVERSE_LATERAL_MM = 60.0      # a node behind a docked robot this close to its axis: reverse
 ALIGN_RAD = 0.02               # smaller heading errors are not turned away
 DEFAULT_DEVIATION_MM = 100.0   # node reached if within this (unless allowedDeviationXY)
 CHARGE_WAIT_S = 5.0
@@ -281,8 +282,11 @@ class VehicleBridge:
         self._force_state = True
 
     def _stitch(self, order: Order) -> None:
-        """Keep the base still to drive, replace the horizon with the update's nodes."""
+        """Keep the base still to drive, replace the horizon with the update's nodes. A leg
+        given up (LEG_RETRIES failed commands) is tried again: the update is the master's
+        word to go on, and the errors it would have seen are cleared with it."""
         self._clear_order_errors()
+        self._leg_failures = 0
         keep_nodes = [n for n in self.nodes if n.released]
         keep_edges = [e for e in self.edges if e.released]
         new_nodes = sorted(order.nodes, key=lambda n: n.sequence_id)[1:]
@@ -486,7 +490,7 @@ class VehicleBridge:
                 return
             if kind == "undock":
                 self.docked = self.in_lane = False
-            if kind in ("turn", "move", "align", "undock") and self._leg_node is not None \
+            if kind in ("turn", "move", "align", "undock", "reverse") and self._leg_node is not None \
                     and not self._leg:
                 node, self._leg_node = self._leg_node, None
                 if not self._near(node):
@@ -527,12 +531,16 @@ class VehicleBridge:
         self._force_state = True
 
     def _plan_leg(self, node: Node) -> deque:
-        """The steps to a node: undock if docked; to a lane-entry point first if the node is
-        a docking node (the robot must enter a lane straight along its axis, so its cliff
-        sensors never sweep over the tape); then to the node; then its theta."""
+        """The steps to a node: undock if docked, then straight back along the lane while
+        the node lies behind on its axis (its mouth: turning inside the lane would sweep the
+        cliff sensors over the tape); to a lane-entry point first if the node is a docking
+        node (the robot must enter a lane straight along its axis, for the same reason);
+        then to the node; then its theta."""
         leg: deque = deque()
         if self.docked or self.in_lane:
             leg.append(("undock", None))
+            if self._behind_on_axis(node):
+                leg.append(("reverse", (node.x_mm, node.y_mm)))
         if node.theta is not None and any(a.action_type == "finePositioning"
                                           for a in node.actions) and not self._on_axis(node):
             entry = (node.x_mm - LANE_ENTRY_MM * math.cos(node.theta),
@@ -572,6 +580,16 @@ class VehicleBridge:
         self._send("fix", self.client.set_pose(x, y, th), motion=False)
         return True
 
+    def _behind_on_axis(self, node: Node) -> bool:
+        pose = self.pose
+        if pose is None or not node.has_position:
+            return False
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        along = (node.x_mm - x) * c + (node.y_mm - y) * s
+        lateral = -(node.x_mm - x) * s + (node.y_mm - y) * c
+        return along < -ARRIVE_MM and abs(lateral) <= REVERSE_LATERAL_MM
+
     def _on_axis(self, node: Node) -> bool:
         """Already on the lane axis before the node (a master that routes to the lane's
         mouth): the leg drives straight in without a lane-entry point of its own."""
@@ -592,6 +610,12 @@ class VehicleBridge:
                 self._send("undock", self.client.undock())
                 return
             x, y, th = self.pose
+            if step == "reverse":
+                along = (arg[0] - x) * math.cos(th) + (arg[1] - y) * math.sin(th)
+                if along < -ARRIVE_MM:
+                    self._send("reverse", self.client.move(along, self.turn_speed, self.accel))
+                    return
+                continue
             if step == "turn":
                 dx, dy = arg[0] - x, arg[1] - y
                 if math.hypot(dx, dy) > ARRIVE_MM:

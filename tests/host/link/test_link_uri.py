@@ -92,3 +92,33 @@ def test_sim_uri_without_a_simulator():
     with pytest.raises(LinkError) as exc:
         open_transport("sim://agv1")
     assert "sim://agv1" in str(exc.value) and "open_session" in str(exc.value)
+
+
+def test_vda5050_vehicle_on_a_broker():
+    u = parse_uri("vda5050://create-1@10.0.0.5:1883")
+    assert (u.scheme, u.target, u.host, u.port, u.manufacturer) == (
+        "vda5050", "create-1", "10.0.0.5", 1883, "pipeless")
+    assert u.broker == "mqtt://10.0.0.5:1883"
+    assert parse_uri("vda5050://c1@[::1]:1884?manufacturer=acme").broker == "mqtt://[::1]:1884"
+    assert parse_uri("vda5050://c1@[::1]:1884?manufacturer=acme").manufacturer == "acme"
+
+
+@pytest.mark.parametrize("uri,needle", [
+    ("vda5050://10.0.0.5:1883", "SERIAL@HOST:PORT"),
+    ("vda5050://@10.0.0.5:1883", "SERIAL@HOST:PORT"),
+    ("vda5050://c/1@10.0.0.5:1883", "serial number 'c/1'"),
+    ("vda5050://c#1@10.0.0.5:1883", "found #"),
+    ("vda5050://c1@10.0.0.5", "broker's host and port"),
+    ("vda5050://c1@10.0.0.5:99999", "1..65535"),
+    ("vda5050://c1@host:1883?manufacturer=a+b", "manufacturer"),
+    ("vda5050://c1@host:1883?qos=1", "unknown parameter"),
+])
+def test_vda5050_bad_forms_say_what_is_wrong(uri, needle):
+    with pytest.raises(LinkError) as exc:
+        parse_uri(uri)
+    assert uri in str(exc.value) and needle in str(exc.value)
+
+
+def test_vda5050_has_no_transport_of_ours():
+    with pytest.raises(LinkError, match="orders through its broker"):
+        open_transport("vda5050://c1@127.0.0.1:1883")

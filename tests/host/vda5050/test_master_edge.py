@@ -83,13 +83,18 @@ def test_master_edge_release_resend_stale_and_restart(mosquitto, spy):
         x, y, _ = edge.pose
         assert math.hypot(x - route[3].x_mm, y - route[3].y_mm) < 40
 
-        # no state for longer than the timeout (the bridge process is frozen): stale
+        # no state for longer than the timeout (the bridge process is frozen): stale.
+        # Measured from the last state that arrived, and counted from here on, so that a
+        # loaded machine delaying the bridge earlier cannot change what is checked.
+        episodes, requests = edge.counts["stale_episodes"], edge.counts["state_requests"]
         proc.send_signal(signal.SIGSTOP)
-        t = run_until(edge, endpoint, lambda: not edge.ready, 10, "stale state noticed")
-        assert 2.0 < t < 5.5
+        run_until(edge, endpoint, lambda: not edge.ready, 10, "stale state noticed")
+        silent = edge.now - edge.state_at
+        assert edge.state_timeout_s < silent < edge.state_timeout_s + 1.5
         proc.send_signal(signal.SIGCONT)
         run_until(edge, endpoint, lambda: edge.ready, 10, "fresh state again")
-        assert edge.counts["state_requests"] >= 1 and edge.counts["stale_episodes"] == 1
+        assert edge.counts["state_requests"] > requests
+        assert edge.counts["stale_episodes"] == episodes + 1
 
         # killed: the retained last will says so at once
         proc.send_signal(signal.SIGKILL)
