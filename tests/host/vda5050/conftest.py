@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import signal
+import subprocess
+import sys
 import threading
 import time
 from functools import lru_cache
+from pathlib import Path
 
 import jsonschema
 import paho.mqtt.client as mqtt
@@ -19,6 +23,7 @@ import pytest
 
 from pipeless.vda5050.broker import Mosquitto
 
+PIPELESS = str(Path(sys.executable).parent / "pipeless")
 SUBTOPICS = ("order", "instantActions", "state", "visualization", "connection", "factsheet")
 
 
@@ -110,3 +115,23 @@ def spy(mosquitto):
     yield s
     s.close()
     assert not s.bad, "non-conforming VDA 5050 messages:\n" + "\n".join(s.bad[:20])
+
+
+@pytest.fixture
+def sim_bridge(mosquitto):
+    """start(serial): a vehicle bridge process on sim://agv1 without a camera (the test
+    ends it); each call is a new process, as a restarted bridge is."""
+    procs: list[subprocess.Popen] = []
+
+    def start(serial: str) -> subprocess.Popen:
+        procs.append(subprocess.Popen(
+            [PIPELESS, "vda5050", "vehicle", "sim://agv1", "--broker", mosquitto.url,
+             "--serial", serial, "--camera", "none"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+        return procs[-1]
+    yield start
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGCONT)
+            p.terminate()
+            p.wait(20)

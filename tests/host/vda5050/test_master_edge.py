@@ -6,24 +6,14 @@ from __future__ import annotations
 
 import math
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 from pipeless.model.plant import load_plant
 from pipeless.vda5050 import MqttEndpoint, parse_broker_uri
 from pipeless.vda5050.master import VehicleEdge, Waypoint
 
-PIPELESS = str(Path(sys.executable).parent / "pipeless")
 PLANT = load_plant()
 START = PLANT.agv("agv1").start
-
-
-def bridge(url: str, serial: str):
-    return subprocess.Popen([PIPELESS, "vda5050", "vehicle", "sim://agv1", "--broker", url,
-                             "--serial", serial, "--camera", "none"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 class Lossy:
@@ -50,9 +40,9 @@ def run_until(edge: VehicleEdge, endpoint: MqttEndpoint, pred, timeout: float, w
     raise AssertionError(f"{what} within {timeout} s; state {edge.state}")
 
 
-def test_master_edge_release_resend_stale_and_restart(mosquitto, spy):
+def test_master_edge_release_resend_stale_and_restart(mosquitto, spy, sim_bridge):
     serial = "create-edge"
-    proc = bridge(mosquitto.url, serial)
+    proc = sim_bridge(serial)
     endpoint = MqttEndpoint(parse_broker_uri(mosquitto.url), "test-master")
     lossy = Lossy(endpoint)
     edge = VehicleEdge(lossy, "pipeless", serial, PLANT.name, wall=time.time)
@@ -102,14 +92,10 @@ def test_master_edge_release_resend_stale_and_restart(mosquitto, spy):
         run_until(edge, endpoint, lambda: edge.connection == "CONNECTIONBROKEN", 5, "broken")
         assert not edge.ready
         # restarted: the vehicle is back, takes a new order from where it stands
-        proc = bridge(mosquitto.url, serial)
+        proc = sim_bridge(serial)
         run_until(edge, endpoint, lambda: edge.ready and edge.pose is not None, 20, "back")
         edge.drive([Waypoint("v0", x0, y0), Waypoint("v1", x0 + 200, y0)], released=2)
         run_until(edge, endpoint, lambda: edge.reached == 1 and not edge.state["driving"], 20,
                   "order after the restart")
     finally:
         endpoint.close()
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGCONT)
-            proc.terminate()
-            proc.wait(20)

@@ -6,25 +6,15 @@ the leg sent again from where it stands, with the executor's node indices unchan
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 from pipeless.execute.vda_agv import VdaAgv
 from pipeless.model.plant import load_plant
 from pipeless.vda5050 import MqttEndpoint, parse_broker_uri
 from pipeless.vda5050.master import VehicleEdge, Waypoint
 
-PIPELESS = str(Path(sys.executable).parent / "pipeless")
 PLANT = load_plant()
 START = PLANT.agv("agv1").start
-
-
-def bridge(url: str, serial: str):
-    return subprocess.Popen([PIPELESS, "vda5050", "vehicle", "sim://agv1", "--broker", url,
-                             "--serial", serial, "--camera", "none"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def until(agv: VdaAgv, pred, timeout: float, what: str) -> None:
@@ -37,9 +27,9 @@ def until(agv: VdaAgv, pred, timeout: float, what: str) -> None:
     raise AssertionError(f"{what} within {timeout} s; state {agv.edge.state}")
 
 
-def test_leg_released_in_part_survives_a_killed_bridge(mosquitto, spy):
+def test_leg_released_in_part_survives_a_killed_bridge(mosquitto, spy, sim_bridge):
     serial = "create-run"
-    proc = bridge(mosquitto.url, serial)
+    proc = sim_bridge(serial)
     endpoint = MqttEndpoint(parse_broker_uri(mosquitto.url), "test-run-master")
     edge = VehicleEdge(endpoint.publish, "pipeless", serial, PLANT.name, wall=time.time)
     endpoint.subscriptions = edge.subscriptions()
@@ -68,7 +58,7 @@ def test_leg_released_in_part_survives_a_killed_bridge(mosquitto, spy):
         agv.ingest(time.monotonic())
         assert len(spy.messages("order", serial)) == orders, "an order went to a dead vehicle"
 
-        proc = bridge(mosquitto.url, serial)
+        proc = sim_bridge(serial)
         until(agv, lambda: agv.ready and agv.order_lost, 30, "back, without our order")
         reached = agv.node_reached
         before = len(spy.messages("order", serial))
@@ -84,6 +74,3 @@ def test_leg_released_in_part_survives_a_killed_bridge(mosquitto, spy):
         assert [w for w, _ in sent].count("ORDER") == 2 and ("ORDER_UPDATE" in [w for w, _ in sent])
     finally:
         endpoint.close()
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait(20)
