@@ -9,7 +9,7 @@ import click
 
 from ..bench.plan import run_bench
 from .bench import bench
-from .common import TIME_LIMIT, TIME_LIMIT_HELP, emit_json, bad_input
+from .common import PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json
 
 
 def _range(text: str, lo: int, hi: int, what: str) -> tuple[int, int]:
@@ -37,8 +37,9 @@ def _mm(v: float) -> str:
 @click.option("--layers", default="1-4", show_default=True, help="Layers per piece, N or MIN-MAX.")
 @click.option("--agvs", default=None, help="AGVs, N or MIN-MAX (default: 1 to the plant's AGVs that may be moved).")
 @click.option("--time-limit", type=TIME_LIMIT, default=5.0, show_default=True, help=TIME_LIMIT_HELP)
-@click.option("--seed", type=int, default=1, show_default=True)
-@click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None, help="Plant file (default plant).")
+@click.option("--seed", type=int, default=1, show_default=True,
+              help="Random seed of the generated recipes and AGV counts (same seed, same instances).")
+@click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None, help=PLANT_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as_json):
     """Random recipes → schedule (CP-SAT) → routes → independent check.

@@ -20,7 +20,8 @@ def sim() -> None:
               help="Serve ONE AGV on a new pseudo-terminal (prints its path). Without --pty, "
                    "serve the whole hardware plant file given by --plant.")
 @click.option("--agv", default="agv1", show_default=True, help="AGV name in the plant file (--pty).")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Random seed of the simulated plant (its robots, sensors and radio).")
 @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil", show_default=True,
               help="The portable core (sil) or the real AVR image under simavr (avr).")
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,

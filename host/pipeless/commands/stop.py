@@ -17,12 +17,12 @@ from concurrent.futures import ThreadPoolExecutor
 
 import click
 
-from .common import EXIT_FAILED, EXIT_OK, EXIT_UNREACHABLE, emit_json, fail
+from .common import DEFAULT_PLANT_WORDS, EXIT_FAILED, EXIT_OK, EXIT_UNREACHABLE, emit_json, fail
 
 
 @click.command("stop")
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
-              help="Plant file whose AGVs to stop (default: examples/plants/default.yaml).")
+              help="Plant file whose AGVs to stop (default: " + DEFAULT_PLANT_WORDS + ").")
 @click.option("--timeout", type=click.FloatRange(min=0.5, max=600), default=30.0, show_default=True,
               help="Seconds to wait for a running run to end (it may be planning) or an AGV to answer.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")

@@ -29,7 +29,7 @@ def vda5050() -> None:
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
               help="Plant file: limits, map name and, for sim://, the robot's start "
                    "(default: " + DEFAULT_PLANT_WORDS + ").")
-@click.option("--seed", type=int, default=0, show_default=True, help="sim:// only: seed.")
+@click.option("--seed", type=int, default=0, show_default=True, help="sim:// only: random seed of the simulated plant.")
 @click.option("--firmware", type=click.Choice(["sil", "avr"]), default="sil",
               show_default=True, help="sim:// only: firmware target.")
 @click.option("--camera", type=click.Choice(["sim", "none"]), default="sim", show_default=True,
@@ -86,7 +86,8 @@ def vehicle(agv_uri: str, broker: str, serial: str, manufacturer: str, plant: st
 @click.argument("serial")
 @click.argument("station")
 @click.option("--broker", required=True, metavar="mqtt://HOST:PORT", help="The MQTT broker.")
-@click.option("--manufacturer", default="pipeless", show_default=True)
+@click.option("--manufacturer", default="pipeless", show_default=True,
+              help="The manufacturer topic level of the vehicles the dock talks to.")
 @click.option("--plant", type=click.Path(dir_okay=False), default=None,
               help="Plant file with the station (default: " + DEFAULT_PLANT_WORDS + ").")
 @click.option("--timeout", type=click.FloatRange(1.0, 3600.0), default=120.0,

@@ -412,3 +412,23 @@ def test_a_plc_the_simulated_plant_names_is_reached_before_anything_moves(tmp_pa
     fails.done()
     assert "nothing was started" in r.stderr and f"{f}:" in r.stderr, r.stderr
     assert not report.exists() or not any(report.iterdir())
+
+
+def test_every_option_of_every_command_says_what_it_does():
+    import click
+
+    missing = []
+
+    def walk(cmd, path):
+        if isinstance(cmd, click.Group):
+            for name in cmd.list_commands(None):
+                walk(cmd.get_command(None, name), path + [name])
+        else:
+            missing.extend(f"{' '.join(path)} {p.opts[0]}" for p in cmd.params
+                           if isinstance(p, click.Option) and not p.hidden and not p.help)
+            text = " ".join(_invoke(path + ["--help"]).stdout.split())
+            if "examples/plants/default.yaml)" in text:
+                missing.append(f"{' '.join(path)}: --help names a default plant path of the source tree")
+
+    walk(main, [])
+    assert not missing, missing
