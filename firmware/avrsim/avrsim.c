@@ -288,6 +288,29 @@ size_t pl_fw_oi_tx(pl_fw *fw, uint8_t *buf, size_t cap)
     return fw && buf ? line_take_out(&fw->line[1], buf, cap) : 0;
 }
 
+/* Per instruction while a function is timed. A CALL on the ATmega2560 pushes a 3-byte
+ * word address, low byte first: at entry it is at SP+1 (high) .. SP+3 (low). The call ends
+ * when the pc reaches that address with the stack pointer back above it. */
+static void time_function_step(pl_fw *fw, uint16_t sp)
+{
+    avr_t *avr = fw->avr;
+    if (!fw->fn_active && avr->pc == fw->fn_pc) {
+        uint32_t w = ((uint32_t)avr->data[sp + 1u] << 16) | ((uint32_t)avr->data[sp + 2u] << 8) |
+                     avr->data[sp + 3u];
+        fw->fn_ret = (avr_flashaddr_t)(w * 2u);
+        fw->fn_sp = sp;
+        fw->fn_entry = avr->cycle;
+        fw->fn_active = 1;
+    } else if (fw->fn_active && avr->pc == fw->fn_ret && sp == fw->fn_sp + 3u) {
+        uint64_t d = avr->cycle - fw->fn_entry;
+        fw->fn_active = 0;
+        fw->fn_calls++;
+        fw->fn_total += d;
+        if (fw->fn_calls == 1 || d < fw->fn_min) fw->fn_min = d;
+        if (d > fw->fn_max) fw->fn_max = d;
+    }
+}
+
 void pl_fw_advance(pl_fw *fw, uint64_t until_us)
 {
     if (!fw || fw->state != PL_AVR_STATE_RUNNING)
@@ -316,6 +339,8 @@ void pl_fw_advance(pl_fw *fw, uint64_t until_us)
         uint16_t sp = (uint16_t)(avr->data[R_SPL_ADDR] | (avr->data[R_SPH_ADDR] << 8));
         if (sp < fw->min_sp && sp >= fw->heap_start)
             fw->min_sp = sp;
+        if (fw->fn_found)
+            time_function_step(fw, sp);
         if (st == cpu_Done || st == cpu_Crashed) {
             fw->state = st == cpu_Done ? PL_AVR_STATE_DONE : PL_AVR_STATE_CRASHED;
             set_error("firmware %s at cycle %llu (pc 0x%05x)",
@@ -442,4 +467,32 @@ int pl_fw_avr_read_ram(pl_fw *fw, uint32_t addr, uint8_t *buf, size_t len)
         return -1;
     memcpy(buf, fw->avr->data + addr, len);
     return 0;
+}
+
+int pl_fw_avr_time_function(pl_fw *fw, const char *name)
+{
+    const elfsym *sym;
+    if (!fw || !name) return -1;
+    sym = elfsym_find(&fw->syms, name);
+    /* LTO may have specialised it: "name.constprop.N", "name.lto_priv.N". */
+    for (size_t i = 0; !sym && i < fw->syms.count; i++) {
+        const elfsym *e = &fw->syms.items[i];
+        size_t n = strlen(name);
+        if (strncmp(e->name, name, n) == 0 && e->name[n] == '.') sym = e;
+    }
+    fw->fn_found = sym != NULL && sym->value < ELFSYM_DATA_BASE;
+    fw->fn_pc = fw->fn_found ? (avr_flashaddr_t)sym->value : 0;
+    fw->fn_active = 0;
+    fw->fn_calls = fw->fn_total = fw->fn_min = fw->fn_max = 0;
+    return fw->fn_found ? 0 : -1;
+}
+
+int pl_fw_avr_function_stats(pl_fw *fw, pl_fw_avr_fn_stats *out)
+{
+    if (!fw || !out) return -1;
+    out->calls = fw->fn_calls;
+    out->cycles_total = fw->fn_total;
+    out->cycles_min = fw->fn_min;
+    out->cycles_max = fw->fn_max;
+    return fw->fn_found ? 0 : -1;
 }

@@ -53,6 +53,12 @@ struct pl_fw {
     avr_flashaddr_t loop_pc;
     int loop_found;
     uint64_t loop_count, loop_last_entry, loop_cycles_max, loop_cycles_last;
+    /* pl_fw_avr_time_function: entry pc, the return pc and stack pointer of the call in
+     * progress, and the figures */
+    avr_flashaddr_t fn_pc, fn_ret;
+    int fn_found, fn_active;
+    uint16_t fn_sp;
+    uint64_t fn_entry, fn_calls, fn_total, fn_min, fn_max;
     /* byte log */
     int logging;
     pl_fw_avr_event *log;

@@ -88,6 +88,17 @@ int pl_fw_avr_read_ram(pl_fw *fw, uint32_t addr, uint8_t *buf, size_t len);
  * total count. For attaching measurements to instances another loader created. */
 size_t pl_fw_avr_instances(pl_fw **out, size_t cap);
 
+/* Cycles spent inside one function (entry to its return, interrupts included), e.g. the
+ * frame signature pl_sign_mac: calls, total, min and max. The function must not be inlined
+ * (its symbol is its one copy). */
+typedef struct pl_fw_avr_fn_stats {
+    uint64_t calls, cycles_total, cycles_min, cycles_max;
+} pl_fw_avr_fn_stats;
+/* Time this function from now on (0; -1 when the image has no such symbol; a copy LTO
+ * specialised, "name.constprop.N", counts as the function). */
+int pl_fw_avr_time_function(pl_fw *fw, const char *name);
+int pl_fw_avr_function_stats(pl_fw *fw, pl_fw_avr_fn_stats *out);
+
 #ifdef __cplusplus
 }
 #endif

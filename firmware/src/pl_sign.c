@@ -1,6 +1,11 @@
 /* Frame signatures; see pl_sign.h. */
 #include "pl_sign.h"
 
+/* Never inlined: one copy in flash for its callers, and a symbol `pipeless bench firmware`
+ * times on the AVR image. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 void pl_sign_mac(const pl_hmac_key *k, const pl_frame *f, uint8_t mac[PL_MAC_LEN])
 {
     pl_sha256 s;

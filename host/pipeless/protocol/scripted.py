@@ -16,7 +16,12 @@ from .codec import Message, Trailer
 
 
 class ScriptedHost:
-    def __init__(self, nonce: int = 1) -> None:
+    def __init__(self, nonce: int = 1, key: bytes | None = None) -> None:
+        """key: sign every frame with it (a keyed robot); robot frames then move the
+        signer's clock (observe)."""
+        from .signing import LinkSigner
+        from . import default_codec
+        self.signer = LinkSigner(key, default_codec()) if key is not None else None
         self.nonce = nonce & 0xFFFFFFFF
         self.session = 0        # from the last INFO; 0 until then
         self.seq = 0
@@ -27,13 +32,20 @@ class ScriptedHost:
 
     def hello(self) -> bytes:
         """A HELLO with this host's nonce (repeats get the same session)."""
-        return encode_frame("HELLO", self.next_seq(), host_major=PROTOCOL_VERSION[0],
-                            host_minor=PROTOCOL_VERSION[1], host_nonce=self.nonce)
+        fields = dict(host_major=PROTOCOL_VERSION[0], host_minor=PROTOCOL_VERSION[1],
+                      host_nonce=self.nonce)
+        if self.signer is not None:
+            return self.signer.encode("HELLO", self.next_seq(), 0, **fields)
+        return encode_frame("HELLO", self.next_seq(), **fields)
 
     def frame(self, name: str, **fields: Any) -> bytes:
         """The next frame of this session; its seq is `self.seq` afterwards."""
+        if self.signer is not None:
+            return self.signer.encode(name, self.next_seq(), self.session, **fields)
         return encode_frame(name, self.next_seq(), trailer=Trailer(self.session), **fields)
 
     def observe(self, msg: Message) -> None:
+        if self.signer is not None:
+            self.signer.check(msg)
         if msg.name == "INFO" and msg.fields.get("session_id"):
             self.session = msg.fields["session_id"]

@@ -55,6 +55,11 @@ class _Stats(ctypes.Structure):
     ]
 
 
+class _FnStats(ctypes.Structure):
+    _fields_ = [("calls", ctypes.c_uint64), ("cycles_total", ctypes.c_uint64),
+                ("cycles_min", ctypes.c_uint64), ("cycles_max", ctypes.c_uint64)]
+
+
 class _Event(ctypes.Structure):
     _fields_ = [
         ("cycle", ctypes.c_uint64),
@@ -161,6 +166,10 @@ def declare(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.pl_fw_avr_symbol.restype = ctypes.c_long
     lib.pl_fw_avr_read_ram.argtypes = [vp, ctypes.c_uint32, u8p, sz]
     lib.pl_fw_avr_read_ram.restype = ctypes.c_int
+    lib.pl_fw_avr_time_function.argtypes = [vp, ctypes.c_char_p]
+    lib.pl_fw_avr_time_function.restype = ctypes.c_int
+    lib.pl_fw_avr_function_stats.argtypes = [vp, ctypes.POINTER(_FnStats)]
+    lib.pl_fw_avr_function_stats.restype = ctypes.c_int
     return lib
 
 
@@ -280,6 +289,16 @@ class AvrFirmware:
     def reset_loop_max(self) -> None:
         self._lib.pl_fw_avr_reset_loop_max(self._h)
 
+    def time_function(self, name: str) -> bool:
+        """Count the cycles of every call of this function from now on (False: no symbol)."""
+        return self._lib.pl_fw_avr_time_function(self._h, name.encode()) == 0
+
+    def function_stats(self) -> dict:
+        """calls, cycles_total, cycles_min, cycles_max of the timed function."""
+        st = _FnStats()
+        self._lib.pl_fw_avr_function_stats(self._h, ctypes.byref(st))
+        return {k: int(getattr(st, k)) for k, _ in _FnStats._fields_}
+
     def set_loop_symbol(self, name: str) -> bool:
         return self._lib.pl_fw_avr_set_loop_symbol(self._h, name.encode()) == 0
 
@@ -391,7 +410,8 @@ class HostSession:
     the AGV's messages with the simulated time they arrived. Used by the firmware bench
     and the SIL/AVR differential test; it only speaks the wire protocol."""
 
-    def __init__(self, sim, agv: str, dt: float = 0.01) -> None:
+    def __init__(self, sim, agv: str, dt: float = 0.01, key: bytes | None = None) -> None:
+        """key: sign every frame with the robot's key (a keyed robot)."""
         from ..protocol import StreamDecoder
 
         self.sim = sim
@@ -401,7 +421,7 @@ class HostSession:
         from ..protocol.scripted import ScriptedHost
 
         self.t = 0.0
-        self.host = ScriptedHost()
+        self.host = ScriptedHost(key=key)
         self._decoder = StreamDecoder()
         self.received: list[tuple[float, object]] = []  # (t, Message)
         self.on_step = None  # callback after every plant step
@@ -515,6 +535,11 @@ class FirmwareBench:
     stack_free_sp: int
     bad_frames: int
     oi_errors: int
+    # a keyed robot (--keyed): the frame signature pl_sign_mac, every frame in and out
+    keyed: bool = False
+    sign_cycles_mean: float | None = None
+    sign_cycles_max: int | None = None
+    sign_calls: int = 0
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -547,7 +572,8 @@ def host_frames_in(events: Sequence[ByteEvent]) -> list[tuple[int, object]]:
     return frames
 
 
-def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=None) -> FirmwareBench:
+def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=None,
+                   keyed: bool = False) -> FirmwareBench:
     """Run the emulated image on a one-AGV simulated plant and measure it.
 
     Scenario: handshake, then DRIVE commands 100..198 ms apart (seeded random, on a 2 ms
@@ -555,6 +581,8 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
     alternating wheel speeds, so each one must produce a new drive command on UART1;
     they also feed the watchdog. Telemetry runs at the firmware's 5 Hz poll. Then a
     closed-loop MOVE and TURN, so the stack high-water mark covers those paths too.
+    keyed: the robot has a signing key (seeded) and the host signs every frame; the cycles
+    of each signature computation (verifying a host frame, signing one sent) are counted.
     """
     import random
     import time
@@ -565,9 +593,12 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
     plant = plant or load_plant()
     agv = plant.agvs[0].name
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    sim = SimPlant(plant, seed=seed, firmware="avr", agvs=[agv])
+    key = random.Random(seed).randbytes(32) if keyed else None
+    sim = SimPlant(plant, seed=seed, firmware="avr", agvs=[agv], keys={agv: key})
     view = attach_measurements(sim, agv)
-    host = HostSession(sim, agv, dt=0.002)
+    if keyed and not view.time_function("pl_sign_mac"):
+        raise AvrSimError("the AVR image has no pl_sign_mac symbol to time: rebuild it (make firmware)")
+    host = HostSession(sim, agv, dt=0.002, key=key)
     host.on_step = view.drain
     host.send("HELLO")
     host.wait_for(lambda m: m.name == "INFO", 3.0, "INFO after HELLO")
@@ -593,6 +624,7 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     view.drain()
     st = view.stats()
+    fn = view.function_stats()
     view.close()
     sim.close()
 
@@ -621,4 +653,8 @@ def bench_firmware(seconds: float = 20.0, seed: int = 0, plant=None, progress=No
         stack_free_sp=st.stack_free_sp,
         bad_frames=int(last["bad_frames"]),
         oi_errors=int(last["oi_errors"]),
+        keyed=keyed,
+        sign_cycles_mean=round(fn["cycles_total"] / fn["calls"], 1) if keyed and fn["calls"] else None,
+        sign_cycles_max=fn["cycles_max"] if keyed and fn["calls"] else None,
+        sign_calls=fn["calls"] if keyed else 0,
     )

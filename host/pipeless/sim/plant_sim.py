@@ -257,7 +257,9 @@ class SimPlant:
 
     def __init__(self, plant: Plant, seed: int = 0, firmware: str = "sil",
                  radio: RadioParams | None = None, agvs: list[str] | None = None,
-                 create_params: dict[str, CreateParams] | None = None) -> None:
+                 create_params: dict[str, CreateParams] | None = None,
+                 keys: dict[str, bytes | None] | None = None) -> None:
+        """keys: signing keys by AGV name, instead of the plant file's key_file entries."""
         self.plant = plant
         self.seed = int(seed)
         self.clock = SimClock()
@@ -279,7 +281,8 @@ class SimPlant:
             params = replace(params, capacity_mah=plant.battery_capacity_mah)
             self.robots[spec.name] = SimRobot(
                 spec.name, spec.robot_id, params, plant.start_pose(spec), self.seed,
-                self.floor, self.radio, firmware, key=spec.signing_key())
+                self.floor, self.radio, firmware,
+                key=keys[spec.name] if keys and spec.name in keys else spec.signing_key())
         self._order = list(self.robots.values())
         self.faults = Faults(self)
         self.steps = 0

@@ -83,3 +83,17 @@ def test_bench_command_json_keys():
     # one emulated second is enough to see the 200 ms poll and the image's health
     assert abs(d["poll_ms_mean"] - 200) < 2 and d["uart_drops"] == 0
     assert 0 < d["cmd_latency_ms_p99"] < 50 and d["stack_free_bytes"] > 1024
+
+
+def test_bench_command_keyed_counts_the_signature_cycles():
+    """A keyed robot under simavr: every frame in and out passes pl_sign_mac; two SHA-256
+    blocks (three for the longest frames) at 16 MHz are tens of thousands of cycles."""
+    import json
+
+    r = CliRunner().invoke(cli_main, ["bench", "firmware", "--seconds", "1", "--keyed", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert list(d)[-3:] == ["sign_cycles_mean", "sign_cycles_max", "sign_calls"]
+    assert d["sign_calls"] > 10          # 5 Hz telemetry, the DRIVEs and their ACKs
+    assert 20_000 < d["sign_cycles_mean"] <= d["sign_cycles_max"] < 1_000_000
+    assert d["uart_drops"] == 0 and d["stack_free_bytes"] > 1024
