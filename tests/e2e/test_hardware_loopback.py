@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import math
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -34,49 +33,13 @@ from pipeless.model.plant import load_plant
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
-PLANT = REPO_ROOT / "examples" / "plants" / "loopback.yaml"
 RECIPE = REPO_ROOT / "examples" / "recipes" / "avr-one-layer.yaml"
 CLI = Path(sys.executable).parent / "pipeless"
-PORTS = ("47311", "47320", "47330")   # AGV bridge, PLC, camera in loopback.yaml
 STATIONS_VISITED = ["storage", "fill_rb", "mixer", "storage"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _records(path: Path) -> list[dict]:
     return [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
-
-
-@pytest.fixture(scope="module")
-def loopback(tmp_path_factory):
-    """The loopback plant on free ports, served by `pipeless sim serve` in a subprocess."""
-    if not CLI.exists():
-        pytest.fail(f"the pipeless CLI is missing at {CLI}: run `make venv`")
-    tmp = tmp_path_factory.mktemp("hw_loopback")
-    text = PLANT.read_text()
-    for port in PORTS:
-        assert text.count(port) == 1, f"{PLANT} must name port {port} once"
-        text = text.replace(port, str(_free_port()))
-    plant = tmp / "loopback.yaml"
-    plant.write_text(text)
-    truth = tmp / "truth.jsonl"
-    server = subprocess.Popen([str(CLI), "sim", "serve", "--plant", str(plant), "--truth", str(truth)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT)
-    try:
-        line = server.stdout.readline()
-        assert line.strip() == "ready", f"sim serve did not start: {line!r} {server.stderr.read()[-2000:]}"
-        yield {"tmp": tmp, "plant": plant, "truth": truth, "server": server}
-    finally:
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
 
 
 def _run_cli(args: list[str], timeout: float) -> subprocess.CompletedProcess:

@@ -15,68 +15,20 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-PLANT = REPO_ROOT / "examples" / "plants" / "loopback.yaml"
 RECIPE = REPO_ROOT / "examples" / "recipes" / "avr-one-layer.yaml"
 CLI = Path(sys.executable).parent / "pipeless"
-PORTS = ("47311", "47320", "47330")   # AGV bridge, PLC, camera in loopback.yaml
+LOOPBACK_SERVE_ARGS = ("--truth-period", "0.01")   # for the `loopback` fixture (conftest.py)
 STOP_BOUND_S = 0.1
 # The simulated Create's wheel servo takes about 0.4 s from 100 mm/s to standing; generous
 # for a loaded machine, far below what the firmware's link watchdog or the move would take.
 STAND_BOUND_S = 1.5
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _records(path: Path) -> list[dict]:
-    out = []
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                out.append(json.loads(line))
-            except json.JSONDecodeError:
-                pass       # the line being written
-    return out
-
-
-@pytest.fixture(scope="module")
-def loopback(tmp_path_factory):
-    if not CLI.exists():
-        pytest.fail(f"the pipeless CLI is missing at {CLI}: run `make venv`")
-    tmp = tmp_path_factory.mktemp("stop_loopback")
-    text = PLANT.read_text()
-    for port in PORTS:
-        assert text.count(port) == 1, f"{PLANT} must name port {port} once"
-        text = text.replace(port, str(_free_port()))
-    plant = tmp / "loopback.yaml"    # its own file: `pipeless stop` finds only these runs
-    plant.write_text(text)
-    truth = tmp / "truth.jsonl"
-    server = subprocess.Popen([str(CLI), "sim", "serve", "--plant", str(plant), "--truth", str(truth),
-                               "--truth-period", "0.01"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT)
-    try:
-        line = server.stdout.readline()
-        assert line.strip() == "ready", f"sim serve did not start: {line!r} {server.stderr.read()[-2000:]}"
-        yield {"tmp": tmp, "plant": plant, "truth": truth}
-    finally:
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
 
 
 def _moving(rec: dict) -> bool:
@@ -87,7 +39,7 @@ def _fastest_wheel(rec: dict) -> float:
     return max(abs(w) for ws in rec["wheels"].values() for w in ws)
 
 
-def _start_run_and_wait_driving(loopback, journal: Path, driving_s: float = 1.5) -> subprocess.Popen:
+def _start_run_and_wait_driving(loopback, journal: Path, read, driving_s: float = 1.5) -> subprocess.Popen:
     run = subprocess.Popen([str(CLI), "run", str(RECIPE), "--plant", str(loopback["plant"]), "--journal",
                             str(journal), "--json", "--quiet"], stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT)
@@ -96,7 +48,7 @@ def _start_run_and_wait_driving(loopback, journal: Path, driving_s: float = 1.5)
     while True:
         assert run.poll() is None, f"the run ended by itself: {run.stderr.read()[-3000:]}"
         assert time.monotonic() < deadline, "the AGV never drove for long within 120 s"
-        recs = _records(loopback["truth"])[-5:]
+        recs = read(loopback["truth"])[-5:]
         if recs and all(_moving(r) for r in recs):
             since = since or time.monotonic()
             if time.monotonic() - since >= driving_s and _fastest_wheel(recs[-1]) >= 50.0:
@@ -106,10 +58,10 @@ def _start_run_and_wait_driving(loopback, journal: Path, driving_s: float = 1.5)
         time.sleep(0.05)
 
 
-def _stop_times(truth: Path, after_wall: float) -> tuple[float, float, float]:
+def _stop_times(truth: list[dict], after_wall: float) -> tuple[float, float, float]:
     """(wall time the OI was told 0 on every AGV, wall time every wheel stands, the fastest
     wheel speed at after_wall) from the ground truth after `after_wall`."""
-    recs = [r for r in _records(truth) if r["wall"] >= after_wall]
+    recs = [r for r in truth if r["wall"] >= after_wall]
     assert recs, "no ground truth after the stop"
     v0 = _fastest_wheel(recs[0])
     # From the last record that drives on, nothing is driven any more (a controller's
@@ -123,13 +75,13 @@ def _stop_times(truth: Path, after_wall: float) -> tuple[float, float, float]:
     return told, still, v0
 
 
-def _assert_ended_resumable(journal: Path) -> None:
-    end = _records(journal)[-1]
+def _assert_ended_resumable(journal: list[dict]) -> None:
+    end = journal[-1]
     assert end["type"] == "end" and end["status"] == "interrupted", end
     assert "pipeless run --resume" in end["message"], end
 
 
-def test_pipeless_stop_stops_idle_robots_over_their_links(loopback):
+def test_pipeless_stop_stops_idle_robots_over_their_links(loopback, read_jsonl):
     """No run holds the link: a host that left its robot driving (a long TURN, the link
     watchdog at 10 s) went away; `pipeless stop` opens the link and stops it. (First in
     this file: the robot still stands in the open at its start pose.)"""
@@ -163,24 +115,24 @@ def test_pipeless_stop_stops_idle_robots_over_their_links(loopback):
     [agv] = res["agvs"]
     assert agv["stopped"] and agv["robot_id"] == 1, agv
     time.sleep(0.2 + STAND_BOUND_S)
-    told, still, v0 = _stop_times(loopback["truth"], t0)
+    told, still, v0 = _stop_times(read_jsonl(loopback["truth"]), t0)
     print(f"pipeless stop (links): took {t1 - t0:.2f} s; the OI told to stop {told - t0:.2f} s after it "
           f"started, wheels standing after {still - t0:.2f} s")
     assert v0 > 20, "the robot was not driving when `pipeless stop` started"
     assert told <= t1 and still - told <= STAND_BOUND_S
 
 
-def test_sigterm_stops_every_agv_within_100_ms(loopback, tmp_path):
+def test_sigterm_stops_every_agv_within_100_ms(loopback, tmp_path, read_jsonl):
     journal = tmp_path / "run.jsonl"
-    run = _start_run_and_wait_driving(loopback, journal)
+    run = _start_run_and_wait_driving(loopback, journal, read_jsonl)
     t_signal = time.time()
     run.send_signal(signal.SIGTERM)
     out, err = run.communicate(timeout=60)
     assert run.returncode == 130, err[-2000:]
     assert json.loads(out)["status"] == "interrupted"
-    _assert_ended_resumable(journal)
+    _assert_ended_resumable(read_jsonl(journal))
     time.sleep(0.2 + STAND_BOUND_S)     # ground truth up to the bounds
-    told, still, v0 = _stop_times(loopback["truth"], t_signal)
+    told, still, v0 = _stop_times(read_jsonl(loopback["truth"]), t_signal)
     print(f"SIGTERM: wheels at {v0:.0f} mm/s; the OI told to stop {1000 * (told - t_signal):.0f} ms after "
           f"the signal, wheels standing after {1000 * (still - t_signal):.0f} ms")
     assert v0 > 20, f"the AGV was not driving at speed when the signal came ({v0} mm/s)"
@@ -188,9 +140,9 @@ def test_sigterm_stops_every_agv_within_100_ms(loopback, tmp_path):
     assert still - t_signal <= STAND_BOUND_S
 
 
-def test_pipeless_stop_stops_a_running_plant(loopback, tmp_path):
+def test_pipeless_stop_stops_a_running_plant(loopback, tmp_path, read_jsonl):
     journal = tmp_path / "run.jsonl"
-    run = _start_run_and_wait_driving(loopback, journal)
+    run = _start_run_and_wait_driving(loopback, journal, read_jsonl)
     try:
         t0 = time.time()
         stop = subprocess.run([str(CLI), "stop", "--plant", str(loopback["plant"]), "--json"],
@@ -206,10 +158,10 @@ def test_pipeless_stop_stops_a_running_plant(loopback, tmp_path):
     r = res["runs"][0]
     assert (r["state"], r["status"], r["pid"]) == ("ended", "interrupted", run.pid), r
     assert run.returncode == 130, err[-2000:]
-    _assert_ended_resumable(journal)
-    assert "pipeless stop" in _records(journal)[-1]["message"]
+    _assert_ended_resumable(read_jsonl(journal))
+    assert "pipeless stop" in read_jsonl(journal)[-1]["message"]
     time.sleep(0.2 + STAND_BOUND_S)
-    told, still, v0 = _stop_times(loopback["truth"], t0)
+    told, still, v0 = _stop_times(read_jsonl(loopback["truth"]), t0)
     print(f"pipeless stop (run): took {t1 - t0:.2f} s; the OI told to stop {told - t0:.2f} s after it "
           f"started, wheels standing after {still - t0:.2f} s")
     assert v0 > 20
@@ -217,3 +169,18 @@ def test_pipeless_stop_stops_a_running_plant(loopback, tmp_path):
     # The command's start-up and the run's next tick; loose for a loaded machine.
     assert told - t0 <= 10.0, f"the AGV was told to stop {told - t0:.1f} s after `pipeless stop` started"
     assert still - told <= STAND_BOUND_S
+
+
+def test_pipeless_stop_says_when_the_robot_is_not_the_one_the_plant_names(loopback, tmp_path):
+    """Swapped URIs: the robot that answers is stopped all the same, and the plant-file line
+    of the URI is named with the robot id that answered."""
+    text = loopback["plant"].read_text()
+    assert text.count("robot_id: 1") == 1
+    wrong = tmp_path / "swapped.yaml"
+    wrong.write_text(text.replace("robot_id: 1", "robot_id: 2"))
+    stop = subprocess.run([str(CLI), "stop", "--plant", str(wrong), "--json"], capture_output=True, text=True,
+                          timeout=60, cwd=REPO_ROOT)
+    assert stop.returncode == 0, stop.stdout + stop.stderr
+    [agv] = json.loads(stop.stdout)["agvs"]
+    assert agv["stopped"] and agv["robot_id"] == 1, agv
+    assert f"{wrong}:" in agv["warning"] and "robot 1" in agv["warning"] and "says 2" in agv["warning"], agv

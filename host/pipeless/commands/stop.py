@@ -68,8 +68,13 @@ def _stop_one(plant, index: int, spec, timeout: float) -> dict:
     where = plant_line(plant, ("agvs", index, "uri"), f"agvs[{index}].uri")
     try:
         r = agv_stop(spec.uri, timeout=min(timeout, 5.0))
-        return {"agv": spec.name, "uri": spec.uri, "stopped": True, "exit": EXIT_OK,
-                "robot_id": r["robot_id"], "state": r["state"], "rtt_s": r["rtt_s"]}
+        out = {"agv": spec.name, "uri": spec.uri, "stopped": True, "exit": EXIT_OK,
+               "robot_id": r["robot_id"], "state": r["state"], "rtt_s": r["rtt_s"]}
+        if spec.robot_id is not None and r["robot_id"] != spec.robot_id:
+            # Stopped all the same (a stop harms no robot), but the plant file is wrong.
+            out["warning"] = (f"{where}: the robot at this URI is robot {r['robot_id']}, the plant file "
+                              f"says {spec.robot_id}: are two URIs swapped?")
+        return out
     except (HandshakeError, LinkError, VersionError, UriError) as exc:
         code, why = EXIT_UNREACHABLE, str(exc)
     except (CommandError, SessionTimeout) as exc:
@@ -91,6 +96,8 @@ def _print(out: dict) -> None:
         for a in out["agvs"]:
             if a["stopped"]:
                 click.echo(f"{a['agv']} ({a['uri']}): stopped, robot id {a['robot_id']}, state {a['state']}")
+                if a.get("warning"):
+                    click.echo(f"warning: {a['warning']}", err=True)
             else:
                 click.echo(f"{a['agv']} ({a['uri']}): NOT stopped: {a['error']}")
 

@@ -175,7 +175,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     skip_steps: dict = {}
     if state:
         skip_steps, message = _recover_interruptible(state, plant, rig, slots, journal, ex_cfg, feed_camera,
-                                                     vessels, done_layers, all_layers)
+                                                     vessels, done_layers, all_layers, control)
         if message is not None:
             return _result(recipe_path, plant, strategy, seed, "interrupted", message, None, all_layers,
                            done_layers, wall0, 0.0, journal, fs, state)
@@ -570,15 +570,16 @@ def _open_hardware(plant: Plant, fs: FaultSpec, journal: Journal, vision: bool, 
 
 
 def _recover_interruptible(state, plant, rig: RunResources, slots, journal: Journal, ex_cfg, feed_camera,
-                           vessels, done_layers, all_layers) -> tuple[dict, str | None]:
-    """_recover, ended resumable by Ctrl-C (the journal's end record written, the wheels
-    stopped): (steps to skip, None), or ({}, the message) when interrupted."""
+                           vessels, done_layers, all_layers, control: RunControl) -> tuple[dict, str | None]:
+    """_recover, ended resumable by Ctrl-C or a stop request (the wheels stopped, the
+    journal's end record written): (steps to skip, None), or ({}, the message) when interrupted."""
     session = rig.session
     try:
         return _recover(state, plant, rig.agvs, session, slots, rig.driver, journal, ex_cfg, feed_camera,
-                        vessels, done_layers, all_layers, rig.truth), None
+                        vessels, done_layers, all_layers, rig.truth, control), None
     except KeyboardInterrupt:
-        message = f"interrupted; resume with `pipeless run --resume {journal.path}`"
+        _stop_now(session)   # on the wire before the journal's fsync
+        message = f"{control.stop_reason or 'interrupted'}; resume with `pipeless run --resume {journal.path}`"
         journal.write("end", session.now, status="interrupted", message=message)
         journal.close()
         session._hooks.clear()
@@ -587,7 +588,7 @@ def _recover_interruptible(state, plant, rig: RunResources, slots, journal: Jour
 
 
 def _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera, vessels,
-             done_layers, all_layers, truth=None) -> dict:
+             done_layers, all_layers, truth=None, control: RunControl | None = None) -> dict:
     """Run the recovery (vessels on AGVs back to storage); returns the steps to skip per layer.
     On the simulated plant (truth) every contact between two AGVs is journaled as a
     COLLISION event, as the executor does during the plan."""
@@ -614,6 +615,8 @@ def _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_c
     session.add_hook(hook)
     t0 = session.now
     while not rec.done:
+        if control is not None and control.stop_reason is not None:
+            raise KeyboardInterrupt   # the same end as Ctrl-C
         session.tick()
         if session.now - t0 > 900:
             rec.error = "recovery did not finish within 900 s"

@@ -29,6 +29,16 @@ def _first_telemetry(s, c: AgvClient, timeout: float = 1.5) -> Telemetry | None:
     return c.telemetry
 
 
+def _telemetry_after(s, c: AgvClient, timeout: float = 1.0) -> Telemetry | None:
+    """The first telemetry sent after now (the latest one if none comes in time)."""
+    n = c.stats.telemetry
+    try:
+        s.run_until(lambda: c.stats.telemetry > n, timeout, "telemetry after the command")
+    except SessionTimeout:
+        pass
+    return c.telemetry
+
+
 def _link_summary(s, c: AgvClient) -> dict[str, Any]:
     st = c.stats.as_dict(s.now)
     ms = lambda v: None if v is None else round(v * 1000, 2)   # noqa: E731
@@ -69,12 +79,7 @@ def _run_command(uri: str, sim_options: dict[str, Any], make: Callable[[AgvClien
         before = _first_telemetry(s, c)
         cmd = s.wait(make(c), timeout)
         # one fresh telemetry after the end, for the odometry the robot itself measured
-        n = c.stats.telemetry
-        try:
-            s.run_until(lambda: c.stats.telemetry > n, 1.0, "telemetry after the command")
-        except SessionTimeout:
-            pass
-        after = c.telemetry
+        after = _telemetry_after(s, c)
         out = {"uri": uri, **cmd.as_dict()}
         if before is not None and after is not None:
             out["odometry"] = {
@@ -93,12 +98,7 @@ def agv_stop(uri: str, timeout: float = 3.0, **sim_options: Any) -> dict[str, An
     with _session(uri, sim_options) as s:
         c = s.client()
         cmd = s.execute(c.stop(), timeout)
-        n = c.stats.telemetry
-        try:
-            s.run_until(lambda: c.stats.telemetry > n, 1.0, "telemetry after STOP")
-        except SessionTimeout:
-            pass
-        t = c.telemetry
+        t = _telemetry_after(s, c)
         return {"uri": uri, "robot_id": (c.info or {}).get("robot_id"), **cmd.as_dict(),
                 "state": t.state if t else None}
 
