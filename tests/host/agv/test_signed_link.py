@@ -16,7 +16,8 @@ from pipeless.model.keyfile import new_key, write_key_file
 from pipeless.model.plant import PlantError, load_plant
 from pipeless.model.resources import default_plant
 from pipeless.protocol import Trailer, encode_frame, enum_value
-from pipeless.protocol.signing import LINK_HOST, LinkSigner
+from pipeless.protocol.eeprom import read_mark
+from pipeless.protocol.signing import LINK_HOST, LinkSigner, wall_timestamp
 from pipeless.protocol import default_codec
 from pipeless.session import Session
 
@@ -96,31 +97,31 @@ def _intruder_move(s, c, key: bytes | None, mm: int = 300) -> bytes:
                                                     speed_mm_s=150)
 
 
+def moved_by(s, robot, frames, gap: float) -> float:
+    """Write frames onto the robot's radio link `gap` s apart, wait 2 s: mm it moved."""
+    here = robot.pose
+    for f in frames:
+        s.sim.transport("agv1").write(f)
+        s.run_for(gap)
+    s.run_for(2.0)
+    return travelled(robot, here)
+
+
 @pytest.mark.parametrize("kind", ["unsigned", "forged"])
 def test_unsigned_and_forged_frames_move_nothing(keyed, kind):
     s, c, robot = keyed
-    start = robot.pose
     frame = _intruder_move(s, c, None if kind == "unsigned" else new_key())
-    for _ in range(3):
-        s.sim.transport("agv1").write(frame)
-        s.run_for(0.3)
-    s.run_for(2.0)
-    assert travelled(robot, start) < 1.0
+    assert moved_by(s, robot, [frame] * 3, 0.3) < 1.0
 
 
 def test_replayed_frames_move_nothing(keyed):
     s, c, robot = keyed
     cmd = s.execute(c.move(200, 150), timeout=20)
     assert cmd.status == "done"
-    move_frames = [f for f in c.transport.frames if len(f) > 25]   # the signed MOVE (31 bytes)
-    assert move_frames
+    long_frames = [f for f in c.transport.frames if len(f) > 25]   # the MOVE (31 B), the HELLO
+    assert long_frames
     s.run_for(0.5)
-    here = robot.pose
-    for f in move_frames:
-        s.sim.transport("agv1").write(f)
-        s.run_for(0.2)
-    s.run_for(2.0)
-    assert travelled(robot, here) < 1.0
+    assert moved_by(s, robot, long_frames, 0.2) < 1.0
 
 
 def test_timestamps_survive_a_reboot(keyed):
@@ -129,19 +130,18 @@ def test_timestamps_survive_a_reboot(keyed):
     assert cmd.status == "done"
     recorded = list(c.transport.frames)
     opened = c.sessions_opened
+    mark = read_mark(robot.fw.eeprom())
+    assert mark is not None and mark > wall_timestamp() + 1e8   # a block (~45 min) ahead
     s.sim.faults.fw_reboot("agv1")
-    # The client sees BOOT, opens a new session, and is accepted at once (its clock follows
-    # the robot's INFO) ...
+    # The client sees BOOT and opens a new session (a HELLO behind the robot's restored
+    # clock is NACKed REPLAYED, the NACK's timestamp moves the client's clock on) ...
     s.run_until(lambda: c.sessions_opened > opened and c.state == "ready", 5.0, "new session")
+    assert c.signer.ts > mark      # it follows the robot's clock, not only its own
     s.run_for(0.5)
     here = robot.pose
     # ... while everything recorded before the reboot is refused (the timestamp mark
     # restored from the emulated EEPROM is above all of it).
-    for f in recorded:
-        s.sim.transport("agv1").write(f)
-        s.run_for(0.05)
-    s.run_for(2.0)
-    assert travelled(robot, here) < 1.0
+    assert moved_by(s, robot, recorded, 0.05) < 1.0
     cmd = s.execute(c.move(100, 150), timeout=20)
     assert cmd.status == "done"
     s.run_for(0.5)
