@@ -19,7 +19,10 @@ def _expand(images: tuple[str, ...]) -> list[str]:
     for a in images:
         p = Path(a)
         if p.is_dir():
-            out += sorted(str(f) for f in p.iterdir() if f.is_file() and not f.name.startswith("."))
+            found = sorted(str(f) for f in p.iterdir() if f.is_file() and not f.name.startswith("."))
+            if not found:
+                bad_input(f"{a}: a directory with no files directly in it; give the board images (e.g. {a.rstrip('/')}/*.JPG)")
+            out += found
         elif any(ch in a for ch in "*?[") and not p.exists():
             hits = sorted(glob.glob(a))
             if not hits:

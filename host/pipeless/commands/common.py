@@ -82,7 +82,7 @@ def parse_agvs(value: str | None, plant=None):
     if value.strip().isdigit():
         n = int(value)
         if plant is not None and not 1 <= n <= len(plant.agvs):
-            bad_input(f"--agvs {value}: plant {plant.name!r} has {len(plant.agvs)} AGVs")
+            bad_input(f"--agvs {value}: give 1 to {len(plant.agvs)} (plant {plant.name!r} has {len(plant.agvs)} AGVs)")
         return n
     names = [v.strip() for v in value.split(",") if v.strip()]
     known = [a.name for a in plant.agvs] if plant is not None else None

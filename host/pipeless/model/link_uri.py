@@ -168,6 +168,8 @@ def _parse_udp(uri: str, rest: str) -> LinkUri:
     host, sep, port = body.rpartition(":")
     if host.startswith("[") and host.endswith("]"):
         host = host[1:-1]   # [IPv6]:port
+    elif "[" in host or "]" in host:
+        raise UriError(f"{uri}: an IPv6 address goes in brackets, udp://[ADDRESS]:PORT")
     if not sep or not host:
         raise UriError(f"{uri}: expected udp://HOST:PORT (e.g. udp://192.168.1.101:3202)")
     if not port.isdigit() or not 0 < int(port) < 65536:
