@@ -115,7 +115,8 @@ class Session:
         except BaseException:
             self.close()
             raise
-        warn_unsigned([n for n, c in self.clients.items() if c.signer is None])
+        # A simulated robot has no radio anyone else could reach: only real links are announced.
+        warn_unsigned([n for n, c in self.clients.items() if c.signer is None and n not in sim_names])
 
     # ---------------------------------------------------------------- access
     @property

@@ -218,10 +218,18 @@ def test_unsigned_links_are_announced_once(capsys, monkeypatch):
     import pipeless.session as session_mod
     monkeypatch.setattr(session_mod, "_unsigned_said", False)
     for _ in range(2):
-        s = Session(["sim://agv1"], seed=0, dt=DT)
-        s.close()
+        session_mod.warn_unsigned(["udp://10.0.0.7:5000"])
     err = capsys.readouterr().err
-    assert err.count("warning: unsigned link to agv1") == 1
+    assert err.count("warning: unsigned link to udp://10.0.0.7:5000") == 1
+
+
+def test_a_simulated_robot_is_not_announced_as_an_open_radio(capsys, monkeypatch):
+    import pipeless.session as session_mod
+    monkeypatch.setattr(session_mod, "_unsigned_said", False)
+    s = Session(["sim://agv1"], seed=0, dt=DT)
+    s.close()
+    assert "unsigned link" not in capsys.readouterr().err
+    assert session_mod._unsigned_said is False
 
 
 def test_a_host_with_a_key_refuses_a_robot_without_one():
