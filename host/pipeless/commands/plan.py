@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import re
+import time
 from pathlib import Path
 
 import click
 
 from ..planning.view import HANDOVER_MIN_S, MOUTH_MM
-from .common import AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, emit_json, fail, parse_agvs
+from .common import AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, fail, parse_agvs
 
 
 # Why `plan`/`run` and `schedule` give different makespans for one recipe (planning/view.py).
@@ -90,13 +91,16 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
 
     rec, plant = load_inputs(recipe, plant_path)
     chosen = parse_agvs(agvs, plant)
-    with click.progressbar(length=3, label="planning", file=click.get_text_stream("stderr")) as bar:
-        # The view `pipeless run` executes (lane mouths, tape guards), so the plan shown
-        # is the plan run.
-        plan = make_plan(rec, plant, time_limit_s=time_limit, agvs=chosen, view=True)
-        bar.update(2)
-        result = check(plan.routes, planning_view(plant))
-        bar.update(1)
+    if out and not Path(out).absolute().parent.is_dir():
+        bad_input(f"--out {out}: the directory {Path(out).absolute().parent} does not exist")
+    # Plain lines (a bar shows nothing off a terminal and leaves its label before the next message).
+    t0 = time.perf_counter()
+    click.echo(f"planning: scheduling (budget {time_limit:g} s) and routing every AGV …", err=True)
+    # The view `pipeless run` executes (lane mouths, tape guards), so the plan shown
+    # is the plan run.
+    plan = make_plan(rec, plant, time_limit_s=time_limit, agvs=chosen, view=True)
+    click.echo(f"planning: checking the routes independently ({time.perf_counter() - t0:.0f} s so far) …", err=True)
+    result = check(plan.routes, planning_view(plant))
     files = {}
     if out:
         Path(out).write_text(plan.to_json())

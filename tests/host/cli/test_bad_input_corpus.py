@@ -236,6 +236,7 @@ def test_bad_flags_are_rejected_before_anything_runs(tmp_path):
         (["schedule", RECIPE, "--time-limit", "abc"], "time-limit"),
         (["schedule", tmp_path / "missing.yaml"], "missing.yaml"),
         (["plan"], "RECIPE"),
+        (["plan", RECIPE, "--out", tmp_path / "no-such-dir" / "plan.json"], "no-such-dir"),
         (["locate", "--ids", "a,b", "x.png"], "--ids"),
         (["locate", "--ids", "", "x.png"], "--ids"),
         (["locate", "--ids", "77", "x.png"], "77"),
