@@ -16,14 +16,11 @@ STOP to the AGV and names that device.
 from __future__ import annotations
 
 import importlib.util
-import signal
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 from pipeless.execute.loop_guard import DeviceMeter, Metered, OverrunGuard
+from pipeless.model.plant import load_plant
 from pipeless.session import Session
 from pipeless.stations.base import DeviceOp, OpStatus
 from pipeless.stations.framing import Framing
@@ -31,9 +28,6 @@ from pipeless.stations.plc_tcp import PlcTcpDriver
 from pipeless.vision.mjpeg import MjpegStreamSource
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-PLANT = REPO_ROOT / "examples" / "plants" / "loopback.yaml"
-CLI = Path(sys.executable).parent / "pipeless"
-PORTS = ("47311", "47320", "47330")
 DRIVE_S = 4.0
 
 
@@ -45,28 +39,13 @@ def _bad_devices_module():
     return mod
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_no_device_stalls_the_loop_and_the_watchdog_never_fires(tmp_path):
+def test_no_device_stalls_the_loop_and_the_watchdog_never_fires(loopback):
     bad = _bad_devices_module()
-    text = PLANT.read_text()
-    ports = {p: str(_free_port()) for p in PORTS}
-    for old, new in ports.items():
-        text = text.replace(old, new)
-    plant = tmp_path / "loopback.yaml"
-    plant.write_text(text)
-    server = subprocess.Popen([str(CLI), "sim", "serve", "--plant", str(plant)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT)
     servers = cams = None
     session = None
     try:
-        assert server.stdout.readline().strip() == "ready", server.stderr.read()[-2000:]
         meter = DeviceMeter()
-        session = Session([f"serial://socket://127.0.0.1:{ports['47311']}"], dt=0.01)
+        session = Session([load_plant(loopback["plant"]).agvs[0].uri], dt=0.01)
         session.connect()
         client = session.client()
         client.transport = Metered(client.transport, meter, "AGV link")
@@ -129,9 +108,3 @@ def test_no_device_stalls_the_loop_and_the_watchdog_never_fires(tmp_path):
             servers.close()
         if session is not None:
             session.close()
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait()
