@@ -838,131 +838,169 @@ static float capped_speed(const pl_core *c, uint16_t v)
     return (float)((int32_t)v < cap ? (int32_t)v : cap);
 }
 
+/* DRIVE: wheel speeds until they expire; zero speeds stop and end the drive. */
+static uint8_t exec_drive(pl_core *c, const pl_frame *f)
+{
+    pl_drive_t m;
+    uint8_t err;
+    if (pl_unpack_drive(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+    if (c->state != PL_FW_STATE_DRIVE && (err = motion_refusal(c, false)) != 0) return err;
+    if (c->state != PL_FW_STATE_DRIVE && c->state != PL_FW_STATE_IDLE) return PL_ERROR_BUSY;
+    if (m.left_mm_s == 0 && m.right_mm_s == 0) {
+        set_wheels(c, 0, 0);
+        c->state = PL_FW_STATE_IDLE;
+    } else {
+        set_wheels(c, m.left_mm_s, m.right_mm_s);
+        c->state = PL_FW_STATE_DRIVE;
+        c->drive_ms = c->now_ms;
+        c->drive_until_ms = c->now_ms + (m.expiry_ms ? (uint32_t)m.expiry_ms
+                                                       : (uint32_t)c->params[PL_PARAM_WATCHDOG_MS]);
+    }
+    c->motion_seq = f->seq;
+    return 0;
+}
+
+/* STOP: end any motion (a dock as failed); a fault clears once stopped. */
+static uint8_t exec_stop(pl_core *c)
+{
+    uint8_t s = c->state;
+    if (s == PL_FW_STATE_DOCKING) {
+        end_motion(c, PL_EVENT_DOCK_FAILED, PL_DOCK_FAIL_STOPPED, PL_FW_STATE_IDLE);
+    } else if (is_moving_state(s)) {
+        end_motion(c, PL_EVENT_STOPPED, s, PL_FW_STATE_IDLE);
+    } else {
+        stop_wheels(c);
+        if (s == PL_FW_STATE_FAULT) {
+            leave_full_mode(c); /* a fault during docking left Full mode on */
+            c->state = c->oi_ready ? PL_FW_STATE_IDLE : PL_FW_STATE_INIT;
+        }
+    }
+    return 0;
+}
+
+/* MOVE and TURN: a closed-loop profile over a distance or an angle. */
+static uint8_t exec_move_turn(pl_core *c, const pl_frame *f)
+{
+    pl_move_t m; /* TURN has the same layout: i32, u16, u16 */
+    uint8_t err;
+    float progress, vmax;
+    if (f->msg_id == PL_MSG_MOVE) {
+        if (pl_unpack_move(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+    } else {
+        pl_turn_t t;
+        if (pl_unpack_turn(f->payload, f->len, &t) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+        m.distance_mm = t.angle_mrad;
+        m.speed_mm_s = t.speed_mm_s;
+        m.accel_mm_s2 = t.accel_mm_s2;
+    }
+    if (m.speed_mm_s == 0u) return PL_ERROR_BAD_PAYLOAD;
+    if (f->msg_id == PL_MSG_MOVE && (m.distance_mm > 100000L || m.distance_mm < -100000L))
+        return PL_ERROR_BAD_PAYLOAD;
+    if (f->msg_id == PL_MSG_TURN && (m.distance_mm > 63000L || m.distance_mm < -63000L))
+        return PL_ERROR_BAD_PAYLOAD;
+    if ((err = motion_refusal(c, false)) != 0) return err;
+    vmax = capped_speed(c, m.speed_mm_s);
+    if (f->msg_id == PL_MSG_MOVE) {
+        progress = (float)m.distance_mm;
+        c->state = PL_FW_STATE_MOVE;
+    } else {
+        progress = (float)m.distance_mm * 0.001f * 0.5f * c->odom.wheelbase_mm;
+        c->state = PL_FW_STATE_TURN;
+    }
+    pl_motion_start(&c->motion, f->msg_id == PL_MSG_MOVE ? PL_MOTION_MOVE : PL_MOTION_TURN,
+                    progress, vmax, (float)accel_or_default(c, m.accel_mm_s2), c->now_ms);
+    c->final_read_done = false;
+    c->motion_seq = f->seq;
+    return 0;
+}
+
+/* DOCK: line-following into the lane, in Full mode (the tape looks like a cliff). */
+static uint8_t exec_dock(pl_core *c, const pl_frame *f)
+{
+    pl_dock_t m;
+    uint8_t err;
+    if (pl_unpack_dock(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+    if ((err = motion_refusal(c, false)) != 0) return err;
+    c->dock_speed = (uint16_t)(m.speed_mm_s ? m.speed_mm_s : c->params[PL_PARAM_DOCK_SPEED_MM_S]);
+    if (c->dock_speed > (uint16_t)speed_cap(c)) c->dock_speed = (uint16_t)speed_cap(c);
+    c->dock_max_mm = (uint16_t)(m.max_distance_mm ? m.max_distance_mm : c->params[PL_PARAM_DOCK_MAX_MM]);
+    c->dock_timeout_ms = m.timeout_ms ? m.timeout_ms : (uint32_t)c->params[PL_PARAM_DOCK_TIMEOUT_MS];
+    c->dock_start_ms = c->now_ms;
+    c->dock_accel_start_ms = c->now_ms;
+    c->dock_start_mm = pl_accum_value(&c->odom.distance_mm);
+    pl_dock_track_init(&c->dock);
+    c->want_full_mode = true; /* tape looks like a cliff: Safe mode would stop us */
+    send_mode(c);
+    c->state = PL_FW_STATE_DOCKING;
+    c->motion_seq = f->seq;
+    c->next_fast_ms = c->now_ms;
+    return 0;
+}
+
+/* UNDOCK: reverse out of the lane. */
+static uint8_t exec_undock(pl_core *c, const pl_frame *f)
+{
+    pl_undock_t m;
+    uint8_t err;
+    uint16_t dist, speed;
+    if (pl_unpack_undock(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+    if ((err = motion_refusal(c, true)) != 0) return err;
+    dist = (uint16_t)(m.distance_mm ? m.distance_mm : c->params[PL_PARAM_UNDOCK_MM]);
+    speed = (uint16_t)(m.speed_mm_s ? m.speed_mm_s : c->params[PL_PARAM_DOCK_SPEED_MM_S]);
+    pl_motion_start(&c->motion, PL_MOTION_MOVE, -(float)dist, capped_speed(c, speed),
+                    (float)c->params[PL_PARAM_ACCEL_MM_S2], c->now_ms);
+    c->final_read_done = false;
+    c->state = PL_FW_STATE_UNDOCKING;
+    c->motion_seq = f->seq;
+    return 0;
+}
+
+/* GET_PARAM: the ACK is the answer; only the parameter number is checked. */
+static uint8_t exec_get_param(const pl_frame *f)
+{
+    pl_get_param_t m;
+    pl_param_info info;
+    if (pl_unpack_get_param(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+    if (m.param > PL_PARAM_COUNT || !pl_param_info_get(m.param, &info)) return PL_ERROR_BAD_PARAM;
+    return 0;
+}
+
+/* SET_POSE: the odometry pose the host sets (a camera fix, an initial position). */
+static uint8_t exec_set_pose(pl_core *c, const pl_frame *f)
+{
+    pl_set_pose_t m;
+    if (pl_unpack_set_pose(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
+    if (m.heading_mrad > 3142 || m.heading_mrad < -3142) return PL_ERROR_BAD_PAYLOAD;
+    pl_odom_set_pose(&c->odom, m.x_mm, m.y_mm, (float)m.heading_mrad * 0.001f);
+    return 0;
+}
+
 /* Returns 0 (ACK) or an error code (NACK). */
 static uint8_t execute(pl_core *c, const pl_frame *f)
 {
-    uint8_t err;
     switch (f->msg_id) {
     case PL_MSG_PING:
         return 0;
-    case PL_MSG_DRIVE: {
-        pl_drive_t m;
-        if (pl_unpack_drive(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-        if (c->state != PL_FW_STATE_DRIVE && (err = motion_refusal(c, false)) != 0) return err;
-        if (c->state != PL_FW_STATE_DRIVE && c->state != PL_FW_STATE_IDLE) return PL_ERROR_BUSY;
-        if (m.left_mm_s == 0 && m.right_mm_s == 0) {
-            set_wheels(c, 0, 0);
-            c->state = PL_FW_STATE_IDLE;
-        } else {
-            set_wheels(c, m.left_mm_s, m.right_mm_s);
-            c->state = PL_FW_STATE_DRIVE;
-            c->drive_ms = c->now_ms;
-            c->drive_until_ms = c->now_ms + (m.expiry_ms ? (uint32_t)m.expiry_ms
-                                                           : (uint32_t)c->params[PL_PARAM_WATCHDOG_MS]);
-        }
-        c->motion_seq = f->seq;
-        return 0;
-    }
-    case PL_MSG_STOP: {
-        uint8_t s = c->state;
-        if (s == PL_FW_STATE_DOCKING) {
-            end_motion(c, PL_EVENT_DOCK_FAILED, PL_DOCK_FAIL_STOPPED, PL_FW_STATE_IDLE);
-        } else if (is_moving_state(s)) {
-            end_motion(c, PL_EVENT_STOPPED, s, PL_FW_STATE_IDLE);
-        } else {
-            stop_wheels(c);
-            if (s == PL_FW_STATE_FAULT) {
-                leave_full_mode(c); /* a fault during docking left Full mode on */
-                c->state = c->oi_ready ? PL_FW_STATE_IDLE : PL_FW_STATE_INIT;
-            }
-        }
-        return 0;
-    }
+    case PL_MSG_DRIVE:
+        return exec_drive(c, f);
+    case PL_MSG_STOP:
+        return exec_stop(c);
     case PL_MSG_MOVE:
-    case PL_MSG_TURN: {
-        pl_move_t m; /* TURN has the same layout: i32, u16, u16 */
-        float progress, vmax;
-        if (f->msg_id == PL_MSG_MOVE) {
-            if (pl_unpack_move(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-        } else {
-            pl_turn_t t;
-            if (pl_unpack_turn(f->payload, f->len, &t) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-            m.distance_mm = t.angle_mrad;
-            m.speed_mm_s = t.speed_mm_s;
-            m.accel_mm_s2 = t.accel_mm_s2;
-        }
-        if (m.speed_mm_s == 0u) return PL_ERROR_BAD_PAYLOAD;
-        if (f->msg_id == PL_MSG_MOVE && (m.distance_mm > 100000L || m.distance_mm < -100000L))
-            return PL_ERROR_BAD_PAYLOAD;
-        if (f->msg_id == PL_MSG_TURN && (m.distance_mm > 63000L || m.distance_mm < -63000L))
-            return PL_ERROR_BAD_PAYLOAD;
-        if ((err = motion_refusal(c, false)) != 0) return err;
-        vmax = capped_speed(c, m.speed_mm_s);
-        if (f->msg_id == PL_MSG_MOVE) {
-            progress = (float)m.distance_mm;
-            c->state = PL_FW_STATE_MOVE;
-        } else {
-            progress = (float)m.distance_mm * 0.001f * 0.5f * c->odom.wheelbase_mm;
-            c->state = PL_FW_STATE_TURN;
-        }
-        pl_motion_start(&c->motion, f->msg_id == PL_MSG_MOVE ? PL_MOTION_MOVE : PL_MOTION_TURN,
-                        progress, vmax, (float)accel_or_default(c, m.accel_mm_s2), c->now_ms);
-        c->final_read_done = false;
-        c->motion_seq = f->seq;
-        return 0;
-    }
-    case PL_MSG_DOCK: {
-        pl_dock_t m;
-        if (pl_unpack_dock(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-        if ((err = motion_refusal(c, false)) != 0) return err;
-        c->dock_speed = (uint16_t)(m.speed_mm_s ? m.speed_mm_s : c->params[PL_PARAM_DOCK_SPEED_MM_S]);
-        if (c->dock_speed > (uint16_t)speed_cap(c)) c->dock_speed = (uint16_t)speed_cap(c);
-        c->dock_max_mm = (uint16_t)(m.max_distance_mm ? m.max_distance_mm : c->params[PL_PARAM_DOCK_MAX_MM]);
-        c->dock_timeout_ms = m.timeout_ms ? m.timeout_ms : (uint32_t)c->params[PL_PARAM_DOCK_TIMEOUT_MS];
-        c->dock_start_ms = c->now_ms;
-        c->dock_accel_start_ms = c->now_ms;
-        c->dock_start_mm = pl_accum_value(&c->odom.distance_mm);
-        pl_dock_track_init(&c->dock);
-        c->want_full_mode = true; /* tape looks like a cliff: Safe mode would stop us */
-        send_mode(c);
-        c->state = PL_FW_STATE_DOCKING;
-        c->motion_seq = f->seq;
-        c->next_fast_ms = c->now_ms;
-        return 0;
-    }
-    case PL_MSG_UNDOCK: {
-        pl_undock_t m;
-        uint16_t dist, speed;
-        if (pl_unpack_undock(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-        if ((err = motion_refusal(c, true)) != 0) return err;
-        dist = (uint16_t)(m.distance_mm ? m.distance_mm : c->params[PL_PARAM_UNDOCK_MM]);
-        speed = (uint16_t)(m.speed_mm_s ? m.speed_mm_s : c->params[PL_PARAM_DOCK_SPEED_MM_S]);
-        pl_motion_start(&c->motion, PL_MOTION_MOVE, -(float)dist, capped_speed(c, speed),
-                        (float)c->params[PL_PARAM_ACCEL_MM_S2], c->now_ms);
-        c->final_read_done = false;
-        c->state = PL_FW_STATE_UNDOCKING;
-        c->motion_seq = f->seq;
-        return 0;
-    }
+    case PL_MSG_TURN:
+        return exec_move_turn(c, f);
+    case PL_MSG_DOCK:
+        return exec_dock(c, f);
+    case PL_MSG_UNDOCK:
+        return exec_undock(c, f);
     case PL_MSG_SET_PARAM: {
         pl_set_param_t m;
         if (pl_unpack_set_param(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
         return pl_core_set_param(c, m.param, m.value);
     }
-    case PL_MSG_GET_PARAM: {
-        pl_get_param_t m;
-        pl_param_info info;
-        if (pl_unpack_get_param(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-        if (m.param > PL_PARAM_COUNT || !pl_param_info_get(m.param, &info)) return PL_ERROR_BAD_PARAM;
-        return 0;
-    }
-    case PL_MSG_SET_POSE: {
-        pl_set_pose_t m;
-        if (pl_unpack_set_pose(f->payload, f->len, &m) != PL_OK) return PL_ERROR_BAD_PAYLOAD;
-        if (m.heading_mrad > 3142 || m.heading_mrad < -3142) return PL_ERROR_BAD_PAYLOAD;
-        pl_odom_set_pose(&c->odom, m.x_mm, m.y_mm, (float)m.heading_mrad * 0.001f);
-        return 0;
-    }
+    case PL_MSG_GET_PARAM:
+        return exec_get_param(f);
+    case PL_MSG_SET_POSE:
+        return exec_set_pose(c, f);
     default:
         return PL_ERROR_UNKNOWN_MESSAGE; /* known to the protocol, not a command */
     }
