@@ -6,7 +6,7 @@ from __future__ import annotations
 import click
 
 from .bench import bench
-from .common import PLANT_HELP, bad_input, emit_json
+from .common import PLANT_HELP, Progress, bad_input, emit_json
 
 KEYS = ("poll_ms_mean", "poll_jitter_ms", "cmd_latency_ms_p99", "loop_ms_max",
         "stack_free_bytes", "uart_drops")
@@ -52,11 +52,11 @@ def bench_firmware_cmd(seconds: float, seed: int, plant_path: str | None, keyed:
         progress = None
         bar_ctx = None
     else:
-        bar_ctx = click.progressbar(length=int(seconds * 10), label="emulating", file=None)
+        bar_ctx = Progress(int(seconds * 10), "emulating (0.1 s steps)")
         bar = bar_ctx.__enter__()
 
         def progress(done_s: float, total_s: float) -> None:
-            bar.update(int(done_s * 10) - bar.pos)
+            bar.update(int(done_s * 10) - bar.done)
     try:
         result = bench_firmware(seconds=seconds, seed=seed, plant=plant, progress=progress,
                                 keyed=keyed)

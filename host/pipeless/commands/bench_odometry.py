@@ -7,7 +7,7 @@ from __future__ import annotations
 import click
 
 from .bench import bench
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, emit_json, fail
+from .common import EXIT_BAD_INPUT, EXIT_FAILED, Progress, emit_json, fail
 
 
 def _table(rows: list[dict], unit: str, key: str, label: str) -> list[str]:
@@ -53,8 +53,7 @@ def odometry(runs: int, seed: int, firmware: str, methods: tuple[str, ...], no_p
     methods = tuple(methods) or METHODS
     n = total_runs(cfg, methods, not no_profiles, not no_calibration)
     try:
-        with click.progressbar(length=n, label="odometry runs", file=click.get_text_stream("stderr"),
-                               item_show_func=lambda s: s) as bar:
+        with Progress(n, "odometry runs") as bar:
             result = run_odometry_bench(cfg, methods, not no_profiles,
                                         progress=lambda label: bar.update(1, label),
                                         calibrate=not no_calibration)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
 
 import click
 
 from .bench import bench
-from .common import EXIT_FAILED, emit_json, fail
+from .common import EXIT_FAILED, Progress, emit_json, fail
 
 
 @bench.command("vision")
@@ -23,7 +22,7 @@ def bench_vision(frames, seed, as_json):
     from ..vision.bench import run_vision_bench
 
     try:
-        with click.progressbar(length=frames, label="rendering + localizing", file=sys.stderr) as bar:
+        with Progress(frames, "frames rendered and localized") as bar:
             res = run_vision_bench(frames, seed, progress=bar.update)
     except (ValueError, RuntimeError) as exc:
         fail(str(exc), EXIT_FAILED)

@@ -90,3 +90,36 @@ def parse_agvs(value: str | None, plant=None):
         bad_input(f"--agvs {value}: expected a number or names of AGVs"
                   + (f" of plant {plant.name!r} ({', '.join(known)})" if known is not None else ""))
     return names
+
+
+class Progress:
+    """Progress of a long command on stderr: click's bar on a terminal; elsewhere (a log, CI,
+    a pipe), where a bar prints only its label, one plain line per tenth of the work."""
+
+    def __init__(self, total: int, label: str) -> None:
+        self.total, self.label, self.done = max(1, int(total)), label, 0
+        stream = click.get_text_stream("stderr")
+        self._bar = click.progressbar(length=self.total, label=label, file=stream,
+                                      item_show_func=lambda s: s) if stream.isatty() else None
+        self._shown = -1
+
+    def __enter__(self) -> "Progress":
+        if self._bar is not None:
+            self._bar.__enter__()
+        else:
+            click.echo(f"{self.label}: 0 of {self.total} …", err=True)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+    def update(self, n: int = 1, item: str | None = None) -> None:
+        self.done = min(self.total, self.done + n)
+        if self._bar is not None:
+            self._bar.update(n, item)
+            return
+        tenth = 10 * self.done // self.total
+        if tenth > self._shown and tenth > 0:
+            self._shown = tenth
+            click.echo(f"{self.label}: {self.done} of {self.total}" + (f" ({item})" if item else ""), err=True)

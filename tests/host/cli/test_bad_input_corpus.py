@@ -436,3 +436,10 @@ def test_every_option_of_every_command_says_what_it_does():
 
     walk(main, [])
     assert not missing, missing
+
+
+def test_long_benches_show_progress_off_a_terminal():
+    r = _invoke(["bench", "vision", "--frames", "10"])
+    assert r.exit_code == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("frames rendered and localized: ")]
+    assert lines[0].endswith("0 of 10 …") and lines[-1].endswith("10 of 10") and len(lines) >= 5, r.stderr
