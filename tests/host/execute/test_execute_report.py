@@ -7,8 +7,9 @@ from pipeless.model.plant import load_plant
 from pipeless.report import write_report
 
 
-def test_report_files(tmp_path):
-    res = RunResult(
+def _result(**over) -> RunResult:
+    """A completed one-AGV run with one hand-over, its series and `over` replacing fields."""
+    fields = dict(
         recipe="r.yaml", plant="p", strategy="event", seed=0, status="completed", message="ok", completed=True,
         makespan_s=100.0, planned_makespan_s=90.0, pieces_done=1, pieces_total=1, layers_done=1, layers_total=1,
         min_sep_mm=600.0, min_sep_pair=["agv1", "agv2"], collisions=0,
@@ -16,10 +17,17 @@ def test_report_files(tmp_path):
                     "est_pos_mm": 3.1, "est_head_deg": 0.3, "within": True, "attempt": 1}],
         worst_pos_mm=3.0, worst_heading_deg=0.4, handovers_within=1, wall_s=5.0, realtime_factor=20.0, journal="j",
         link={"agv1": {"frames_in": 10, "rtt_mean": 0.03}})
+    fields.update(over)
+    res = RunResult(**fields)
     res.series = {"trajectories": {"agv1": [(0, 0.0, 0.0), (1, 100.0, 50.0)]},
                   "tasks": [{"role": "agv1", "op": "mix", "start": 10.0, "end": 40.0}],
                   "planned": [{"kind": "mix", "agv": "agv1", "start": 8.0, "end": 36.0}],
                   "battery": {"agv1": [(0.0, 90.0), (50.0, 89.0)]}, "t_offset": 0.0}
+    return res
+
+
+def test_report_files(tmp_path):
+    res = _result()
     res.limit_s, res.limit_ratio, res.limit = 80.0, 1.25, {"kind": "optimum", "clear_s": 2.0, "dock_s": 7.0}
     acts = ["driving", "docking", "station", "waiting_station", "waiting_agv", "waiting_hardening",
             "waiting_battery", "idle"]
@@ -93,19 +101,11 @@ def test_report_words_and_legends_name_only_what_happened(tmp_path, monkeypatch)
         return real(ax, *args, **kw)
 
     monkeypatch.setattr(matplotlib.axes.Axes, "legend", legend)
-    res = RunResult(
-        recipe="r.yaml", plant="p", strategy="event", seed=0, status="completed", message="ok", completed=True,
-        makespan_s=100.0, planned_makespan_s=90.0, pieces_done=1, pieces_total=1, layers_done=1, layers_total=1,
-        min_sep_mm=600.0, min_sep_pair=["agv1", "agv2"], collisions=0,
-        handovers=[{"agv": "agv1", "role": "agv1", "station": "mixer", "t": 10.0, "pos_mm": 3.0, "head_deg": 0.09,
-                    "est_pos_mm": 3.14159, "est_head_deg": 0.3, "within": True, "attempt": 1}],
-        worst_pos_mm=3.0, worst_heading_deg=0.4, handovers_within=1, wall_s=5.0, realtime_factor=20.0, journal="j",
-        link={"agv1": {"frames_in": 10, "rtt_mean": 0.03}},
-        vision={"frames": 2187, "dropped": 0, "detections": 8748, "localize_ms_mean": 9.16549, "latency_s": 0.08})
-    res.series = {"trajectories": {"agv1": [(0, 0.0, 0.0), (1, 100.0, 50.0)]},
-                  "tasks": [{"role": "agv1", "op": "mix", "start": 10.0, "end": 40.0}],
-                  "planned": [{"kind": "mix", "agv": "agv1", "start": 8.0, "end": 36.0}],
-                  "battery": {"agv1": [(0.0, 90.0), (50.0, 89.0)]}, "t_offset": 0.0}
+    res = _result(handovers=[{"agv": "agv1", "role": "agv1", "station": "mixer", "t": 10.0, "pos_mm": 3.0,
+                              "head_deg": 0.09, "est_pos_mm": 3.14159, "est_head_deg": 0.3, "within": True,
+                              "attempt": 1}],
+                  vision={"frames": 2187, "dropped": 0, "detections": 8748, "localize_ms_mean": 9.16549,
+                          "latency_s": 0.08})
     text = write_report(res, load_plant(), tmp_path).read_text()
     assert "mix" in labels and not {"exchange", "failed", "a battery exchange", "pickup"} & set(labels), labels
     assert "2187 frames, 0 dropped, 8748 tag detections; localizing 9.2 ms per frame (mean); frame latency 80 ms" in text
