@@ -5,7 +5,7 @@ The run is examples/recipes/small.yaml (one piece, two layers) on the default si
 plant with the SIL firmware. Each segment is a child process that kills itself (SIGKILL, no clean-up of any kind) right before
 or right after its K-th journal write, K drawn from a seeded generator; the journal writes
 happen everywhere in the run (commands, events, poses, task ends, PLC commands), so the kills
-land in every phase: planning, recovery, driving, docking, at the stations.
+land in every phase: planning, a resume's put-back moves, driving, docking, at the stations.
 """
 
 from __future__ import annotations

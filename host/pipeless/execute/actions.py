@@ -73,6 +73,12 @@ class Action:
         return getattr(t, "id", t if isinstance(t, str) else None)
 
 
+def completes_layer(task) -> bool:
+    """A store finishes its layer, except a resumed run's putting back of a vessel that was
+    not mixed yet (planning/start_state.py): that layer is done again from storage."""
+    return bool((_get(task, "detail") or {}).get("completes_layer", True))
+
+
 def _get(obj, name, default=None):
     if isinstance(obj, dict):
         return obj.get(name, default)
@@ -144,7 +150,8 @@ def build_actions(plan: Any, hardening_s: float) -> dict[str, list[Action]]:
                 docked = a.station
             elif a.kind == "undock":
                 docked = None
-            elif a.kind == "op" and docked != a.station:
+            elif a.kind == "op" and docked != a.station and not (
+                    i == 0 and (_get(a.task, "detail") or {}).get("docked_at_start")):
                 raise PlanError(f"AGV {role}: task {a.task_id} ({a.op} at {a.station}) is not "
                                 f"preceded by docking at {a.station} in its route")
         out[role] = actions
@@ -179,7 +186,7 @@ def _station_order(out: dict[str, list[Action]], tasks: list) -> None:
 def _hardening(out: dict[str, list[Action]]) -> None:
     """Pickup of layer L waits for the store of layer L-1 of the same piece (timer in executor)."""
     stores = {(a.piece, a.layer): a for acts in out.values() for a in acts
-              if a.kind == "op" and a.op == "store"}
+              if a.kind == "op" and a.op == "store" and completes_layer(a.task)}
     for acts in out.values():
         for a in acts:
             if a.kind == "op" and a.op == "pickup" and a.layer:

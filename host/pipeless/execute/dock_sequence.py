@@ -1,5 +1,6 @@
 """Firmware docking and undocking of one AGV at one station: the one sequence that the
-executor, the battery exchange and the recovery after a resume all run.
+executor (every planned dock and undock, a resumed run's get-out moves among them) and the
+battery exchange run.
 
 Docking starts where a move handed the AGV over (the station's approach pose, or wherever
 the strategy hands over). DOCK is sent once the firmware has the wheels-zero DRIVE: sent

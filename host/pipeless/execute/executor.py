@@ -42,7 +42,7 @@ from ..planning.roadmap import NoPath, Roadmap
 from ..planning.view import MOUTH_MM, planning_plant
 from ..stations import StationDriver, StationRun, build_steps
 from ..stations.base import OpStatus
-from .actions import Action
+from .actions import Action, completes_layer
 from .activity import ActivityLog
 from .agv_runtime import AgvRuntime
 from .departure import lane_of
@@ -847,6 +847,12 @@ class Executor:
             agent.vessel = a.piece
             self.vessels[a.piece] = {"at": f"agv:{phys.name}", "slot": None}
             self.journal.write("vessel", now, piece=a.piece, at=f"agv:{phys.name}")
+        elif a.op == "store" and not completes_layer(a.task):
+            agent.vessel = None
+            slot = self.slots.get(a.piece, 1)
+            self.vessels[a.piece] = {"at": "storage", "slot": slot}
+            self.journal.write("vessel", now, piece=a.piece, at="storage", slot=slot, recovered_from=phys.name)
+            self.journal.sync()
         elif a.op == "store":
             agent.vessel = None
             slot = self.slots.get(a.piece, 1)
@@ -858,7 +864,8 @@ class Executor:
             self.journal.write("layer_done", now, piece=a.piece, layer=a.layer)
             self.journal.sync()
         self.finish_action(agent, a, now)
-        if a.op == "store" and self.cfg.battery_exchange and exchange:
+        get_out = bool((getattr(a.task, "detail", None) or {}).get("get_out"))  # a resume's put-back
+        if a.op == "store" and self.cfg.battery_exchange and exchange and not get_out:
             self._maybe_exchange(agent, now)
 
     def _station_failed(self, agent: Agent, a: Action, now: float, error: str) -> None:

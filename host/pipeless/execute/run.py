@@ -29,6 +29,7 @@ from ..planning.limit import physical_limit
 from ..planning.plan import make_plan
 from ..planning.recipe import Layer, Piece, Recipe, RecipeError, load_recipe
 from ..planning.schedule import ScheduleError, select_agvs
+from ..planning.start_state import Carried
 from ..planning.view import planning_plant
 from ..stations import driver_positions
 from .actions import PlanError, build_actions
@@ -40,7 +41,6 @@ from .hardware import HardwareError, open_hardware
 from .journal import Journal, JournalError, ResumeState, check_binding, file_sha256, load_resume_state
 from .loop_guard import DEFAULT_OVERRUN_S, DeviceMeter, Metered, OverrunGuard
 from .observer import RunObserver, RunView
-from .recovery import Recovery
 from .resources import RunResources
 from .result import RunResult
 from .run_control import RunControl
@@ -99,11 +99,14 @@ def remaining_recipe(recipe: Recipe, done: set[tuple[str, int]]) -> tuple[Recipe
     return Recipe(recipe.name, pieces, recipe.source, {}), offsets
 
 
-def _plan(recipe: Recipe, plant: Plant, time_limit_s: float, agvs=None, from_state: bool = False):
+def _plan(recipe: Recipe, plant: Plant, time_limit_s: float, agvs=None, from_state: bool = False,
+          carried: dict | None = None):
     """Schedule + routes. Exchanges are decided at run time from telemetry, so the plan is
     made as if every battery were full. from_state: the AGVs stand where a previous run
-    left them; the plan first gets them out of the way (planning/start_state.py)."""
-    return make_plan(recipe, planning_plant(plant), time_limit_s=time_limit_s, agvs=agvs, from_state=from_state)
+    left them; the plan first gets them out of the way and the `carried` vessels back into
+    storage (planning/start_state.py)."""
+    return make_plan(recipe, planning_plant(plant), time_limit_s=time_limit_s, agvs=agvs, from_state=from_state,
+                     carried=carried)
 
 
 def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = None, *,
@@ -171,25 +174,16 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     ex_box: list = []
     feed_camera = _camera_feed(vision_loop, agvs, ex_box)
 
-    # Resume: vessels that were on AGVs go back into storage first (recovery.py).
-    skip_steps: dict = {}
-    if state:
-        skip_steps, message = _recover_interruptible(state, plant, rig, slots, journal, ex_cfg, feed_camera,
-                                                     vessels, done_layers, all_layers, control)
-        if message is not None:
-            return _result(recipe_path, plant, strategy, seed, "interrupted", message, None, all_layers,
-                           done_layers, wall0, 0.0, journal, fs, state)
-        todo, offsets = remaining_recipe(recipe, done_layers)
-        plant_run = _plant_now(plant_run, agvs)
-        if not todo.pieces:
-            journal.write("end", session.now, status="completed", message="all pieces finished")
-            journal.close()
-            session.close()
-            return _result(recipe_path, plant, strategy, seed, "completed", "all pieces finished",
-                           None, all_layers, done_layers, wall0, 0.0, journal, fs, state)
+    # Resume: the vessels that were on AGVs go back into storage as the plan's first moves
+    # (planning/start_state.py); a mixed one finishes its layer there, so the recipe is
+    # planned without it, while done_layers counts it only once it is down.
+    carried, skip_steps = _carried(state, plant, done_layers) if state else ({}, {})
+    finishing = {(c.piece, c.layer) for c in carried.values() if c.completes_layer}
+    if finishing:
+        todo, offsets = remaining_recipe(recipe, done_layers | finishing)
 
     plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
-                                  journal, session, state is not None)
+                                  journal, session, state is not None, carried)
     sched = plan.schedule
     ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
                         dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
@@ -238,7 +232,7 @@ def _add_after_run_figures(res: RunResult, ex: Executor, journal: Journal, recip
 
 def _camera_feed(vision_loop, agvs: dict, ex_box: list) -> Callable[[float], None]:
     """Camera fixes of this tick to the executor once there is one (`ex_box`), before that
-    (the recovery of a resumed run) straight to each AGV's pose estimate."""
+    straight to each AGV's pose estimate."""
 
     def feed_camera(now: float) -> None:
         if vision_loop is not None:
@@ -254,11 +248,11 @@ def _camera_feed(vision_loop, agvs: dict, ex_box: list) -> Callable[[float], Non
 
 
 def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit_s: float, use_agvs,
-                  offsets: dict[str, int], journal: Journal, session, resumed: bool):
+                  offsets: dict[str, int], journal: Journal, session, resumed: bool, carried: dict):
     """Plan what is left to do from where the AGVs stand, journal the plan, and turn it into
     per-role actions; a failure ends the set-up (RunError, exit 1) with the session closed."""
     try:
-        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed)
+        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed, carried=carried)
     except Exception as exc:  # planning errors of any kind end setup with a message
         _abandon(journal, not resumed, session.now, f"planning failed: {exc}")
         session.close()
@@ -326,11 +320,12 @@ def _journal_plan(journal: Journal, plan, now: float) -> None:
 
 def _make_executor(strategy: str, plant: Plant, actions, rig: RunResources, journal: Journal,
                    ex_cfg: ExecConfig, state: ResumeState | None, skip_steps: dict, common: dict) -> Executor:
-    """The strategy's executor over the plan's roles (on a resume, the physical AGV each
-    role had), continuing a resumed run's steps and hardening."""
+    """The strategy's executor over the plan's roles, continuing a resumed run's steps and
+    hardening. Every role is the AGV of its name: a resumed plan starts from where each
+    physical AGV stands (planning/start_state.py), whatever roles a battery exchange had
+    swapped before."""
     agvs = rig.agvs
-    roles = {role: (state.roles.get(role, role) if state else role) for role in actions}
-    roles = {r: p for r, p in roles.items() if p in agvs}
+    roles = {role: role for role in actions if role in agvs}
     kind = Executor if strategy == "event" else ClassicExecutor
     ex = kind(plant, actions, agvs, roles, rig.driver, journal, ex_cfg, **common)
     ex.skip_steps = skip_steps
@@ -569,100 +564,30 @@ def _open_hardware(plant: Plant, fs: FaultSpec, journal: Journal, vision: bool, 
     return hw
 
 
-def _recover_interruptible(state, plant, rig: RunResources, slots, journal: Journal, ex_cfg, feed_camera,
-                           vessels, done_layers, all_layers, control: RunControl) -> tuple[dict, str | None]:
-    """_recover, ended resumable by Ctrl-C or a stop request (the wheels stopped, the
-    journal's end record written): (steps to skip, None), or ({}, the message) when interrupted."""
-    session = rig.session
-    try:
-        return _recover(state, plant, rig.agvs, session, slots, rig.driver, journal, ex_cfg, feed_camera,
-                        vessels, done_layers, all_layers, rig.truth, control), None
-    except KeyboardInterrupt:
-        _stop_now(session)   # on the wire before the journal's fsync
-        message = f"{control.stop_reason or 'interrupted'}; resume with `pipeless run --resume {journal.path}`"
-        journal.write("end", session.now, status="interrupted", message=message)
-        journal.close()
-        session._hooks.clear()
-        session.close()
-        return {}, message
-
-
-def _recover(state, plant, agvs, session, slots, driver, journal, ex_cfg, feed_camera, vessels,
-             done_layers, all_layers, truth=None, control: RunControl | None = None) -> dict:
-    """Run the recovery (vessels on AGVs back to storage); returns the steps to skip per layer.
-    On the simulated plant (truth) every contact between two AGVs is journaled as a
-    COLLISION event, as the executor does during the plan."""
-
+def _carried(state: ResumeState, plant: Plant, done_layers: set) -> tuple[dict, dict]:
+    """From the journal: agv -> Carried for every vessel that was on an AGV, and per layer
+    under way the fills done before the interruption (skipped when the new plan reaches
+    them, so no paint is poured twice)."""
+    names = {a.name for a in plant.agvs}
+    layers = {}
+    for key in sorted(state.in_progress):
+        if key not in done_layers:
+            layers.setdefault(key[0], key[1])
     carried = {}
     for piece, v in state.vessels.items():
         at = str(v.get("at", ""))
-        if at.startswith("agv:") and at[4:] in agvs:
-            carried[at[4:]] = piece
-    rec = Recovery(plant, agvs, carried, slots, driver, journal, ex_cfg.follower,
-                   driver_positions(plant.stations_driver))
-
-    def hook(now):
-        for rt in agvs.values():
-            rt.ingest(now)
-            rt.service(now)
-        feed_camera(now)
-        rec.step(now)
-        if truth is not None:
-            _journal_contacts({n: (p.x, p.y) for n, p in truth.poses().items()}, plant.limits.footprint_mm,
-                              contact, journal, now)
-
-    contact: set = set()
-    session.add_hook(hook)
-    t0 = session.now
-    while not rec.done:
-        if control is not None and control.stop_reason is not None:
-            raise KeyboardInterrupt   # the same end as Ctrl-C
-        session.tick()
-        if session.now - t0 > 900:
-            rec.error = "recovery did not finish within 900 s"
-            break
-    session._hooks.remove(hook)
-    if rec.error:
-        raise RunError(rec.error, exit_code=1)
-    skip: dict = {}
-    for (piece, layer), prog in state.in_progress.items():
-        if (piece, layer) in done_layers:
+        if not at.startswith("agv:") or at[4:] not in names:
             continue
-        ops = {op for op, _st in prog.steps_done}
-        if piece in rec.stored and "mix" in ops:
-            done_layers.add((piece, layer))  # mixed and now back in storage: the layer is complete
-            journal.write("layer_done", session.now, piece=piece, layer=layer, recovered=True)
-            continue
-        skip[(piece, layer)] = {(op, st) for op, st in prog.steps_done if op == "fill"}
-    for piece in rec.stored:
-        vessels[piece] = {"at": "storage", "slot": slots.get(piece, 1)}
-    return skip
-
-
-def _journal_contacts(poses: dict, footprint_mm: float, contact: set, journal, now: float) -> None:
-    names = sorted(poses)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            d = math.hypot(poses[a][0] - poses[b][0], poses[a][1] - poses[b][1])
-            if d <= footprint_mm + 0.5 and (a, b) not in contact:
-                contact.add((a, b))
-                journal.write("event", now, code="COLLISION", agvs=[a, b], dist_mm=round(d, 1), phase="recovery")
-            elif d > footprint_mm + 0.5:
-                contact.discard((a, b))
-
-
-def _plant_now(plant: Plant, agvs: dict) -> Plant:
-    """The plant with its AGVs where they stand now (docked ones at their station)."""
-
-    out = []
-    for a in plant.agvs:
-        rt = agvs[a.name]
-        if rt.docked_at:
-            out.append(replace(a, start_docked=rt.docked_at))
-        else:
-            p = rt.est.pose(rt.client.now) if rt.est.ready else None
-            out.append(replace(a, start=Pose(*p), start_docked=None) if p else a)
-    return replace(plant, agvs=out)
+        layer = layers.get(piece)
+        if layer is None:  # picked up, no step journaled yet: its first layer not done
+            layer = next((i for i in range(10**6) if (piece, i) not in done_layers))
+        prog = state.in_progress.get((piece, layer))
+        mixed = prog is not None and any(op == "mix" for op, _st in prog.steps_done)
+        carried[at[4:]] = Carried(piece, layer, mixed)
+    finishing = {(c.piece, c.layer) for c in carried.values() if c.completes_layer}
+    skip = {key: {(op, st) for op, st in prog.steps_done if op == "fill"}
+            for key, prog in state.in_progress.items() if key not in done_layers and key not in finishing}
+    return carried, skip
 
 
 def _renumber_layers(plan, offsets: dict[str, int]) -> None:
@@ -670,15 +595,20 @@ def _renumber_layers(plan, offsets: dict[str, int]) -> None:
     if not any(offsets.values()):
         return
     for t in plan.schedule.tasks:
-        if t.piece in offsets and t.layer is not None:
+        # (a resume's put-back of a vessel is numbered as the journal numbers it)
+        if t.piece in offsets and t.layer is not None and not t.detail.get("get_out"):
             t.layer = t.layer + offsets[t.piece]
 
 
 def _plant_at_resume(plant: Plant, state: ResumeState) -> Plant:
-    """The plant with every AGV where the journal last saw it (docked ones at their station)."""
+    """The plant with every AGV where the journal last saw it (docked ones at their station).
+    One without a park pose gets the start pose of the plant file as its home: where the lab
+    put it is a place that blocks no lane, and the resumed plan needs somewhere to take it."""
 
     agvs = []
     for a in plant.agvs:
+        if a.park is None and a.start_docked is None and a.movable:
+            a = replace(a, park=a.start)
         docked = state.docked_at.get(a.name, a.start_docked if a.name not in state.truth else None)
         p = state.truth.get(a.name) or state.poses.get(a.name)
         if docked:

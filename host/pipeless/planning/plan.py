@@ -41,8 +41,15 @@ class Plan:
         return cls.from_dict(json.loads(text))
 
 
+def _nothing_left(start) -> Schedule:
+    """The empty schedule of a resumed run whose only work left is the get-out moves (the
+    last vessels put back into storage finish the recipe)."""
+    return Schedule(tasks=[], makespan=0.0, lower_bound=0.0, gap=0.0, proven_optimal=True, status="OPTIMAL",
+                    solve_s=0.0, agvs=sorted({t.agv for t in start.tasks}))
+
+
 def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4,
-              view: bool = False, from_state: bool = False) -> Plan:
+              view: bool = False, from_state: bool = False, carried: dict | None = None) -> Plan:
     """Schedule the recipe, then route the schedule.
 
     view=True plans on the planning view of the plant (view.planning_view: lane mouths,
@@ -56,7 +63,9 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     the same plan.
 
     from_state=True plans from where the plant's AGVs really stand (a resumed run; see
-    start_state.py): get-out moves first, then the recipe from every AGV's home."""
+    start_state.py): get-out moves first, then the recipe from every AGV's home. `carried`
+    (with from_state): agv -> start_state.Carried, the vessels the get-out moves first put
+    back into storage."""
     p = planning_view(plant) if view else plant
     notes = []
     attempts = []  # each routing attempt's failures and slowest group (reported in routes.attempts)
@@ -64,8 +73,9 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     for attempt in range(retries + 1):
         # Every attempt reuses the roadmap and the paths the previous ones found.
         if from_state:
-            start = start_from_state(p)
-            sched = start.combine(schedule(recipe, start.home, time_limit_s=time_limit_s, agvs=agvs, seed=attempt))
+            start = start_from_state(p, carried)
+            sched = start.combine(schedule(recipe, start.home, time_limit_s=time_limit_s, agvs=agvs, seed=attempt)
+                                  if recipe.pieces else _nothing_left(start))
             tm = TravelModel(start.route, reuse=tm)
             routes = route(sched, start.route, tm)
         else:

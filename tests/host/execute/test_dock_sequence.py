@@ -1,5 +1,5 @@
-"""The one dock and undock sequence (execute/dock_sequence.py) that the executor, the battery
-exchange and the recovery run: DOCK only once the stop has reached the firmware, a failed
+"""The one dock and undock sequence (execute/dock_sequence.py) that the executor and the
+battery exchange run: DOCK only once the stop has reached the firmware, a failed
 dock backed out and approached again up to the attempt limit, an undocking stopped on the
 way finished from where the AGV stands, every outcome journaled."""
 
@@ -12,7 +12,7 @@ import pytest
 
 from pipeless.control import FollowerConfig
 from pipeless.control.limits import WheelLimiter
-from pipeless.execute import exchange, executor, recovery
+from pipeless.execute import exchange, executor
 from pipeless.execute.departure import undock_distance
 from pipeless.execute.dock_sequence import DockSequence, UndockSequence, dock_max_mm
 from pipeless.model.plant import load_plant
@@ -170,10 +170,10 @@ def test_undock_refused_ends_with_the_reason(station):
     assert seq.error == "undocking from mixer failed: NACK BAD_STATE"
 
 
-def test_executor_exchange_and_recovery_dock_through_the_sequence():
+def test_executor_and_exchange_dock_through_the_sequence():
     # None of them sends DOCK or backs out of a lane by itself any more.
     import inspect
-    for mod in (executor, exchange, recovery):
+    for mod in (executor, exchange):
         src = inspect.getsource(mod)
         assert "DockSequence(" in src
         assert '"DOCK"' not in src and ".back_out(" not in src, mod.__name__

@@ -31,7 +31,8 @@ def test_a_stop_request_ends_the_run_like_ctrl_c(tmp_path):
 
 
 def test_a_stop_request_ends_the_recovery_of_a_resumed_run(tmp_path):
-    """A resume first brings the vessels on AGVs back to storage; a stop then ends it too."""
+    """A resume first brings the vessels on AGVs back to storage (the plan's first moves); a
+    stop then ends it too."""
     j = tmp_path / "j.jsonl"
     first = run_recipe(str(SMALL), journal_path=j, time_limit_s=2, stop_after_plant_s=60.0)
     assert first.status == "interrupted"

@@ -75,3 +75,62 @@ def test_lane_depth_and_the_short_move_onto_the_roadmap():
     assert not rm.point_ok(fb.x, fb.y, ())
     pts = rm.path((fb.x, fb.y), (0.0, 0.0))
     assert pts[0] == (fb.x, fb.y) and math.hypot(pts[1][0] - fb.x, pts[1][1] - fb.y) < 600.0
+
+
+def test_carried_vessels_go_back_to_storage_one_carrier_after_the_other():
+    """agv1 (half-way down the mixer lane) and agv3 (beside fill_by's tape) carry vessels,
+    agv2 stands docked at storage without one: agv2 leaves the storage lane first, then the
+    carriers take it in turn, each putting its vessel down (a store task of its layer) before
+    going home; routed and checked like every other move."""
+    from pipeless.planning.start_state import Carried
+
+    plant = _scattered(load_plant())
+    view = planning_plant(plant)
+    carried = {"agv1": Carried("chip", 0, True), "agv3": Carried("chip2", 1, False)}
+    start = start_from_state(view, carried)
+    stores = sorted((t for t in start.tasks if t.kind == "store"), key=lambda t: t.start)
+    assert [(t.agv, t.piece, t.layer, t.station) for t in stores] == [
+        ("agv1", "chip", 0, "storage"), ("agv3", "chip2", 1, "storage")]
+    assert [t.detail["completes_layer"] for t in stores] == [True, False]
+    agv2_out = next(t for t in start.tasks if t.agv == "agv2" and t.detail.get("undock"))
+    assert stores[0].start >= agv2_out.end
+    assert stores[1].start >= stores[0].end  # the storage lane, one carrier at a time
+    for t in stores:  # each goes home only after putting its vessel down
+        home = next(x for x in start.tasks if x.id == f"{t.agv}.get_out")
+        assert home.start >= t.end and home.detail["from"] == "storage"
+    rec = load_recipe(ROOT / "examples/recipes/small.yaml", plant)
+    plan = make_plan(rec, view, time_limit_s=2, from_state=True, carried=carried)
+    assert not plan.routes.failures
+    res = check(plan.routes, view)
+    assert res.ok, res.violations[:3]
+    first_job = min(t.start for t in plan.schedule.tasks if t.piece is not None and not t.detail.get("get_out"))
+    assert first_job >= max(t.end for t in start.tasks)
+
+
+def test_a_carrier_docked_at_storage_puts_its_vessel_down_where_it_stands():
+    from pipeless.execute.actions import build_actions
+    from pipeless.planning.start_state import Carried
+
+    plant = _scattered(load_plant())
+    view = planning_plant(plant)
+    start = start_from_state(view, {"agv2": Carried("chip", 0, True)})
+    mine = [t for t in start.tasks if t.agv == "agv2"]
+    assert [t.id for t in mine] == ["agv2.get_out_store", "agv2.get_out"]
+    assert mine[0].detail["dock_s"] == 0 and mine[0].detail["docked_at_start"]
+    rec = load_recipe(ROOT / "examples/recipes/small.yaml", plant)
+    plan = make_plan(rec, view, time_limit_s=2, from_state=True, carried={"agv2": Carried("chip", 0, True)})
+    acts = build_actions(plan, plant.hardening_s)["agv2"]
+    assert [a.kind for a in acts[:3]] == ["op", "undock", "move"] and acts[0].op == "store"
+
+
+def test_nothing_left_but_putting_the_last_vessel_back():
+    """A resume whose only work is the put-back (the last layer was mixed) still plans it."""
+    from pipeless.planning.recipe import Recipe
+    from pipeless.planning.start_state import Carried
+
+    plant = _scattered(load_plant())
+    view = planning_plant(plant)
+    empty = Recipe("rest", [], None, {})
+    plan = make_plan(empty, view, time_limit_s=1, from_state=True, carried={"agv3": Carried("chip", 1, True)})
+    assert [t.id for t in plan.schedule.tasks if t.kind == "store"] == ["agv3.get_out_store"]
+    assert not plan.routes.failures and check(plan.routes, view).ok
