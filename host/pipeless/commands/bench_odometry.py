@@ -12,12 +12,14 @@ from .common import EXIT_BAD_INPUT, EXIT_FAILED, Progress, emit_json, fail
 
 def _table(rows: list[dict], unit: str, key: str, label: str) -> list[str]:
     lines = [f"{label:>14s}  {'speed':>6s}  {'sim ' + unit:>10s}  {'sim err':>8s}  "
-             f"{'2015 ' + unit:>10s}  {'2015 err':>8s}  {'diff':>6s}"]
+             f"{'2015 ' + unit:>10s}  {'2015 err':>8s}  {'diff':>6s}  {'bar':>5s}"]
     for r in rows:
+        # the bar: the 2015 samples' spread (Tables 1-2) or 1 % of target (Tables 3-4)
+        bar = f"  {r['bar']:>5.1f} {'ok' if r['within_bar'] else 'MISS'}" if "bar" in r else ""
         lines.append(
             f"{r.get('method', r.get('shape')):>14s}  {r['speed']:>6d}  {r[key]:>10.1f}  "
             f"{r['error_pct']:>7.2f}%  {r['seed_' + key]:>10.1f}  {r['seed_error_pct']:>7.2f}%  "
-            f"{r['error_pct'] - r['seed_error_pct']:>+6.2f}")
+            f"{r['error_pct'] - r['seed_error_pct']:>+6.2f}{bar}")
     return lines
 
 
@@ -44,7 +46,10 @@ def odometry(runs: int, seed: int, firmware: str, methods: tuple[str, ...], no_p
     closed-loop MOVE/TURN (firmware-stop); then 10 s open-loop moves with ramp and
     rectangular profiles. Prints the mean really travelled (simulated ground truth) and
     the error beside Tables 1-4 of the 2015 report (Garza et al., Advanced AGV Drive
-    Control in a Pipeless Plant, group project report, TU Dortmund, April 2015).
+    Control in a Pipeless Plant, group project report, TU Dortmund, April 2015), with
+    each row's bar: the 2015 samples' standard deviation (Tables 1-2) or 1 % of target
+    (Tables 3-4). The robot physics and the 2015 measurement chain it prints are fitted
+    jointly to all four tables (python -m pipeless.sim.odometry_fit re-runs the fit).
     """
     from ..sim import FirmwareError
     from ..sim.odometry_bench import METHODS, BenchConfig, BenchError, run_odometry_bench, total_runs
@@ -64,6 +69,8 @@ def odometry(runs: int, seed: int, firmware: str, methods: tuple[str, ...], no_p
     if as_json:
         emit_json(result)
         return
+    click.echo("robot physics: " + ", ".join(f"{k} {v:g}" for k, v in result["physics"].items()))
+    click.echo("2015 chain (host-stop): " + ", ".join(f"{k} {v:g}" for k, v in result["chain_2015"].items()))
     if "firmware-stop" in methods:
         cal = result.get("firmware_stop_calibration")
         click.echo("firmware-stop robot: " + (

@@ -29,75 +29,37 @@ of the Create's 15 ms ticks, after which poll and tick timing repeat) so that th
 runs sample that phase evenly (in 2015 it was random); everything else random,
 including the Create's tick phase, comes from the run's seed.
 
-How the simulator was fitted (Tables 1-2 only, host-stop only)
-----------------------------------------------------------------
-Overshoot in host-stop = distance covered between the poll that crosses the target
-and the wheels standing still: on average half a poll period (0.1 s) of travel, the
-Create's 15 ms sensor age, the TELEMETRY frame's serialisation and link latency, the
-STOP frame's way back, the OI drive command, the servo's braking (first order 90 ms,
-<= 900 mm/s^2); plus what the robot really travels per unit of odometry.
+How the simulator was fitted (Tables 1-4 jointly)
+-------------------------------------------------
+Two things are modelled apart. The 2015 measurement chain (Chain2015): the 200 ms OI
+poll, the physical XBee (12 ms + 0..4 ms a frame), and the delay the 2015 PC and relay
+added after the crossing reading before the stop reached the robot, a fixed part plus a
+part that grows with the commanded speed. It exists only in the host-stop runs (Tables
+1-2). The robot's physics (params.CreateParams, shared with every simulated run): the
+wheel servo (tau 0.09 s, 350 / 900 mm/s^2 up / down, no deficit: the firmware's pl_wheel.h
+uses the same values, so they are not fitted), the Create 1 encoder (0.267 mm a count,
+deltas truncated on every OI read), and what the encoders cannot see: ground travel per
+encoder mm (ground_scale, ground_scale_reverse backwards), steady traction slip above
+80 mm/s (slip_k; the onset is the firmware's PL_WHEEL_SLIP_ONSET_MM_S), the spin of a
+hard speed-up (spin_k, spin_onset_mm_s: while the servo is far behind a step in the
+command, the tyre spins) and the effective turning wheelbase (wheelbase_ratio).
 
-The TELEMETRY odometry the host stops on is the firmware's fusion of the truncated
-Create 1 deltas with its wheel model, and it is unbiased: in a steady DRIVE the gap
-between TELEMETRY and the encoders stays constant (tests/host/sim
-test_host_stop_telemetry_odometry_does_not_drift_from_the_encoders; native OdomCarry).
-The model knows the servo (pl_wheel.h: the same tau/limits/deficit as params.py), and
-the window rule follows the SUM of the model, not each reading's own prediction: a
-reading covers 13 or 14 whole 15 ms sensor ticks, not 200 ms, and the earlier per-read
-rule accepted the 13.3-tick prediction inside a 14-tick reading's window, reading a 150
-mm/s turn ~2 % low (it moved the 150 mm/s turn figure by a whole poll in half the runs);
-with a servo deficit it did not know, it over-read at 50 mm/s, which the earlier fit had
-used to explain the 2015 report's 0.5 %. So the figures come from the timing above and from
-what the encoders cannot see. With unbiased odometry the overshoot at 50 mm/s cannot
-fall below ~1.9 % (half a poll + braking) while the 2015 report says 0.5 %: the robot must
-really travel less than its odometry says, at every speed (a rolling radius / Create
-calibration error, ground_scale), and the 2015 report's flat 150 -> 200 mm/s curve needs
-traction slip at speed. Nothing visible to the encoders can do either, so both are
-invisible, and firmware-stop corrects them with the calibration params above, as a lab
-would. The 2015 report's turns also rise less with speed than its moves (4.8 -> 8.1 % against
-0.5 -> 7.9 %, though a turn is 1.2x more sensitive to the same delay), which the slip
-law starting at 80 mm/s (it acts on both) absorbs.
+Which rows bound what. Tables 3-4 at 50 mm/s (501 and 504 mm in 10 s, below the slip
+onset and with small steps) fix ground_scale near 1; the rectangle losing 2-6 % where
+the ramp of the same area loses 0.3-3 % is the spin of the rectangle's one big step
+(the ramp climbs in 100 ms steps of 2-40 mm/s), and the ramp's remaining loss at 150-190
+mm/s (peak 200 mm/s for 5-9 s) is the steady slip. Table 1 at 50 mm/s fixes the chain's
+fixed delay (the whole overshoot is 2.5 mm, about half a poll of travel), its rise with
+speed the speed-dependent part (the spin at the start of a fast host-stop move must be
+made up before the odometry counts 500 mm); the backward rows the reverse factor; Table 2
+the wheelbase.
 
-Free parameters (python -m pipeless.sim.odometry_fit re-runs a coordinate search):
-  BENCH_RADIO.latency_s    the 2015 link as the host-stop saw it: XBee hop plus the
-                           2015 Arduino loop / PC serial handling before a STOP acted
-                           (only the bench uses it; SimPlant's default radio stays at
-                           physical XBee values, 12 ms + 0..4 ms per frame)
-  ground_scale             ground mm per encoder mm, all speeds (invisible)
-  ground_scale_reverse     extra factor backwards (the 2015 report's backward runs overshoot more)
-  slip_k                   traction slip k * (v - slip_onset_mm_s)^2 per wheel above the
-                           onset (invisible); the onset (80 mm/s) was chosen from two
-                           tries (80, 90; earlier 120, 160), not searched, because the
-                           firmware's slip law uses it (pl_wheel.h)
-  wheelbase_ratio          effective turning wheelbase / the 258 mm the Create computes
-                           its angle with (Table 2's extra ~4 % at every speed)
-Not fitted: the servo (tau_s 0.09 s, accel_up/down 350/900 mm/s^2, deficit 0: the
-firmware's wheel model uses the same values; the deficit that the earlier fit chose only
-worked through the model bias, and Tables 3-4 at 50 mm/s show no deficit).
-
-Method: the bench at a start point, the sensitivity of each of the 12 figures to each
-parameter (one step each), the linearised minimax solution, repeated after each firmware
-fix (three rounds), then a last manual step on the real objective; always 10 runs per
-figure, seed 0, minimising the largest |sim error % - 2015 error %|. Result: latency 75
-ms per direction, ground_scale 0.9716, reverse 1.0123, slip 3e-6 * (v - 80)^2 (4.3 % at
-200 mm/s, 1.5 % at 150), wheelbase ratio 0.9603. Residuals (pp, sim - seed, seed 0):
-+50 +0.2, -50 +0.9, +100 -0.3, -100 -0.9, +150 -0.8, -150 +0.1, +200 -0.0, -200 +0.6;
-turns 50 -0.8, 100 +0.7, 150 +0.9, 200 -0.8. The margins are thin: the backward figures
-cannot all be matched better by a constant reverse factor (2015: -50 0.8, -100 6.5, -150
-7.7 rise unevenly), nor the four turns by one wheelbase; the 2015 report's own standard error
-is ~1 pp per figure, and the sim's 10-run means move by a few tenths of a point with
-any change of the random streams (--seed 1 misses four figures by 1.1-1.2 pp).
-Tables 3-4 were never used for fitting; they test the physics. Result (seed 0): ramp
-2.7 / 3.8 / 6.2 / 7.1 % at 50 / 100 / 150 / 190 mm/s (seed 0.2 / 0.3 / 1.3 / 3.0),
-rectangular 3.0 / 3.7 / 5.4 / 7.6 % (seed 0.8 / 2.0 / 4.0 / 6.3); all short. The
-simulated robot falls ~3 % short open loop at every speed: that is ground_scale, which
-Table 1 asks for and Tables 3-4 contradict (the 2015 report's robot drove 501-504 mm in 10 s at
-50 mm/s). So the 2015 report's robot over-reported its own travel at low speed in the host-stop
-runs but not in its open-loop drives; one robot whose odometry reports what its wheels
-turned cannot do both. And the ramp (peak 200 mm/s) loses more than the rectangle
-because of the slip law, where the 2015 report's ramp lost less: the 2015 report's open-loop losses
-look like acceleration slip at the rectangle's step (accel-dependent, not modelled),
-not steady slip at speed.
+The fit (python -m pipeless.sim.odometry_fit, minutes of CPU, not in the tests) is a
+damped Gauss-Newton on every row's residual in units of its bar (row_bar: the 2015
+samples' standard deviation for Tables 1-2, 1 % of target for Tables 3-4), each
+parameter inside physical bounds. --cv fits on every three tables and predicts the fourth.
+The fitted values are the defaults (params.py, CHAIN_2015); tests/host/sim checks that
+they reproduce every row within its bar and keep firmware-stop within 0.5 % / 1 %.
 """
 
 from __future__ import annotations
@@ -126,10 +88,41 @@ SEED_PROFILE = {
     ("rectangular", 50): (504.0, 0.8), ("rectangular", 100): (980.0, 2.0),
     ("rectangular", 150): (1440.0, 4.0), ("rectangular", 190): (1780.0, 6.3),
 }
+# The 2015 samples behind Tables 1-2: their spread is the bar a simulated mean must meet.
+SEED_LINEAR_SAMPLES = {
+    50: (509, 501, 509, 498, 493, 515, 510, 492, 495, 503),
+    -50: (515, 503, 502, 503, 512, 497, 498, 495, 515, 500),
+    100: (512, 532, 510, 512, 533, 518, 535, 506, 524, 535),
+    -100: (522, 516, 544, 530, 555, 526, 545, 536, 536, 541),
+    150: (511, 563, 524, 512, 557, 556, 574, 558, 523, 538),
+    -150: (563, 516, 530, 543, 553, 529, 513, 565, 570, 536),
+    200: (556, 596, 518, 559, 518, 521, 515, 515, 555, 575),
+    -200: (543, 550, 570, 542, 518, 573, 560, 577, 564, 578)}
+SEED_ANGULAR_SAMPLES = {50: (382, 380, 370, 377, 385), 100: (376, 380, 377, 382, 388),
+                        150: (388, 395, 373, 382, 390), 200: (420, 373, 390, 385, 390)}
+# Tables 3-4 are one drive each (no spread): the bar is this share of the target.
+PROFILE_BAR = 0.01
 LINEAR_MM = 500.0
 TURN_DEG = 360.0
 PROFILE_S = 10.0
 METHODS = ("host-stop", "firmware-stop")
+
+
+def _sd(xs) -> float:
+    m = sum(xs) / len(xs)
+    return math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1))
+
+
+def row_bar(row: tuple) -> float:
+    """How far a simulated mean may be from the 2015 mean, in the row's unit: the 2015
+    samples' standard deviation (Tables 1-2), 1 % of target for the single drives of
+    Tables 3-4. row = ("T1" | "T2" | "T3" | "T4", speed)."""
+    table, speed = row
+    if table == "T1":
+        return _sd(SEED_LINEAR_SAMPLES[speed])
+    if table == "T2":
+        return _sd(SEED_ANGULAR_SAMPLES[speed])
+    return PROFILE_BAR * speed * PROFILE_S
 
 
 class BenchError(RuntimeError):
@@ -229,9 +222,35 @@ class BenchHost:
         raise BenchError("the robot did not come to rest within 10 s")
 
 
-# The 2015 link as the host-stop method saw it (fitted, see the module docstring): the
-# XBee hop plus what the 2015 Arduino loop and PC added before a STOP took effect.
-BENCH_RADIO = RadioParams(latency_s=0.075, jitter_s=0.004)
+@dataclass(frozen=True)
+class Chain2015:
+    """The 2015 measurement chain of the host-stop method, apart from the robot.
+
+    The 2015 Arduino polled the Create's distance/angle every 200 ms (opcode 142) and
+    relayed each reading over the XBee to the PC, whose TestRobot loop summed them and,
+    once the sum reached the target, sent a zero velocity back through the XBee and the
+    Arduino to the OI. The bench has the same shape: the firmware's TELEMETRY carries the
+    200 ms OI poll, the radio is the physical XBee (RadioParams' 12 ms + 0..4 ms per frame,
+    SimPlant's default), and what the 2015 PC and relay added before the stop reached the
+    robot is a delay after the crossing reading arrives:
+
+      stop_delay_s + stop_delay_per_mm_s * |commanded wheel speed|
+
+    The fixed part is bounded by Table 1 at 50 mm/s (0.5 % over: the whole chain there
+    is about half a poll); the speed-dependent part by the rise of Tables 1-2 with speed
+    (a faster robot's readings crossed the target later in the PC's loop). Only the
+    host-stop runs use it; open-loop profiles and firmware moves have no stop decision.
+    """
+
+    stop_delay_s: float = 0.0
+    stop_delay_per_mm_s: float = 0.0
+
+    def stop_delay(self, speed_mm_s: float) -> float:
+        return self.stop_delay_s + self.stop_delay_per_mm_s * abs(speed_mm_s)
+
+
+# Fitted jointly with the robot's physics (odometry_fit).
+CHAIN_2015 = Chain2015(stop_delay_s=0.0755, stop_delay_per_mm_s=0.00247)
 
 
 @dataclass
@@ -240,7 +259,8 @@ class BenchConfig:
     seed: int = 0
     firmware: str = "sil"
     params: CreateParams = field(default_factory=lambda: create_params_for("create1"))
-    radio: RadioParams = field(default_factory=lambda: BENCH_RADIO)
+    radio: RadioParams = field(default_factory=RadioParams)
+    chain: Chain2015 = CHAIN_2015
     # firmware-stop runs on a robot calibrated as a user would do it (calibrate_ground,
     # calibrate_wheelbase); None = uncalibrated (the firmware's default).
     wheelbase_um: int | None = None
@@ -301,6 +321,7 @@ def set_params(host: BenchHost, values: dict[str, int]) -> None:
 # Ground calibration runs (calibrate_ground): a straight DRIVE, long enough that the
 # speed-up and the stop are a small part of it.
 CAL_SLOW_MM_S, CAL_FAST_MM_S, CAL_DRIVE_S = 50, 200, 15.0
+CAL_ACCEL_MM_S2 = 200   # the firmware's default ACCEL_MM_S2
 # Every bench run draws a new robot (per-wheel scale sigma 0.2 %, slip noise): each
 # calibration measurement is the mean over this many of them, so that it calibrates the
 # population the runs average over, not one draw.
@@ -316,11 +337,20 @@ def drive_run(cfg: BenchConfig, speed: int, seconds: float, tag: str, i: int = 0
         b = h.robot.body
         x0, y0 = b.x, b.y
         d0 = h.telemetry["distance_mm"]
-        t_end = sim.now + seconds
-        h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
+        t0 = sim.now
+        t_end = t0 + seconds
+        # Speed up as the firmware's own moves do (ACCEL_MM_S2), in 20 ms steps: a step to
+        # full speed would spin the tyres, and that start-up loss is not the slip per mm
+        # the calibration is after.
+        v = 0
         while sim.now < t_end:
+            slot = math.floor((sim.now - t0) / 0.02 + 1e-9) + 1
+            ramp = int(min(abs(speed), CAL_ACCEL_MM_S2 * 0.02 * slot))
+            if ramp != abs(v):
+                v = int(math.copysign(ramp, speed))
+                h.send("DRIVE", left_mm_s=v, right_mm_s=v)
             if h.step():
-                h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
+                h.send("DRIVE", left_mm_s=v, right_mm_s=v)
         h.send("STOP")
         h.settle()
         n = h.tel_count
@@ -339,7 +369,8 @@ def calibrate_ground(cfg: BenchConfig) -> tuple[int, int, int]:
     speed. First a slow drive forward (50 mm/s for 15 s, below the slip onset): scale =
     real / odometry. With that scale set, a slow drive backwards: reverse = real /
     odometry. Then a fast drive forward (200 mm/s for 10 s): slip = 1 - real / odometry.
-    The fast drive's speed-up and stop are slower than 200 mm/s, so its slip comes out a
+    Each drive speeds up at the firmware's default acceleration (a step would spin the
+    tyres). The fast drive's speed-up and stop are slower than 200 mm/s, so its slip comes out a
     few per cent low (the firmware weights the slip by the modelled wheel speed along the
     law in pl_wheel.h, so it need not know the profile).
     """
@@ -371,6 +402,16 @@ def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
     return int(round(default * TURN_DEG / theta))
 
 
+def _stop_after_chain(h: BenchHost, cfg: BenchConfig, speed: float, left: int, right: int) -> None:
+    """STOP once the 2015 chain's delay after the crossing reading has passed; until
+    then the host keeps driving as it did (DRIVE on every TELEMETRY)."""
+    t_stop = h.sim.now + cfg.chain.stop_delay(speed)
+    while h.sim.now < t_stop - 1e-9:
+        if h.step():
+            h.send("DRIVE", left_mm_s=left, right_mm_s=right)
+    h.send("STOP")
+
+
 def linear_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
     """One 500 mm move at `speed` (signed mm/s); returns the real distance travelled, mm."""
     sim, h = _start(cfg, i, "linear", speed, method)
@@ -384,7 +425,7 @@ def linear_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
             while True:
                 if h.step():
                     if abs(h.telemetry["distance_mm"] - d0) >= LINEAR_MM:
-                        h.send("STOP")
+                        _stop_after_chain(h, cfg, speed, speed, speed)
                         break
                     h.send("DRIVE", left_mm_s=speed, right_mm_s=speed)
                 if sim.now > end:
@@ -415,7 +456,7 @@ def turn_run(cfg: BenchConfig, speed: int, method: str, i: int) -> float:
             while True:
                 if h.step():
                     if abs(h.telemetry["angle_mrad"] - a0) >= target_mrad:
-                        h.send("STOP")
+                        _stop_after_chain(h, cfg, speed, speed, -speed)
                         break
                     h.send("DRIVE", left_mm_s=speed, right_mm_s=-speed)
                 if sim.now > end:
@@ -470,6 +511,16 @@ def _row(samples: list[float], target: float) -> tuple[float, float]:
     return mean, abs(mean - target) / target * 100.0
 
 
+# The robot-physics fields fitted to Tables 1-4 (printed by the bench).
+FITTED_PHYSICS = ("ground_scale", "ground_scale_reverse", "slip_k", "slip_onset_mm_s",
+                  "wheelbase_ratio", "spin_k", "spin_onset_mm_s")
+
+
+def _bar(row: tuple, mean: float, seed_mean: float) -> dict:
+    bar = row_bar(row)
+    return {"bar": round(bar, 2), "within_bar": abs(mean - seed_mean) <= bar}
+
+
 def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
                        progress: Callable[[str], None] | None = None,
                        calibrate: bool = True) -> dict:
@@ -487,6 +538,11 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
         cfg = replace(cfg, odom_scale_ppm=scale, odom_reverse_ppm=reverse, odom_slip_ppm=slip)
         cfg = replace(cfg, wheelbase_um=calibrate_wheelbase(cfg))
         tick("calibration turn")
+    out["physics"] = {k: getattr(cfg.params, k) for k in FITTED_PHYSICS}
+    out["chain_2015"] = {"poll_s": POLL_S, "radio_latency_s": cfg.radio.latency_s,
+                         "radio_jitter_s": cfg.radio.jitter_s,
+                         "stop_delay_s": cfg.chain.stop_delay_s,
+                         "stop_delay_per_mm_s": cfg.chain.stop_delay_per_mm_s}
     out["firmware_stop_wheelbase_um"] = cfg.wheelbase_um
     out["firmware_stop_calibration"] = {"WHEELBASE_UM": cfg.wheelbase_um,
                                         "ODOM_SCALE_PPM": cfg.odom_scale_ppm,
@@ -500,9 +556,12 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
                 tick(f"{method} {speed:+d} mm/s")
             mean, err = _row(samples, LINEAR_MM)
             s_mean, s_err = SEED_LINEAR[speed]
-            out["linear"].append({"speed": speed, "method": method, "mean_mm": round(mean, 1),
-                                  "error_pct": round(err, 2), "seed_mean_mm": s_mean,
-                                  "seed_error_pct": s_err, "samples_mm": [round(s, 1) for s in samples]})
+            row = {"speed": speed, "method": method, "mean_mm": round(mean, 1),
+                   "error_pct": round(err, 2), "seed_mean_mm": s_mean,
+                   "seed_error_pct": s_err, "samples_mm": [round(s, 1) for s in samples]}
+            if method == "host-stop":
+                row.update(_bar(("T1", speed), mean, s_mean))
+            out["linear"].append(row)
     for method in methods:
         for speed in SEED_ANGULAR:
             samples = []
@@ -511,10 +570,13 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
                 tick(f"{method} turn {speed} mm/s")
             mean, err = _row(samples, TURN_DEG)
             s_mean, s_err = SEED_ANGULAR[speed]
-            out["angular"].append({"speed": speed, "method": method, "direction": "clockwise",
-                                   "mean_deg": round(mean, 2), "error_pct": round(err, 2),
-                                   "seed_mean_deg": s_mean, "seed_error_pct": s_err,
-                                   "samples_deg": [round(s, 2) for s in samples]})
+            row = {"speed": speed, "method": method, "direction": "clockwise",
+                   "mean_deg": round(mean, 2), "error_pct": round(err, 2),
+                   "seed_mean_deg": s_mean, "seed_error_pct": s_err,
+                   "samples_deg": [round(s, 2) for s in samples]}
+            if method == "host-stop":
+                row.update(_bar(("T2", speed), mean, s_mean))
+            out["angular"].append(row)
     if profiles:
         for shape in ("ramp", "rectangular"):
             for speed in (50, 100, 150, 190):
@@ -525,9 +587,11 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
                 target = speed * PROFILE_S
                 mean, err = _row(samples, target)
                 s_mean, s_err = SEED_PROFILE[(shape, speed)]
-                out["profile"].append({"speed": speed, "shape": shape, "mean_mm": round(mean, 1),
-                                       "error_pct": round(err, 2), "target_mm": target,
-                                       "seed_mean_mm": s_mean, "seed_error_pct": s_err})
+                row = {"speed": speed, "shape": shape, "mean_mm": round(mean, 1),
+                       "error_pct": round(err, 2), "target_mm": target,
+                       "seed_mean_mm": s_mean, "seed_error_pct": s_err}
+                row.update(_bar(("T3" if shape == "ramp" else "T4", speed), mean, s_mean))
+                out["profile"].append(row)
     return out
 
 

@@ -1,10 +1,21 @@
-"""Fitting the simulated Create's odometry/dynamics to the 2015 report's Tables 1-2 (host-stop).
+"""Fitting the simulated Create and the 2015 measurement chain to Tables 1-4 of the 2015
+report (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group project report,
+TU Dortmund, April 2015), with cross-validation.
 
-Reproducible: `python -m pipeless.sim.odometry_fit [--runs 10] [--seed 0]` re-runs the
-search from the defaults in params.py and prints the residuals. The objective is the
-largest |sim error % - 2015 error %| over the 8 linear and 4 angular host-stop
-figures; the search is a coordinate search (each parameter stepped up/down, step
-halved when nothing improves). Tables 3-4 are never looked at here.
+`python -m pipeless.sim.odometry_fit [--runs 5] [--seed 0] [--rounds 3] [--cv]` fits from
+the defaults (params.py, odometry_bench.CHAIN_2015) and prints the parameters and, per
+row, sim vs the 2015 figure; --cv also fits on every three tables and predicts the fourth.
+It takes minutes (each evaluation is 20 rows x runs simulated drives), so it is not part of
+the tests; the tests check that the shipped defaults reproduce every row.
+
+Every row's residual is normalised by its bar (odometry_bench.row_bar: the 2015 samples'
+standard deviation for Tables 1-2, 1 % of target for Tables 3-4). The search is a
+damped Gauss-Newton on the sum of the normalised residuals' fourth powers (near the
+largest miss, which the bar judges), with one-sided finite
+differences on common random numbers (the same seeds for every candidate), each
+parameter kept inside physical bounds, and a weak pull toward its nominal value so that a
+parameter no training row constrains (the wheelbase without Table 2, the reverse factor
+without Table 1) stays where a Create's data sheet puts it instead of drifting.
 """
 
 from __future__ import annotations
@@ -13,109 +24,198 @@ import argparse
 import sys
 from dataclasses import replace
 
-from .odometry_bench import (BENCH_RADIO, LINEAR_MM, SEED_ANGULAR, SEED_LINEAR, TURN_DEG,
-                             BenchConfig, linear_run, turn_run)
+import numpy as np
+
+from .odometry_bench import (CHAIN_2015, LINEAR_MM, PROFILE_S, SEED_ANGULAR, SEED_LINEAR,
+                             SEED_PROFILE, TURN_DEG, BenchConfig, linear_run, profile_run,
+                             row_bar, turn_run)
 from .params import create_params_for
 
-# The wheel-servo dynamics (tau_s, accel_up/down, servo_deficit) and the slip onset are
-# not fitted: the firmware (firmware/src/pl_wheel.h) uses the same values. Everything
-# fitted but the latency is invisible to the encoders; firmware-stop calibrates it.
-FITTED = ("radio_latency_s", "ground_scale", "ground_scale_reverse", "slip_k",
-          "wheelbase_ratio")
-STEPS = {"radio_latency_s": 0.015, "servo_deficit_mm_s": 0.4, "ground_scale": 0.004, "ground_scale_reverse": 0.006, "slip_onset_mm_s": 20.0,
-         "slip_k": 4e-6, "wheelbase_ratio": 0.01, "accel_down_mm_s2": 300.0, "tau_s": 0.02}
-BOUNDS = {"radio_latency_s": (0.005, 0.12), "servo_deficit_mm_s": (0.0, 3.0),
-          "ground_scale": (0.9, 1.1), "ground_scale_reverse": (0.95, 1.05),
-          "slip_onset_mm_s": (0.0, 200.0), "slip_k": (0.0, 1e-4),
-          "wheelbase_ratio": (0.85, 1.1), "accel_down_mm_s2": (200.0, 5000.0),
-          "tau_s": (0.005, 0.2)}
+CHAIN_FIELDS = ("stop_delay_s", "stop_delay_per_mm_s")
+# name: (nominal, low, high, finite-difference step). Nominal = a Create as specified
+# (no ground error, no slip, the 258 mm wheelbase) and no extra delay.
+PARAMS = {
+    "ground_scale": (1.0, 0.95, 1.05, 0.004),
+    "ground_scale_reverse": (1.0, 0.97, 1.05, 0.005),
+    "slip_k": (0.0, 0.0, 2e-5, 1e-6),
+    "wheelbase_ratio": (1.0, 0.85, 1.1, 0.01),
+    "spin_k": (0.0, 0.0, 3.0, 0.2),
+    "stop_delay_s": (0.0, 0.0, 0.3, 0.02),
+    "stop_delay_per_mm_s": (0.0, 0.0, 0.005, 0.0003),
+}
+# spin_onset_mm_s is not searched: every fit ran it to its lowest physical value, 25 mm/s
+# (above the 18 mm/s servo error of the firmware's own 200 mm/s^2 ramps, which must not
+# spin), so it is set there in params.py.
+# Weight of the pull toward nominal, per (parameter range), against residuals in bars.
+PRIOR_WEIGHT = 0.05
+TABLES = ("T1", "T2", "T3", "T4")
+
+
+def rows(tables=TABLES) -> list[tuple]:
+    out: list[tuple] = []
+    if "T1" in tables:
+        out += [("T1", s) for s in SEED_LINEAR]
+    if "T2" in tables:
+        out += [("T2", s) for s in SEED_ANGULAR]
+    if "T3" in tables:
+        out += [("T3", s) for s in (50, 100, 150, 190)]
+    if "T4" in tables:
+        out += [("T4", s) for s in (50, 100, 150, 190)]
+    return out
+
+
+def seed_value(row: tuple) -> float:
+    table, speed = row
+    if table == "T1":
+        return SEED_LINEAR[speed][0]
+    if table == "T2":
+        return SEED_ANGULAR[speed][0]
+    return SEED_PROFILE[("ramp" if table == "T3" else "rectangular", speed)][0]
+
+
+def target_of(row: tuple) -> float:
+    table, speed = row
+    return {"T1": LINEAR_MM, "T2": TURN_DEG}.get(table, speed * PROFILE_S)
 
 
 def current_values() -> dict[str, float]:
-    """The fitted values now in params.py / odometry_bench.BENCH_RADIO."""
+    """The shipped defaults (params.py and CHAIN_2015)."""
     p = create_params_for("create1")
-    vals = {k: getattr(p, k) for k in FITTED if k != "radio_latency_s"}
-    vals["radio_latency_s"] = BENCH_RADIO.latency_s
+    vals = {k: getattr(p, k) for k in PARAMS if k not in CHAIN_FIELDS}
+    vals.update({k: getattr(CHAIN_2015, k) for k in CHAIN_FIELDS})
     return vals
 
 
-def config_for(values: dict[str, float], runs: int, seed: int, firmware: str) -> BenchConfig:
-    p = replace(create_params_for("create1"), **{k: v for k, v in values.items() if k != "radio_latency_s"})
-    radio = replace(BENCH_RADIO, latency_s=values.get("radio_latency_s", BENCH_RADIO.latency_s))
-    return BenchConfig(runs=runs, seed=seed, firmware=firmware, params=p, radio=radio)
+def config_for(values: dict[str, float], runs: int, seed: int, firmware: str = "sil") -> BenchConfig:
+    p = replace(create_params_for("create1"), **{k: v for k, v in values.items() if k not in CHAIN_FIELDS})
+    chain = replace(CHAIN_2015, **{k: v for k, v in values.items() if k in CHAIN_FIELDS})
+    return BenchConfig(runs=runs, seed=seed, firmware=firmware, params=p, chain=chain)
 
 
-def host_stop_errors(values: dict[str, float], runs: int = 10, seed: int = 0,
-                     firmware: str = "sil") -> dict[str, float]:
-    """Simulated host-stop error % per figure, keyed 'lin+50', ..., 'ang200'."""
+def simulate(values: dict[str, float], which: list[tuple], runs: int, seed: int,
+             firmware: str = "sil") -> dict[tuple, float]:
+    """The simulated mean (mm or deg) of each row, with the 2015 method of its table."""
     cfg = config_for(values, runs, seed, firmware)
     out = {}
-    for speed in SEED_LINEAR:
-        s = [linear_run(cfg, speed, "host-stop", i) for i in range(runs)]
-        out[f"lin{speed:+d}"] = (sum(s) / runs - LINEAR_MM) / LINEAR_MM * 100
-    for speed in SEED_ANGULAR:
-        s = [turn_run(cfg, speed, "host-stop", i) for i in range(runs)]
-        out[f"ang{speed}"] = (sum(s) / runs - TURN_DEG) / TURN_DEG * 100
+    for row in which:
+        table, speed = row
+        if table == "T1":
+            s = [linear_run(cfg, speed, "host-stop", i) for i in range(runs)]
+        elif table == "T2":
+            s = [turn_run(cfg, speed, "host-stop", i) for i in range(runs)]
+        else:
+            shape = "ramp" if table == "T3" else "rectangular"
+            s = [profile_run(cfg, speed, shape, i) for i in range(runs)]
+        out[row] = sum(s) / runs
     return out
 
 
-def seed_errors() -> dict[str, float]:
-    out = {f"lin{s:+d}": e for s, (_, e) in SEED_LINEAR.items()}
-    out.update({f"ang{s}": e for s, (_, e) in SEED_ANGULAR.items()})
-    return out
+def residuals(sim: dict[tuple, float], which: list[tuple]) -> np.ndarray:
+    """Each row's miss in units of its bar."""
+    return np.array([(sim[r] - seed_value(r)) / row_bar(r) for r in which])
 
 
-def objective(errs: dict[str, float]) -> float:
-    target = seed_errors()
-    return max(abs(errs[k] - target[k]) for k in target)
+def _q(r: np.ndarray) -> np.ndarray:
+    # The search minimises sum(r^4): close to the largest miss, which is what the bar
+    # judges, yet smooth enough for Gauss-Newton (on q = r^2 / 2).
+    return 0.5 * r * r
 
 
-def fit(start: dict[str, float], runs: int, seed: int, firmware: str, rounds: int = 4,
-        log=print) -> tuple[dict[str, float], dict[str, float]]:
-    best = dict(start)
-    best_errs = host_stop_errors(best, runs, seed, firmware)
-    best_obj = objective(best_errs)
-    log(f"start: max residual {best_obj:.2f} pp")
-    steps = dict(STEPS)
+def _prior(values: dict[str, float], names: list[str]) -> np.ndarray:
+    return np.array([PRIOR_WEIGHT * (values[n] - PARAMS[n][0]) / (PARAMS[n][2] - PARAMS[n][1]) * 10
+                     for n in names])
+
+
+def _cost(r: np.ndarray, values: dict[str, float], names: list[str]) -> float:
+    q, p = _q(r), _prior(values, names)
+    return float(q @ q + p @ p)
+
+
+def fit(start: dict[str, float], tables, runs: int, seed: int, rounds: int = 3,
+        firmware: str = "sil", log=print) -> dict[str, float]:
+    """Damped Gauss-Newton on the rows of `tables`; returns the fitted values."""
+    which = rows(tables)
+    names = list(PARAMS)
+    x = dict(start)
+    sim = simulate(x, which, runs, seed, firmware)
+    r = residuals(sim, which)
+    cost = _cost(r, x, names)
+    log(f"[{'+'.join(tables)}] start: cost {cost:.2f}, max |residual| {np.abs(r).max():.2f} bars")
+    lam = 1.0
     for rnd in range(rounds):
+        jac = np.zeros((len(which), len(names)))
+        for j, n in enumerate(names):
+            _, lo, hi, h = PARAMS[n]
+            xs = dict(x)
+            xs[n] = x[n] + h if x[n] + h <= hi else x[n] - h
+            step = xs[n] - x[n]
+            jac[:, j] = (residuals(simulate(xs, which, runs, seed, firmware), which) - r) / step
+        scale = np.array([(PARAMS[n][2] - PARAMS[n][1]) for n in names])
+        jp = np.diag([PRIOR_WEIGHT * 10 / s for s in scale])
+        a = np.vstack([r[:, None] * jac, jp])
+        b = -np.concatenate([_q(r), _prior(x, names)])
         improved = False
-        for name in FITTED:
-            for sign in (+1, -1):
-                lo, hi = BOUNDS[name]
-                cand = dict(best)
-                cand[name] = min(hi, max(lo, best[name] + sign * steps[name]))
-                errs = host_stop_errors(cand, runs, seed, firmware)
-                obj = objective(errs)
-                if obj < best_obj - 1e-6:
-                    best, best_errs, best_obj, improved = cand, errs, obj, True
-                    log(f"round {rnd}: {name} = {cand[name]:.6g} -> max residual {obj:.2f} pp")
-                    break
+        for _ in range(4):
+            # Levenberg damping in units of each parameter's range.
+            reg = np.diag(lam / scale)
+            dx = np.linalg.lstsq(np.vstack([a, reg]), np.concatenate([b, np.zeros(len(names))]),
+                                 rcond=None)[0]
+            cand = {n: float(min(PARAMS[n][2], max(PARAMS[n][1], x[n] + dx[j])))
+                    for j, n in enumerate(names)}
+            csim = simulate(cand, which, runs, seed, firmware)
+            cr = residuals(csim, which)
+            ccost = _cost(cr, cand, names)
+            if ccost < cost:
+                x, r, cost, sim, improved = cand, cr, ccost, csim, True
+                lam = max(lam / 3, 1e-3)
+                break
+            lam *= 4
+        log(f"[{'+'.join(tables)}] round {rnd}: cost {cost:.2f}, max |residual| "
+            f"{np.abs(r).max():.2f} bars" + ("" if improved else " (no step improved)"))
         if not improved:
-            steps = {k: v / 2 for k, v in steps.items()}
-    return best, best_errs
+            break
+    return x
+
+
+def report(values: dict[str, float], runs: int, seed: int, firmware: str = "sil",
+           which: list[tuple] | None = None) -> dict[tuple, float]:
+    which = which or rows()
+    return simulate(values, which, runs, seed, firmware)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--runs", type=int, default=5, help="runs per row while searching")
+    ap.add_argument("--check-runs", type=int, default=10, help="runs per row of the printed figures")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--firmware", default="sil")
-    ap.add_argument("--start", action="append", default=[], metavar="NAME=VALUE",
-                    help="start value of a fitted parameter instead of the current default")
+    ap.add_argument("--cv", action="store_true", help="also fit on three tables, predict the fourth")
+    ap.add_argument("--hold-out", action="append", choices=TABLES, default=[],
+                    help="with --cv: only these folds (default all four)")
+    ap.add_argument("--no-fit", action="store_true", help="only evaluate the defaults (with --cv: "
+                    "start every fold from them)")
     a = ap.parse_args(argv)
     start = current_values()
-    for item in a.start:
-        name, _, value = item.partition("=")
-        if name not in FITTED:
-            ap.error(f"--start: unknown parameter {name!r} (fitted: {', '.join(FITTED)})")
-        start[name] = float(value)
-    best, errs = fit(start, a.runs, a.seed, a.firmware, a.rounds)
-    target = seed_errors()
-    for name in FITTED:
-        print(f"{name} = {best[name]!r}")
-    for k in target:
-        print(f"{k:8s} sim {errs[k]:6.2f} %  2015 {target[k]:5.2f} %  diff {errs[k] - target[k]:+.2f}")
+    best = start if a.no_fit else fit(start, TABLES, a.runs, a.seed, a.rounds, a.firmware)
+    for n in PARAMS:
+        print(f"{n} = {best[n]!r}")
+    sim = report(best, a.check_runs, a.seed, a.firmware)
+    held: dict[tuple, float] = {}
+    if a.cv:
+        for out in a.hold_out or TABLES:
+            train = tuple(t for t in TABLES if t != out)
+            vals = fit(best, train, a.runs, a.seed, a.rounds, a.firmware)
+            print(f"fit on {'+'.join(train)}: " + ", ".join(f"{n}={vals[n]:.6g}" for n in PARAMS))
+            held.update(report(vals, a.check_runs, a.seed, a.firmware, rows((out,))))
+    print(f"{'row':>8s} {'2015':>8s} {'sim':>8s} {'bar':>6s} {'in bar':>6s} {'held-out':>9s} {'% tgt':>6s}")
+    for row in rows():
+        s, bar, tgt = sim[row], row_bar(row), target_of(row)
+        line = (f"{row[0]:>3s} {row[1]:+4d} {seed_value(row):8.1f} {sim[row]:8.1f} {bar:6.1f} "
+                f"{'yes' if abs(s - seed_value(row)) <= bar else 'NO':>6s}")
+        if row in held:
+            line += f" {held[row]:9.1f} {100 * (held[row] - seed_value(row)) / tgt:+6.2f}"
+        print(line)
     return 0
 
 

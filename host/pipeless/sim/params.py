@@ -1,10 +1,11 @@
 """Physical and noise parameters of the simulated Create and radio.
 
 Every number here is a plain default that `SimPlant` copies per robot (with per-robot
-random draws where a field says so). The odometry/dynamics values are the result of
-fitting the 2015 host-stop experiment (2015 report, Tables 1 and 2); how they were fitted is
-written down in `pipeless.sim.odometry_bench` and in the simulator's report. Tables 3
-and 4 (open-loop 10 s moves) were NOT used for fitting: they check the physics.
+random draws where a field says so). The odometry/dynamics values marked "fitted" are
+fitted jointly to Tables 1-4 of the 2015 report (host-stop moves and turns, open-loop 10 s
+ramp and rectangular drives), with the 2015 measurement chain modelled apart
+(odometry_bench.Chain2015); `pipeless.sim.odometry_bench` says which rows bound each
+value, `python -m pipeless.sim.odometry_fit` re-runs the fit and its cross-validation.
 """
 
 from __future__ import annotations
@@ -53,15 +54,20 @@ class CreateParams:
     speed_step_mm_s: float = 0.0
     # The servo settles this much below the commanded wheel speed (P-control error).
     servo_deficit_mm_s: float = 0.0          # not fitted (firmware pl_wheel.h uses it)
-    # Odometry/ground mismatch, invisible to the encoders (fitted to Tables 1-2, see
+    # Odometry/ground mismatch, invisible to the encoders (fitted to Tables 1-4, see
     # odometry_bench; the firmware corrects it with the ODOM_* calibration params):
     #  ground travel of a wheel = encoder travel * ground_scale (* ground_scale_reverse
     #      backwards) * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)  (slip at speed)
-    ground_scale: float = 0.9716             # fitted
-    ground_scale_reverse: float = 1.0123     # fitted: extra factor while a wheel turns backwards
+    ground_scale: float = 0.99908            # fitted
+    ground_scale_reverse: float = 0.99451    # fitted: extra factor while a wheel turns backwards
     slip_onset_mm_s: float = 80.0            # chosen (firmware pl_wheel.h uses it)
-    slip_k: float = 3e-6                     # fitted, per (mm/s)^2
-    wheelbase_ratio: float = 0.9603          # fitted: real effective wheelbase / wheelbase_mm
+    slip_k: float = 1.9654e-06               # fitted, per (mm/s)^2
+    wheelbase_ratio: float = 0.96906         # fitted: real effective wheelbase / wheelbase_mm
+    # Spin on a hard speed-up (body.py): ground mm/s lost per mm/s of servo error above
+    # the onset. The onset stays above the error of the firmware's own ramps (ACCEL_MM_S2
+    # 200 mm/s^2 x tau 0.09 s = 18 mm/s), so only steps in the command spin.
+    spin_k: float = 2.0261                   # fitted
+    spin_onset_mm_s: float = 25.0            # chosen: the lowest the ramps allow (above)
     wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
     slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
     slip_noise_tau_s: float = 0.5

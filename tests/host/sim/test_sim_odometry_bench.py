@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace as _replace
 
 import pytest
 from click.testing import CliRunner
@@ -81,7 +82,7 @@ def test_calibration_reaches_the_firmware_and_corrects_moves_and_turns(calibrate
     for speed in (-150, 200):   # backwards; and fast, with slip
         d_raw = linear_run(raw, speed, "firmware-stop", 0)
         d_cal = linear_run(calibrated, speed, "firmware-stop", 0)
-        assert abs(d_raw - 500) > 10          # uncalibrated: the ground is not the odometry
+        assert abs(d_raw - 500) > 5           # uncalibrated: the ground is not the odometry
         assert abs(d_cal - 500) < 2.5, (speed, d_cal)
     a_raw = turn_run(raw, 100, "firmware-stop", 1)
     a_cal = turn_run(calibrated, 100, "firmware-stop", 1)
@@ -116,3 +117,68 @@ def test_host_stop_telemetry_odometry_does_not_drift_from_the_encoders(kind, spe
         assert abs(late - early) < tolerance, gaps
     finally:
         sim.close()
+
+
+@pytest.fixture(scope="module")
+def bench_defaults():
+    """`pipeless bench odometry --json` with its defaults (10 runs a row, seed 0)."""
+    from pipeless.sim.odometry_bench import run_odometry_bench
+
+    return run_odometry_bench(BenchConfig())
+
+
+def test_defaults_reproduce_every_row_of_tables_1_to_4_within_one_and_a_half_bars(bench_defaults):
+    """The bar: the 2015 samples' standard deviation (Tables 1-2), 1 % of target for the
+    single open-loop drives (Tables 3-4). The fitted physics meets it on most rows and
+    misses the rest by less than half a bar more; this pins that, so a change that makes
+    the simulator reproduce the 2015 robot worse fails here."""
+    from pipeless.sim.odometry_bench import row_bar
+
+    rows = [r for r in bench_defaults["linear"] + bench_defaults["angular"] if r["method"] == "host-stop"]
+    rows += bench_defaults["profile"]
+    assert len(rows) == 20
+    misses = []
+    for r in rows:
+        table = ("T1" if "mean_mm" in r and "shape" not in r else "T2" if "mean_deg" in r
+                 else "T3" if r["shape"] == "ramp" else "T4")
+        key = "mean_deg" if table == "T2" else "mean_mm"
+        bar = row_bar((table, r["speed"]))
+        if abs(r[key] - r["seed_" + key]) > 1.5 * bar:
+            misses.append((table, r["speed"], r[key], r["seed_" + key], round(bar, 1)))
+        assert r["within_bar"] == (abs(r[key] - r["seed_" + key]) <= r["bar"])
+    assert not misses, misses
+    assert sum(r["within_bar"] for r in rows) >= 15
+
+
+def test_defaults_keep_firmware_stop_within_half_a_percent_and_one_percent(bench_defaults):
+    lin = [r for r in bench_defaults["linear"] if r["method"] == "firmware-stop"]
+    ang = [r for r in bench_defaults["angular"] if r["method"] == "firmware-stop"]
+    assert len(lin) == 8 and len(ang) == 4
+    assert max(r["error_pct"] for r in lin) <= 0.5, lin
+    assert max(r["error_pct"] for r in ang) <= 1.0, ang
+
+
+def test_json_names_the_fitted_physics_and_the_2015_chain(bench_defaults):
+    from pipeless.sim.params import create_params_for
+
+    p = create_params_for("create1")
+    assert bench_defaults["physics"]["ground_scale"] == p.ground_scale
+    assert bench_defaults["physics"]["spin_k"] == p.spin_k
+    chain = bench_defaults["chain_2015"]
+    assert chain["poll_s"] == 0.2 and chain["radio_latency_s"] == 0.012
+    assert {"stop_delay_s", "stop_delay_per_mm_s"} <= set(chain)
+
+
+def test_a_step_spins_the_tyres_and_a_ramp_of_the_same_area_does_not():
+    """The open-loop loss the 2015 rectangle shows and its ramp does not: the step start."""
+    from pipeless.sim.odometry_bench import profile_run
+    from pipeless.sim.params import create_params_for
+
+    p = create_params_for("create1")
+    assert p.spin_k > 0
+    cfg = BenchConfig(runs=1)
+    no_spin = BenchConfig(runs=1, params=_replace(p, spin_k=0.0))
+    rect_loss = profile_run(no_spin, 190, "rectangular", 0) - profile_run(cfg, 190, "rectangular", 0)
+    ramp_loss = profile_run(no_spin, 150, "ramp", 0) - profile_run(cfg, 150, "ramp", 0)
+    assert rect_loss > 20.0          # mm lost to the one 0 -> 190 mm/s step
+    assert abs(ramp_loss) < 0.25 * rect_loss
