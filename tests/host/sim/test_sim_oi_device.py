@@ -83,7 +83,8 @@ def test_passive_ignores_drive_and_safe_accepts_it():
     run(body, oi, 0.5)
     assert body.x == 0.0
     ask(oi, 131, *drive_direct(200, 200))
-    run(body, oi, 0.5)
+    # a step to 200 mm/s first spins the tyres (params.spin_k) for about half a second
+    run(body, oi, 1.0)
     assert body.x > 30
 
 
