@@ -59,7 +59,10 @@ damped Gauss-Newton on every row's residual in units of its bar (row_bar: the 20
 samples' standard deviation for Tables 1-2, 1 % of target for Tables 3-4), each
 parameter inside physical bounds. --cv fits on every three tables and predicts the fourth.
 The fitted values are the defaults (params.py, CHAIN_2015); tests/host/sim checks that
-they reproduce every row within its bar and keep firmware-stop within 0.5 % / 1 %.
+they keep every row within 1.5 bars (most within one; the fitted model does not bring
+the last few inside: the spin law is quadratic in the step where Table 4 grows about
+linearly, and Table 1 at 50 mm/s wants less delay than the faster rows) and firmware-stop
+within 0.5 % / 1 %.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ TU Dortmund, April 2015), with cross-validation.
 the defaults (params.py, odometry_bench.CHAIN_2015) and prints the parameters and, per
 row, sim vs the 2015 figure; --cv also fits on every three tables and predicts the fourth.
 It takes minutes (each evaluation is 20 rows x runs simulated drives), so it is not part of
-the tests; the tests check that the shipped defaults reproduce every row.
+the tests; the tests check what the shipped defaults reproduce (odometry_bench says how
+close).
 
 Every row's residual is normalised by its bar (odometry_bench.row_bar: the 2015 samples'
 standard deviation for Tables 1-2, 1 % of target for Tables 3-4). The search is a
