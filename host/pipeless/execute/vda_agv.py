@@ -201,6 +201,11 @@ class VdaAgv:
         rest = self._nodes[r + 1:]
         if pose is None or not rest:
             return
+        if (self.edge.state or {}).get("nodeStates"):
+            # It still holds the old order (given up, not idle): a new orderId is taken only
+            # by an idle vehicle, so the old one is cancelled first (same connection, so the
+            # broker delivers the cancel before the order).
+            self.edge.instant("cancelOrder")
         here = Waypoint(f"{self._nodes[0].node_id}-resume{self._leg_seq}", pose[0], pose[1])
         self._leg_seq += 1
         self._offset = r

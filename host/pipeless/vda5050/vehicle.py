@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..agv import AgvClient, Command
+from ..protocol import PARAMS
 from .factsheet import INSTANT_ACTIONS, NODE_ACTIONS
 from .messages import (Action, Headers, Node, Order, VdaError, parse_instant_actions,
                        parse_order, topic)
@@ -607,7 +608,17 @@ class VehicleBridge:
                 return
             self._leg_step = self._leg.popleft()
             if step == "undock":
-                self._send("undock", self.client.undock())
+                tel = self.client.telemetry
+                if tel is None or tel.state == "DOCKED" or (tel.state == "IDLE" and tel.bumper):
+                    self._send("undock", self.client.undock())
+                    return
+                # Not docked as far as the firmware knows (stopped in the lane, e.g. by its
+                # link watchdog): it refuses UNDOCK, so back straight out with a MOVE.
+                self.docked = self.in_lane = False
+                if self._leg and self._leg[0][0] == "reverse":
+                    continue                  # the next step reverses to the node
+                self._send("undock", self.client.move(-PARAMS["UNDOCK_MM"].default,
+                                                      self.turn_speed, self.accel))
                 return
             x, y, th = self.pose
             if step == "reverse":
