@@ -755,7 +755,8 @@ class Executor:
             if phys.leg_done:
                 self.finish_action(agent, a, now)
         elif a.kind == "dock":
-            status = phys.dock_status()
+            # A vehicle that gave up on its way to the approach node failed this attempt.
+            status = "FAILED" if phys.gave_up else phys.dock_status()
             if a._handover_at != a._attempt and phys.node_reached >= 1:
                 a._handover_at = a._attempt
                 self._handover(agent, a, now, a._attempt)

@@ -168,6 +168,8 @@ class VdaAgv:
 
     # -- legs -------------------------------------------------------------------------------
     def start_leg(self, nodes: list[Waypoint], released: int) -> None:
+        if (self.edge.state or {}).get("nodeStates"):
+            self.edge.instant("cancelOrder")      # an order given up (see resume_leg)
         self.leg_nodes = len(nodes)
         self._nodes, self._offset, self._max_reached = list(nodes), 0, -1
         self._taken = False
