@@ -59,8 +59,10 @@ STEPS = [
     ("DOCK", {"speed_mm_s": 0, "max_distance_mm": 0, "timeout_ms": 0}, "DOCKED"),
     ("UNDOCK", {"distance_mm": 250, "speed_mm_s": 150}, "UNDOCKED"),
     ("battery 25 %", None, "BATTERY_LOW"),                     # threshold 30 %
-    # then silence; its expiry is far beyond the watchdog, which must stop it
-    ("DRIVE", {"left_mm_s": 80, "right_mm_s": 80, "expiry_ms": 10000}, "WATCHDOG_STOP"),
+    # then silence; its expiry is far beyond the watchdog, which must stop it. Backwards:
+    # forwards it heads for the mixer's tape, and the Create's own Safe-mode cliff reflex
+    # (Passive, MODE_CHANGE) then ends the DRIVE first or not by a millimetre of odometry.
+    ("DRIVE", {"left_mm_s": -80, "right_mm_s": -80, "expiry_ms": 10000}, "WATCHDOG_STOP"),
 ]
 STEP_TIMEOUT_S = 15.0
 TAIL_S = 0.5
