@@ -13,6 +13,7 @@ from __future__ import annotations
 import socket
 from collections import defaultdict
 
+from ..model.host_address import ipv4_address
 from .base import LinkError, Transport
 from .uri import LinkUri
 
@@ -92,11 +93,10 @@ class UdpTransport(Transport):
         self.own_datagrams = 0              # our own frames, heard back on a loopback address
         self.refused = 0                    # ICMP port unreachable reports
         try:
-            infos = socket.getaddrinfo(link.target, link.port, socket.AF_INET, socket.SOCK_DGRAM)
-        except socket.gaierror as exc:
-            raise LinkError(f"{link.uri}: cannot resolve host {link.target!r}: {exc.strerror}") from None
-        ip, port = infos[0][4][:2]
-        self.remote = (ip, port)
+            self.remote = ipv4_address(link.target, link.port, socket.SOCK_DGRAM)
+        except (socket.gaierror, UnicodeError) as exc:
+            raise LinkError(f"{link.uri}: cannot resolve host {link.target!r}: "
+                            f"{getattr(exc, 'strerror', None) or exc}") from None
         local_port = int(link.params.get("local", link.port))
         bind = link.params.get("bind", "0.0.0.0")
         try:

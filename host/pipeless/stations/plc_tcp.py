@@ -27,6 +27,7 @@ import socket
 import time
 from dataclasses import dataclass, field
 
+from ..model.host_address import ipv4_address
 from .base import DONE, RUNNING, DeviceOp, OpResult, OpStatus, StationDriver, StationError
 from .framing import OK, STATUS_TEXT, Framing, Reply, Request
 
@@ -133,11 +134,10 @@ class _Exchange:
 def resolve_plc(host: str, port: int) -> tuple[str, int]:
     """(IPv4 address, port) of the PLC; StationError naming the host when it has none."""
     try:
-        infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_STREAM)
+        return ipv4_address(host, port, socket.SOCK_STREAM)
     except (socket.gaierror, UnicodeError) as exc:
         raise StationError(f"stations_driver.host: cannot resolve PLC host {host!r}: "
                            f"{getattr(exc, 'strerror', None) or exc}") from None
-    return infos[0][4][0], int(port)
 
 
 @dataclass

@@ -25,6 +25,7 @@ import subprocess
 import sys
 import threading
 import time
+from unittest import mock
 
 import cv2
 import numpy as np
@@ -225,6 +226,12 @@ def test_text_framing_scans_only_new_bytes():
 def test_plc_host_name_is_resolved_before_the_run():
     drv = PlcTcpDriver(host="localhost", port=8000)
     assert drv.address == ("127.0.0.1", 8000)
+    # the loopback names never depend on the system's resolver (a chroot without /etc/hosts)
+    with mock.patch("socket.getaddrinfo", side_effect=socket.gaierror(-2, "Name or service not known")):
+        assert resolve_plc("Localhost.", 8000) == ("127.0.0.1", 8000)
+        assert resolve_plc("plc.localhost", 8001) == ("127.0.0.1", 8001)
+        with pytest.raises(StationError, match="cannot resolve PLC host 'plc.lab'"):
+            resolve_plc("plc.lab", 8000)
     with pytest.raises(StationError, match="cannot resolve PLC host 'no-such-plc.invalid'"):
         resolve_plc("no-such-plc.invalid", 8000)
 
