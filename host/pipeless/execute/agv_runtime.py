@@ -144,9 +144,13 @@ class AgvRuntime:
         # executor has just seen dock (docked_at) whose telemetry still shows the docking is
         # docked. (Seen on a resume, where an operation already done is skipped at once.)
         docked = state == "DOCKED" or (self.docked_at is not None and state != "IDLE")
+        # At the plant's speed limit (the vessel's spill limit), not the firmware's docking
+        # speed: a straight reverse follows no tape, so nothing here needs it slower, and the
+        # firmware ramps the move at the acceleration limit at both ends.
+        speed = self.limits_speed
         if docked or (state == "IDLE" and tel is not None and tel.bumper):
-            return self.command("UNDOCK", distance_mm=distance_mm)
-        return self.command("MOVE", distance_mm=-abs(distance_mm), speed_mm_s=100)
+            return self.command("UNDOCK", distance_mm=distance_mm, speed_mm_s=speed)
+        return self.command("MOVE", distance_mm=-abs(distance_mm), speed_mm_s=speed)
 
     def command(self, name: str, **kw) -> Command:
         """A firmware motion or other command (DOCK, UNDOCK, STOP, SET_PARAM …), journaled."""

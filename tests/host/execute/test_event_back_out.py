@@ -48,3 +48,14 @@ def test_back_out_picks_the_command_the_firmware_accepts(state, bumper, docked_a
         assert kw["distance_mm"] == -750.0
     else:
         assert kw["distance_mm"] == 750.0
+    # A straight reverse follows no tape: it goes at the plant's speed limit, not the
+    # firmware's docking speed.
+    assert kw["speed_mm_s"] == 200.0
+
+
+def test_back_out_goes_at_the_plants_speed_limit():
+    c = FakeClient("DOCKED")
+    rt = AgvRuntime("agv1", 1, "create1", c, limits_speed=150.0)
+    rt.docked_at = "mixer"
+    rt.back_out(750.0)
+    assert c.calls[-1] == ("UNDOCK", {"distance_mm": 750.0, "speed_mm_s": 150.0})
