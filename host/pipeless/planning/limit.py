@@ -9,9 +9,16 @@ operation and hardening times, the same planning view of lane mouths and tape gu
   travel_extra_s;
 * the hand-over time clear_s at fastest.leave_s(footprint): from rest, the leaving AGV
   needs that long just to move one footprint out of the lane mouth the next one drives onto;
-* docking and undocking as the executor does them at best: the lane mouth straight at the
-  speed and acceleration limits, the lane at the firmware's docking speed (the shortest
-  lane of the plant, so one value serves every station).
+* docking and undocking as the executor and the firmware do them at best (fastest_dock_s):
+  docking is the lane mouth straight at the speed and acceleration limits, then the
+  firmware's DOCK from rest into the lane at its docking speed (it follows the tapes and
+  stops at the end stop); undocking is one straight reverse from the end stop to the mouth
+  at the speed and acceleration limits (the shortest lane of the plant, so one value
+  serves every station). The scheduler has one time for both, so the limit schedules both
+  at the shorter (undocking) and adds the rest of the docking time to the station
+  operation every dock is followed by (pick-up from outside, drop-off, fill, mix; not the
+  pick-up of an AGV that stayed docked): each visit, and when its operation ends, stays
+  exactly as long as the two times would make it.
 Each of these is rounded *down* to the scheduler's whole seconds, so the result stays a
 lower bound. CP-SAT either proves the optimum of that problem within the time limit
 (kind "optimum") or the limit is its best bound (kind "bound", weaker). Battery exchanges
@@ -65,20 +72,59 @@ class FastestTravel(TravelModel):
         return _PER * _floor_s(self.nominal_s(a, b))
 
 
-def fastest_dock_s(plant: Plant) -> float:
-    """Docking (or undocking) at its fastest, the shortest lane of the plant."""
+# The firmware's DOCK starts at this speed and ramps up from it (pl_core.c dock_read).
+FIRMWARE_DOCK_START_MM_S = 20.0
+
+
+def firmware_dock_s(lane_mm: float, speed: float, accel: float) -> float:
+    """The firmware's DOCK over `lane_mm` from rest: from its start speed up to `speed` at the
+    acceleration limit, on at that speed until the end stop (where it stops at once)."""
+    v0 = min(FIRMWARE_DOCK_START_MM_S, speed)
+    ramp_mm = (speed * speed - v0 * v0) / (2.0 * accel)
+    if lane_mm <= ramp_mm:
+        return (math.sqrt(v0 * v0 + 2.0 * accel * lane_mm) - v0) / accel
+    return (speed - v0) / accel + (lane_mm - ramp_mm) / speed
+
+
+def fastest_dock_s(plant: Plant, which: str) -> float:
+    """Docking (`which` "dock") or undocking ("undock") at its fastest, at the shortest lane
+    of the plant (module docstring). On the planning view a station's lane_mm includes the
+    lane mouth."""
     lim = plant.limits
     mouth = plant.mouth_mm if isinstance(plant, PlanningView) else 0.0
-    speed = param(plant, "dock_speed_mm_s")
-    return min(Ramp(mouth, lim.speed_mm_s, lim.accel_mm_s2).duration + max(0.0, st.lane_mm - mouth) / speed
-               for st in plant.stations.values())
+    speed = min(param(plant, "dock_speed_mm_s"), lim.speed_mm_s)
+    best = math.inf
+    for st in plant.stations.values():
+        dock = (Ramp(mouth, lim.speed_mm_s, lim.accel_mm_s2).duration
+                + firmware_dock_s(max(0.0, st.lane_mm - mouth), speed, lim.accel_mm_s2))
+        undock = Ramp(st.lane_mm, lim.speed_mm_s, lim.accel_mm_s2).duration
+        best = min(best, dock if which == "dock" else undock)
+    return best
+
+
+# The operation that follows a dock, per station type: the time it gets the rest of the
+# docking added to (an AGV that stayed docked at storage picks up with `pickup_docked`).
+AFTER_DOCK = {"storage": ("pickup", "dropoff"), "filling": ("settle",), "mixing": ("mix",)}
 
 
 def limit_plant(plant: Plant) -> Plant:
     """The plant with the limit's hand-over and docking times (module docstring)."""
+    dock, undock = fastest_dock_s(plant, "dock"), fastest_dock_s(plant, "undock")
+    both = min(_floor_s(dock), _floor_s(undock))
+    rest = _floor_s(dock) - both
+    stations = plant.stations
+    if rest > 0:
+        stations = {name: replace(st, times={k: v + rest if k in AFTER_DOCK.get(st.type, ()) else v
+                                             for k, v in _with_keys(st.times, AFTER_DOCK.get(st.type, ())).items()})
+                    for name, st in plant.stations.items()}
     planning = {**plant.planning, "clear_s": float(_floor_s(leave_s(plant.limits.footprint_mm, plant.limits))),
-                "dock_s": float(_floor_s(fastest_dock_s(plant)))}
-    return replace(plant, planning=planning)
+                "dock_s": float(both)}
+    return replace(plant, planning=planning, stations=stations)
+
+
+def _with_keys(times: dict, keys) -> dict:
+    """times with every key of `keys` present (an absent `settle` is 0 s)."""
+    return {**{k: 0.0 for k in keys}, **times}
 
 
 @dataclass
@@ -87,12 +133,13 @@ class Limit:
     kind: str          # "optimum" | "bound"
     best_s: float      # the best schedule found for the limit problem (= limit_s when proven)
     clear_s: float
-    dock_s: float
+    dock_s: float      # docking, mouth to end stop
+    undock_s: float    # undocking, end stop to mouth
     solve_s: float
 
     def to_dict(self) -> dict:
         return {"limit_s": self.limit_s, "kind": self.kind, "best_s": self.best_s,
-                "clear_s": self.clear_s, "dock_s": self.dock_s, "solve_s": round(self.solve_s, 2)}
+                "clear_s": self.clear_s, "dock_s": self.dock_s, "undock_s": self.undock_s, "solve_s": round(self.solve_s, 2)}
 
 
 def physical_limit(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None) -> Limit:
@@ -102,4 +149,5 @@ def physical_limit(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agv
     proven = sched.proven_optimal
     return Limit(limit_s=float(sched.makespan if proven else sched.lower_bound),
                  kind="optimum" if proven else "bound", best_s=float(sched.makespan),
-                 clear_s=p.planning["clear_s"], dock_s=p.planning["dock_s"], solve_s=sched.solve_s)
+                 clear_s=p.planning["clear_s"], dock_s=float(_floor_s(fastest_dock_s(plant, "dock"))),
+                 undock_s=float(_floor_s(fastest_dock_s(plant, "undock"))), solve_s=sched.solve_s)

@@ -266,7 +266,8 @@ def _limit_words(res) -> str:
     what = "proven optimum" if res.limit.get("kind") == "optimum" else "CP-SAT's bound"
     ratio = f"; makespan {res.limit_ratio:.2f}× the limit" if res.limit_ratio is not None else ""
     return (f"{res.limit_s:.1f} s ({what} of the recipe with every transit at the fastest physical drive, "
-            f"hand-overs {res.limit.get('clear_s', 0):g} s, docking {res.limit.get('dock_s', 0):g} s){ratio}")
+            f"hand-overs {res.limit.get('clear_s', 0):g} s, docking {res.limit.get('dock_s', 0):g} s, "
+            f"undocking {res.limit.get('undock_s', res.limit.get('dock_s', 0)):g} s){ratio}")
 
 
 def _row(k, v) -> str:

@@ -10,7 +10,7 @@ import pytest
 
 from pipeless.model.plant import Limits, load_plant
 from pipeless.planning.fastest import fastest_s, leave_s, turn_s
-from pipeless.planning.limit import FastestTravel, limit_plant, physical_limit
+from pipeless.planning.limit import FastestTravel, fastest_dock_s, firmware_dock_s, limit_plant, physical_limit
 from pipeless.planning.plan import make_plan
 from pipeless.planning.recipe import load_recipe
 from pipeless.planning.travel import TravelModel
@@ -86,3 +86,26 @@ def test_the_limit_bounds_the_plan(name):
     layers = sum(len(p.layers) for p in recipe.pieces)
     per_piece = max(len(p.layers) for p in recipe.pieces) * plant.hardening_s
     assert per_piece < lim.limit_s <= plan.schedule.makespan, (layers, lim, plan.schedule.makespan)
+
+
+def test_docking_bounds_follow_the_firmware_and_the_undock_at_the_speed_limit():
+    # The firmware's DOCK from rest over a 450 mm lane at 100 mm/s: from its 20 mm/s start up
+    # to 100 mm/s at 200 mm/s² (0.4 s over 24 mm), then 426 mm at 100 mm/s: 4.66 s; docking
+    # adds the 300 mm mouth straight rest to rest (1 + 0.5 + 1 = 2.5 s): 7.16 s.
+    assert firmware_dock_s(450.0, 100.0, 200.0) == pytest.approx(0.4 + 426 / 100)
+    assert firmware_dock_s(10.0, 100.0, 200.0) == pytest.approx((math.sqrt(400 + 4000) - 20) / 200)
+    # Undocking: 750 mm straight back at the limits, 1 + 2.75 + 1 = 4.75 s.
+    view = planning_plant(load_plant())
+    assert fastest_dock_s(view, "dock") == pytest.approx(2.5 + 0.4 + 4.26)
+    assert fastest_dock_s(view, "undock") == pytest.approx(4.75)
+    # The scheduler has one time for both: the shorter, rounded down (4 s); the other 3 s
+    # of every dock go to the operation after it, never to the pick-up of an AGV that
+    # stayed docked.
+    lp = limit_plant(view)
+    assert lp.planning["dock_s"] == 4.0
+    st = lp.stations
+    assert st["storage"].times["pickup"] == view.stations["storage"].times["pickup"] + 3
+    assert st["storage"].times["dropoff"] == view.stations["storage"].times["dropoff"] + 3
+    assert st["storage"].times["pickup_docked"] == view.stations["storage"].times["pickup_docked"]
+    assert st["mixer"].times["mix"] == view.stations["mixer"].times["mix"] + 3
+    assert st["fill_by"].times["settle"] == view.stations["fill_by"].times.get("settle", 0) + 3
