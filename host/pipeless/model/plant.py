@@ -163,6 +163,8 @@ def load_plant(path: str | Path | None = None, checks: Sequence[PlantCheck] = ()
     validate_plant_doc(doc, pr)
     if not pr:
         plant = plant_from_dict(doc, source=p)
+        for where, message in _crowded_agvs(plant):
+            pr.add(where, message)
         for i, a in enumerate(plant.agvs):   # a key file that cannot be used is the plant's error
             if a.key_file is not None:
                 try:
@@ -177,6 +179,33 @@ def load_plant(path: str | Path | None = None, checks: Sequence[PlantCheck] = ()
         err.errors = pr.messages()
         raise err
     return plant
+
+
+def _crowded_agvs(plant: Plant) -> Iterable[tuple[tuple, str]]:
+    """Two AGVs that start, or park, closer than the distance every plan keeps between AGVs
+    (footprint_mm + safety_margin_mm): no plan could ever pass the check, so the plant file
+    is wrong, and saying so beats routing for a minute and rejecting the result."""
+    need = plant.limits.footprint_mm + plant.limits.safety_margin_mm
+    places = [("start", lambda a: plant.start_pose(a)), ("park", lambda a: a.park)]
+    for what, pose_of in places:
+        seen: list = []
+        for i, a in enumerate(plant.agvs):
+            pose = pose_of(a)
+            if pose is None:
+                continue
+            key = what if what == "park" or a.start_docked is None else "start_docked"
+            for b in seen:
+                d = math.hypot(pose.x - pose_of(b).x, pose.y - pose_of(b).y)
+                if what == "start" and a.start_docked is not None and a.start_docked == b.start_docked:
+                    yield (("agvs", i, key), f"AGV {a.name!r} starts docked at {a.start_docked}, where AGV "
+                           f"{b.name!r} starts; a lane holds one AGV")
+                    break
+                if d < need:
+                    verb = "starts" if what == "start" else "parks"
+                    yield (("agvs", i, key), f"AGV {a.name!r} {verb} {d:.0f} mm from AGV {b.name!r}; AGVs "
+                           f"need {need:.0f} mm between them (limits.footprint_mm + safety_margin_mm)")
+                    break
+            seen.append(a)
 
 
 def _relative_to(plant_file: Path | None, path: str) -> Path:

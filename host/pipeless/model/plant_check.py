@@ -144,6 +144,7 @@ def _pose(pr, v, path, what, floor) -> bool:
 
 def _stations(pr, sts, floor) -> dict[str, str]:
     names: dict[str, str] = {}
+    types: list[str] = []   # one per station, also one whose name is a duplicate
     if not need_list(pr, sts, ("stations",), "stations"):
         return names
     for i, s in enumerate(sts):
@@ -159,8 +160,10 @@ def _stations(pr, sts, floor) -> dict[str, str]:
         if "type" in s and typ not in STATION_TYPES:
             pr.add(path + ("type",), f"station type must be one of {', '.join(STATION_TYPES)}, got {typ!r}")
             typ = None
+        if typ:
+            types.append(typ)
         if isinstance(name, str) and typ:
-            names[name] = typ
+            names.setdefault(name, typ)
         if "approach" in s:
             _pose(pr, s["approach"], path + ("approach",), f"station {name!r} approach", floor)
         for k in sorted(LANE_KEYS):
@@ -192,7 +195,7 @@ def _stations(pr, sts, floor) -> dict[str, str]:
                 for k, v in times.items():
                     need_number(pr, v, path + ("times", k), f"time {k!r} of station {name!r}", minimum=0)
     for typ, lo in (("storage", 1), ("mixing", 1), ("filling", 1)):
-        n = sum(1 for t in names.values() if t == typ)
+        n = types.count(typ)
         if n < lo:
             pr.add(("stations",), f"the plant needs at least one {typ} station")
         if typ in ("storage", "mixing") and n > 1:

@@ -135,6 +135,15 @@ PLANT_CASES = [
     ("bad uri", {'uri: "sim://agv3"': 'uri: "agv3"'}, '"agv3"', ("not a transport URI", "sim://NAME")),
     ("unknown top key", {"hardening_s: 60": "hardenning_s: 60"}, "hardenning_s", ("unknown key 'hardenning_s'",)),
     ("park off floor", {"park: [-1400, 650, -90]": "park: [-1400, 6500, -90]"}, "[-1400, 6500", ("outside the floor",)),
+    # No plan could pass the check from these: said at load, not after routing.
+    ("starts overlap", {"start: [-200, 0, 0]": "start: [-200, -150, 0]"}, "[-200, -150, 0]",
+     ("'agv2' starts 350 mm from AGV 'agv1'", "need 460 mm")),
+    ("parks overlap", {"park: [-1400, 650, -90]": "park: [-1400, -400, -90]"}, "[-1400, -400, -90]",
+     ("'agv3' parks 250 mm from AGV 'agv2'",)),
+    ("two AGVs docked in one lane", {"start: [-200, 500, 0]": "start_docked: charger1"}, "charger1, spare",
+     ("'agv4' starts docked at charger1, where AGV 'agv3' starts",)),
+    # The second 'storage' is the mixer renamed: the plant still has its one storage station.
+    ("duplicate station name", {"name: mixer": "name: storage"}, "storage\n    type: mixing", ("used twice",)),
 ]
 
 
@@ -145,6 +154,11 @@ def test_plant_mistakes(tmp_path, kind, repl, needle, words):
     assert text.count(needle) == 1, needle
     line, col = _line_of(text, needle)
     _has(errs, f, line, col, *words)
+
+
+def test_a_duplicate_station_name_is_the_only_complaint(tmp_path):
+    f, errs = _plant_error(tmp_path, _plant_text(**{"name: mixer": "name: storage"}))
+    assert len(errs) == 1 and "used twice" in errs[0], errs
 
 
 def test_plant_travel_matrix_mistakes(tmp_path):
