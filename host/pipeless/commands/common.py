@@ -77,18 +77,26 @@ AGVS_HELP = ("How many AGVs get work (a number) or which (agv1,agv2). Default: e
 def parse_agvs(value: str | None, plant=None):
     """--agvs: None, a count, or a comma-separated list of AGV names; with `plant`, checked
     against its AGVs (a bad value is bad input, found before any planning)."""
+    movable = [a.name for a in plant.agvs if a.movable] if plant is not None else None
+    if movable == []:
+        bad_input(f"{plant.source or plant.name}: no AGV of plant {plant.name!r} may be moved "
+                  "(every AGV has movable: false), so none can be given work")
     if value is None:
         return None
     if value.strip().isdigit():
         n = int(value)
-        if plant is not None and not 1 <= n <= len(plant.agvs):
-            bad_input(f"--agvs {value}: give 1 to {len(plant.agvs)} (plant {plant.name!r} has {len(plant.agvs)} AGVs)")
+        if movable is not None and not 1 <= n <= len(movable):
+            of = "" if len(movable) == len(plant.agvs) else f", {len(movable)} of them may be moved"
+            bad_input(f"--agvs {value}: give 1 to {len(movable)} (plant {plant.name!r} has {len(plant.agvs)} AGVs{of})")
         return n
-    names = [v.strip() for v in value.split(",") if v.strip()]
+    names = list(dict.fromkeys(v.strip() for v in value.split(",") if v.strip()))
     known = [a.name for a in plant.agvs] if plant is not None else None
     if not names or (known is not None and any(n not in known for n in names)):
         bad_input(f"--agvs {value}: expected a number or names of AGVs"
                   + (f" of plant {plant.name!r} ({', '.join(known)})" if known is not None else ""))
+    fixed = [n for n in names if movable is not None and n not in movable]
+    if fixed:
+        bad_input(f"--agvs {value}: AGV {fixed[0]!r} may not be moved (movable: false in plant {plant.name!r})")
     return names
 
 

@@ -128,9 +128,11 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
     if recipe is None and resume is None:
         bad_input("give a RECIPE, or --resume JOURNAL")
     parse_faults(faults)  # a bad --faults is reported before anything else is loaded
+    loaded_plant = None
     if recipe is not None:
         from .plan import load_inputs
-        load_inputs(recipe, plant)  # bad files are reported here, with a note on storage room
+        _, loaded_plant = load_inputs(recipe, plant)  # bad files are reported here, with a note on storage room
+    use_agvs = parse_agvs(agvs, loaded_plant)
     dash = _open_dashboard(dashboard, realtime) if dashboard is not None else None
     control = dash.control if dash else RunControl()
     channel = _open_stop_channel(plant, resume, control)
@@ -140,7 +142,7 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
         res = run_recipe(recipe, plant, strategy=strategy, seed=seed, faults=faults if faults else None,
                          report_dir=report_dir, resume=resume, firmware=firmware,
                          journal_path=journal_path, time_limit_s=time_limit, on_progress=progress,
-                         use_agvs=parse_agvs(agvs), realtime=realtime, control=control,
+                         use_agvs=use_agvs, realtime=realtime, control=control,
                          observers=[dash.observer] if dash else (), force=force,
                          overrun_s=overrun_ms / 1000.0)
     finally:

@@ -89,3 +89,21 @@ def test_plan_report_legends_name_only_what_is_drawn(tmp_path, monkeypatch):
     assert "exchange" not in gantt_labels and {"pickup", "fill", "mix", "store", "travel"} <= set(gantt_labels)
     assert "1 piece," in titles[0] and "1 pieces" not in titles[0], titles[0]
     assert "agv4 (does not move)" in paths_labels, paths_labels
+
+
+def test_agvs_that_may_not_be_moved_are_bad_input_before_planning(tmp_path):
+    """--agvs counts and names only AGVs that may be moved; a plant where none may be moved
+    is bad input too. Every command says so with exit 2 before it schedules anything."""
+    text = (ROOT / "examples/plants/default.yaml").read_text()
+    one_fixed = tmp_path / "one-fixed.yaml"
+    one_fixed.write_text(text.replace('uri: "sim://agv2",', 'uri: "sim://agv2", movable: false,'))
+    none_move = tmp_path / "none-move.yaml"
+    none_move.write_text(text.replace('model: create1,', 'model: create1, movable: false,'))
+    cases = [(one_fixed, ["--agvs", "4"], "give 1 to 3"),
+             (one_fixed, ["--agvs", "agv3,agv2"], "'agv2' may not be moved"),
+             (none_move, [], f"{none_move}: no AGV of plant")]
+    for plant, flags, words in cases:
+        for cmd in (["schedule"], ["plan"], ["run", "--quiet", "--report", str(tmp_path / "rep")]):
+            r = _run(*cmd[:1], SMALL, *cmd[1:], "--plant", str(plant), *flags)
+            assert r.exit_code == 2 and words in r.stderr, (cmd, flags, r.exit_code, r.stderr)
+            assert "planning" not in r.stderr, r.stderr
