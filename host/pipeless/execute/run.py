@@ -70,6 +70,15 @@ def _abandon(journal: Journal, fresh: bool, t: float, message: str) -> None:
     journal.close()
 
 
+def _abandon_interrupted(journal: Journal, fresh: bool) -> None:
+    """A run interrupted before it started: a fresh run's journal is deleted; a resumed run's
+    is left as it was, so it can still be resumed."""
+    if fresh:
+        journal.discard()
+    else:
+        journal.close()
+
+
 def _default_journal(recipe: Path) -> Path:
     """build/runs/RECIPE-TIME.jsonl under the current directory (the package may be
     installed anywhere, so the journal goes where the user runs it)."""
@@ -253,6 +262,10 @@ def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit
     per-role actions; a failure ends the set-up (RunError, exit 1) with the session closed."""
     try:
         plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed, carried=carried)
+    except KeyboardInterrupt:  # Ctrl-C while planning: nothing moved, a fresh run leaves nothing
+        _abandon_interrupted(journal, not resumed)
+        session.close()
+        raise RunError("interrupted while planning; no AGV was moved", exit_code=130) from None
     except Exception as exc:  # planning errors of any kind end setup with a message
         _abandon(journal, not resumed, session.now, f"planning failed: {exc}")
         session.close()
@@ -431,6 +444,9 @@ def _open_resources(plant: Plant, fs: FaultSpec, journal: Journal, state: Resume
     except SimSetupError as exc:
         _abandon(journal, state is None, 0.0, str(exc))
         raise RunError(str(exc), exit_code=exc.exit_code) from None
+    except KeyboardInterrupt:
+        _abandon_interrupted(journal, state is None)
+        raise RunError("interrupted while starting the simulated plant; no AGV was moved", exit_code=130) from None
 
 
 def _drive(rig: RunResources, ex: Executor, journal: Journal, limit_s: float,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import random
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -859,7 +860,7 @@ class _CpModel:
         solver.parameters.log_search_progress = log
         solver.parameters.random_seed = seed
         solver.parameters.fix_variables_to_their_hinted_value = fix_hint
-        st = solver.Solve(self.m)
+        st = _solve_interruptibly(solver, self.m)
         bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
         if own_bound is not None:
             # Proven whatever the solver got to (on a loaded machine its wall-clock cap can stop
@@ -881,6 +882,39 @@ class _CpModel:
         sol = _Sol(solver.StatusName(st), solver.Value(self.makespan), bound, vals, seqs)
         sol.raw = list(solver.ResponseProto().solution)
         return sol
+
+
+def _solve_interruptibly(solver: cp_model.CpSolver, model: cp_model.CpModel) -> int:
+    """solver.Solve(model), with Ctrl-C stopping the search and reaching the caller as
+    KeyboardInterrupt. CP-SAT's own SIGINT catching would end the search as if its time limit
+    had been reached, and the command would go on with the schedule found so far: `pipeless
+    plan` would exit 0, and a run would start driving the robots after Ctrl-C. Python takes
+    signals only in its main thread, so the solve runs in a worker while the main thread
+    waits where a KeyboardInterrupt can reach it."""
+    solver.parameters.catch_sigint_signal = False
+    if threading.current_thread() is not threading.main_thread():
+        return solver.Solve(model)
+    done, out = threading.Event(), {}
+
+    def work() -> None:
+        try:
+            out["status"] = solver.Solve(model)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller below
+            out["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name="cp-sat", daemon=True).start()
+    try:
+        while not done.wait(0.1):
+            pass
+    except KeyboardInterrupt:
+        solver.StopSearch()
+        done.wait()
+        raise
+    if "error" in out:
+        raise out["error"]
+    return out["status"]
 
 
 def _station_bounds(jobs, plant, names, d, W, releases, H, clear) -> int:
