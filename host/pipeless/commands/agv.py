@@ -213,7 +213,7 @@ def undock_cmd(uri: str, sim: dict, as_json: bool, distance: float) -> None:
 @click.argument("name")
 @click.argument("value", type=int, required=False)
 def param_cmd(uri: str, sim: dict, as_json: bool, name: str, value: int | None) -> None:
-    """Read firmware parameter NAME (e.g. WATCHDOG_MS), or set it to VALUE."""
+    """Read firmware parameter NAME (such as WATCHDOG_MS), or set it to VALUE."""
     r = ops.agv_param(uri, name, value, **sim)
     if as_json:
         emit_json(r)
@@ -331,8 +331,9 @@ def link_cmd(uris: tuple[str, ...], duration: float, idle: bool, firmware: str, 
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def key_cmd(key_file: str, new: bool, robot_id: int, model: str, out: str | None,
             port: str | None, as_json: bool) -> None:
-    """Write a robot's signing key with its robot id into an EEPROM image (firmware/src/
-    pl_eeprom.h), and with --port onto the robot (make flash KEY_FILE=... does the same).
+    """Write a robot's signing key with its robot id into an EEPROM image (the layout of
+    firmware/src/pl_eeprom.h), and with --port onto the robot; make flash KEY_FILE=FILE does
+    the same.
 
     The first timestamp mark is the host's clock now, so no frame signed under the key
     before this write is ever taken. Name the key file in the plant file (agvs: key_file:

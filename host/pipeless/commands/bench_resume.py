@@ -32,9 +32,9 @@ def _times(text: str) -> list[float]:
 @click.option("--workdir", type=click.Path(file_okay=False), default=None, help="Keep the journals here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 def bench_resume(recipe, times, independent, time_limit, workdir, as_json):
-    """Interrupt RECIPE (e.g. examples/recipes/demo.yaml) at each time, resume, and check
-    that the run completes with every layer done exactly once and no collision. Exits 1
-    otherwise."""
+    """Interrupt RECIPE (such as examples/recipes/demo.yaml) at each time, resume, and
+    check that the run completes with every layer done exactly once and no collision.
+    Exits 1 otherwise."""
     from ..execute import resume_sweep
 
     ts = _times(times)

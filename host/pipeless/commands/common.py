@@ -19,7 +19,8 @@ EXIT_INTERRUPTED = 130  # Ctrl-C
 
 EXIT_CODES_HELP = ("Exit codes (every command): 0 success · 1 ran and failed (a run that stopped, a plan "
                    "the checker rejects) · 2 bad input or configuration · 3 a device or link could not "
-                   "be reached · 130 interrupted.")
+                   "be reached · 130 interrupted · 141 the reader of the output went away "
+                   "(`pipeless … | head`).")
 
 
 class CommandFailed(click.ClickException):

@@ -303,7 +303,8 @@ def test_help_is_success(args):
 
 def test_help_states_the_exit_code_rule():
     out = _invoke(["--help"]).stdout
-    for part in ("0 success", "1 ran and failed", "2 bad input", "3 a device or link", "130 interrupted"):
+    for part in ("0 success", "1 ran and failed", "2 bad input", "3 a device or link", "130 interrupted",
+                 "141 the reader of the output went away"):
         assert part in " ".join(out.split()), out
 
 
@@ -436,6 +437,26 @@ def test_every_option_of_every_command_says_what_it_does():
 
     walk(main, [])
     assert not missing, missing
+
+
+def test_every_command_is_listed_with_a_whole_sentence():
+    """The one line a group's --help gives each command is its docstring's first sentence, cut
+    at the first word ending in '.' ('(e.g.' left a bracket open and the rest unsaid)."""
+    import click
+
+    cut = []
+
+    def walk(cmd, path):
+        if isinstance(cmd, click.Group):
+            for name in cmd.list_commands(None):
+                sub = cmd.get_command(None, name)
+                line = sub.get_short_help_str(limit=10_000)
+                if line.count("(") != line.count(")") or line.endswith(("e.g.", "...", "i.e.")):
+                    cut.append(f"{' '.join(path + [name])}: {line}")
+                walk(sub, path + [name])
+
+    walk(main, [])
+    assert not cut, cut
 
 
 def test_long_benches_show_progress_off_a_terminal():
