@@ -3,9 +3,13 @@
 Step-driven (ARCHITECTURE rule 4): `step(now, wall)` drains the MQTT inbox, advances the
 order, and publishes state. Orders become firmware commands on the AGV client: to reach a
 node the robot turns to face it, drives the straight edge with a closed-loop MOVE on its own
-odometry, then turns to the node's theta; finePositioning is the firmware's line-following
-dock. Each step of a leg is computed from the odometry pose when it starts, so a leg
-interrupted by a pause or a lost command resumes from where the robot stands.
+odometry, then turns to the node's theta; released nodes on one straight run are driven
+through in one MOVE, each reported reached as the robot gets past it. finePositioning is the
+firmware's line-following dock: the robot enters the lane along its axis from the mouth
+(turning only there), and the approach node is checked against the camera and driven again
+until it is reached within SETTLE_MM / SETTLE_RAD. Each step of a leg is computed from the
+odometry pose when it starts, so a leg interrupted by a pause or a lost command resumes
+from where the robot stands.
 
 Order rules (VDA 5050 2.1, 6.6): only released nodes and edges (the base) are driven; an
 order with the same orderId and orderUpdateId as the current one is a re-send and is
@@ -33,8 +37,15 @@ from .messages import (Action, Headers, Node, Order, VdaError, parse_instant_act
 STATE_PERIOD_S = 1.0           # state at least this often, and on every change
 VISUALIZATION_PERIOD_S = 0.2
 MIN_STATE_GAP_S = 0.02         # changes closer than this share one state message
-LANE_ENTRY_MM = 350.0          # straight run along a dock lane's axis before its approach node
-ON_AXIS_BEHIND_MM, ON_AXIS_LATERAL_MM = 100.0, 30.0   # "on the lane axis" (see _on_axis)
+LANE_ENTRY_MM = 300.0          # straight run along a dock lane's axis before its approach node
+MOUTH_BEHIND_MM = 100.0        # in the lane's mouth: this far or more before the approach node,
+ENTRY_LATERAL_MM = 5.0         # and this close to its axis (_enter)
+SHORT_BACK_MM = 120.0          # a target behind the robot and closer than this is reversed to
+SETTLE_MM, SETTLE_RAD = 4.0, math.radians(0.5)   # a dock node is reached this well or driven again
+SETTLE_ALIGN_RAD = 0.006       # the final turn at a dock node aims this close
+SETTLE_BACK_MM = 150.0         # a dock node missed sideways: back off this far, come in again
+MAX_SETTLES = 3
+PASS_LINE_MM = 10.0            # released nodes this close to one straight run are driven through
 LEG_RETRIES = 3                # failed commands on the way to one node before giving up
 ARRIVE_MM = 5.0                # closer than this, a leg drives no MOVE
 REVERSE_LATERAL_MM = 60.0      # a node behind a docked robot this close to its axis: reverse
@@ -45,6 +56,7 @@ FIX_SETTLE_S = 0.1             # a camera fix counts if captured this long after
 FIX_WAIT_S = 1.0               # how long a stopped robot waits for such fixes (camera at 5 Hz)
 FIX_AGREE_MM, FIX_AGREE_RAD = 6.0, 0.015  # two fixes of a standing robot agree this well
 FIX_MIN_MM, FIX_MIN_RAD = 8.0, 0.01   # smaller disagreements are left to the odometry
+FIX_MIN_SETTLE_MM, FIX_MIN_SETTLE_RAD = 1.5, 0.003   # ... except at a dock node
 CHARGING_STATES = (1, 2, 3)    # OI packet 21: reconditioning, full, trickle charging
 
 
@@ -55,6 +67,15 @@ def _wrap(a: float) -> float:
 def _agree(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
     return (math.hypot(a[0] - b[0], a[1] - b[1]) <= FIX_AGREE_MM
             and abs(_wrap(a[2] - b[2])) <= FIX_AGREE_RAD)
+
+
+def _off_line(n: Node, a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Distance of node n from the straight line a→b (mm)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    length = math.hypot(dx, dy)
+    if length < 1e-9:
+        return math.hypot(n.x_mm - a[0], n.y_mm - a[1])
+    return abs(dx * (n.y_mm - a[1]) - dy * (n.x_mm - a[0])) / length
 
 
 @dataclass
@@ -117,6 +138,8 @@ class VehicleBridge:
         self._leg: deque = deque()           # remaining (step, target) to the next node
         self._leg_step: tuple | None = None  # the step whose command is in flight
         self._leg_failures = 0
+        self._settles = 0                # re-drives of the current docking node (_settle)
+        self._passing: list[Node] = []   # nodes the current straight run drives through
         self._leg_node: Node | None = None
         self._cmd: Command | None = None
         self._cmd_kind = ""
@@ -381,6 +404,7 @@ class VehicleBridge:
         self._node_queue.clear()
         self._leg.clear()
         self._leg_node = None
+        self._passing = []
         self._running = None
         st.status = "RUNNING"
         self._pending_cancel.append(st)
@@ -476,6 +500,7 @@ class VehicleBridge:
     def _advance(self) -> None:
         if self._cmd is not None:
             if not self._cmd.finished:
+                self._pass_nodes()
                 return
             cmd, kind = self._cmd, self._cmd_kind
             self._cmd, self._cmd_kind = None, ""
@@ -494,6 +519,7 @@ class VehicleBridge:
             if kind in ("turn", "move", "align", "undock", "reverse") and self._leg_node is not None \
                     and not self._leg:
                 node, self._leg_node = self._leg_node, None
+                self._pass_nodes(every=True)
                 if not self._near(node):
                     self._error("positionDeviation", "WARNING",
                                 f"reached node {node.node_id} outside its allowed deviation",
@@ -519,8 +545,8 @@ class VehicleBridge:
                 and self.position_initialized:
             if self._leg_failures >= LEG_RETRIES:
                 return                  # given up: waits for a new order, cancel or pause
-            self._leg_node = nxt
-            self._leg = self._plan_leg(nxt)
+            self._passing, self._leg_node = self._straight_run()
+            self._leg = self._plan_leg(self._leg_node)
             self._next_leg_step()
 
     def _send(self, kind: str, cmd: Command, motion: bool = True) -> None:
@@ -531,33 +557,137 @@ class VehicleBridge:
             self._order_received_at = None
         self._force_state = True
 
+    def _straight_run(self) -> tuple[list[Node], Node]:
+        """The next node to drive to, and the nodes before it that the robot drives through
+        on the way: released nodes without actions or theta that lie on one straight run
+        from where it stands (VDA 5050 nodes are passed, not stopped at; a master keeps
+        nodes on a straight run where others wait for the vehicle to get)."""
+        nodes = self.nodes
+        k = 0
+        x, y, _ = self.pose
+        while k + 1 < len(nodes):
+            cur, nxt = nodes[k], nodes[k + 1]
+            edge = next((e for e in self.edges if e.sequence_id == cur.sequence_id + 1), None)
+            if cur.actions or cur.theta is not None or not nxt.released or not nxt.has_position \
+                    or edge is None or not edge.released or edge.actions:
+                break
+            if any(a.action_type == "finePositioning" for a in nxt.actions):
+                break
+            if any(_off_line(n, (x, y), (nxt.x_mm, nxt.y_mm)) > PASS_LINE_MM
+                   for n in nodes[:k + 1]):
+                break
+            k += 1
+        return nodes[:k], nodes[k]
+
+    def _pass_nodes(self, every: bool = False) -> None:
+        """Report the nodes of a straight run the robot has got past (all of them: every)."""
+        while self._passing:
+            n = self._passing[0]
+            if not every:
+                pose = self.pose
+                if pose is None or self._leg_node is None:
+                    return
+                end = self._leg_node
+                dx, dy = end.x_mm - n.x_mm, end.y_mm - n.y_mm
+                norm = math.hypot(dx, dy) or 1.0
+                ahead = ((pose[0] - n.x_mm) * dx + (pose[1] - n.y_mm) * dy) / norm
+                if ahead < -ARRIVE_MM:
+                    return
+            self._passing.pop(0)
+            self._reach(n)
+
     def _plan_leg(self, node: Node) -> deque:
         """The steps to a node: undock if docked, then straight back along the lane while
         the node lies behind on its axis (its mouth: turning inside the lane would sweep the
         cliff sensors over the tape); to a lane-entry point first if the node is a docking
-        node (the robot must enter a lane straight along its axis, for the same reason);
-        then to the node; then its theta."""
+        node and the robot is not in the lane's mouth already (it must enter a lane along
+        its axis, for the same reason); then to the node; then its theta. A docking node is
+        checked on arrival and driven again until reached within SETTLE_MM / SETTLE_RAD (the
+        firmware's line-following starts from there: a hand-over as good as a direct run's)."""
         leg: deque = deque()
         if self.docked or self.in_lane:
             leg.append(("undock", None))
             if self._behind_on_axis(node):
                 leg.append(("reverse", (node.x_mm, node.y_mm)))
-        if node.theta is not None and any(a.action_type == "finePositioning"
-                                          for a in node.actions) and not self._on_axis(node):
-            entry = (node.x_mm - LANE_ENTRY_MM * math.cos(node.theta),
-                     node.y_mm - LANE_ENTRY_MM * math.sin(node.theta))
-            leg.extend([("turn", entry), ("move", entry)])
+        fine = node.theta is not None and any(a.action_type == "finePositioning"
+                                              for a in node.actions)
         target = (node.x_mm, node.y_mm)
+        if fine:
+            self._settles = 0
+            if not (self.docked or self.in_lane):
+                leg.append(("enter", node))
+            leg.extend([("turn", target + (SETTLE_ALIGN_RAD,)), ("move", target),
+                        ("align", (node.theta, SETTLE_ALIGN_RAD)), ("settle", node)])
+            return leg
         leg.extend([("turn", target), ("move", target)])
         if node.theta is not None:
-            leg.append(("align", node.theta))
+            leg.append(("align", (node.theta, ALIGN_RAD)))
         return leg
+
+    def _lane_frame(self, node: Node) -> tuple[float, float]:
+        """(along, lateral) of the robot in the frame of a lane ending at `node`."""
+        x, y, _ = self.pose
+        c, s = math.cos(node.theta), math.sin(node.theta)
+        return ((x - node.x_mm) * c + (y - node.y_mm) * s,
+                -(x - node.x_mm) * s + (y - node.y_mm) * c)
+
+    def _enter(self, node: Node) -> bool:
+        """Before a dock lane, on a camera-checked pose: True if the robot stands on the
+        lane axis in its mouth (the straight run in then keeps the cliff sensors between the
+        tapes, which leave the side sensors ~10 mm either way); else the steps to the axis
+        point beside it (or at the lane-entry distance) are queued, turning only in the
+        mouth, where that is safe."""
+        along, lateral = self._lane_frame(node)
+        if (along <= -MOUTH_BEHIND_MM and abs(lateral) <= ENTRY_LATERAL_MM) \
+                or self._settles >= MAX_SETTLES:
+            self._settles = 0             # the node's own checks count from here
+            return True
+        self._settles += 1
+        th = self.pose[2]
+        if along > -LANE_ENTRY_MM + ARRIVE_MM and abs(_wrap(th - node.theta)) < math.pi / 6:
+            # Already part-way in (a leg tried again after a failed command): straight back
+            # out to the lane-entry distance first, never a turn between the tapes.
+            x, y = self.pose[0], self.pose[1]
+            d = along + LANE_ENTRY_MM
+            back = (x - d * math.cos(th), y - d * math.sin(th))
+            self._leg.extendleft(reversed([("reverse", back), ("enter", node)]))
+            return False
+        a = min(along, -LANE_ENTRY_MM)
+        entry = (node.x_mm + a * math.cos(node.theta), node.y_mm + a * math.sin(node.theta))
+        self._leg.extendleft(reversed([("turn", entry), ("move", entry),
+                                       ("align", (node.theta, SETTLE_ALIGN_RAD)), ("enter", node)]))
+        return False
+
+    def _settle(self, node: Node) -> bool:
+        """At a docking node, on a camera-checked pose: True if it is reached well enough
+        (or the attempts are used up); else the steps that drive it again are queued."""
+        x, y, th = self.pose
+        along, lateral = self._lane_frame(node)
+        off = math.hypot(along, lateral)
+        turn = abs(_wrap(node.theta - th))
+        if (off <= SETTLE_MM and turn <= SETTLE_RAD) or self._settles >= MAX_SETTLES:
+            return True
+        self._settles += 1
+        target = (node.x_mm, node.y_mm)
+        steps: list = []
+        if abs(lateral) > SETTLE_MM:
+            # Sideways off: back out along the lane axis and come in again at the small
+            # angle that cancels the offset (never a large turn at the lane's start).
+            back = (x - SETTLE_BACK_MM * math.cos(th), y - SETTLE_BACK_MM * math.sin(th))
+            steps += [("reverse", back), ("turn", target + (SETTLE_ALIGN_RAD,)), ("move", target)]
+        elif off > SETTLE_MM:
+            # Short of it or past it on the axis: straight on or back, no turn toward a point
+            # a few millimetres away (that would swing the robot's front over the tape).
+            steps.append(("nudge", -along))
+        steps += [("align", (node.theta, SETTLE_ALIGN_RAD)), ("settle", node)]
+        self._leg.extendleft(reversed(steps))
+        return False
 
     def _correct_from_camera(self, step: str) -> bool:
         """Before a turn or move: if a camera fix taken while the robot stood still disagrees
         with the odometry, SET_POSE it first (True: a command went out, or we wait for the
         camera or for telemetry that shows the corrected pose)."""
-        if self._fix is None or step not in ("turn", "move", "align"):
+        if self._fix is None or step not in ("turn", "move", "align", "enter", "settle"):
             return False
         tel = self.client.telemetry
         if self._fix_sent_at is not None:
@@ -575,7 +705,9 @@ class VehicleBridge:
             return self.now - self._still_since < FIX_WAIT_S   # wait a little for fresh ones
         x, y, th = still[-1][1]
         ox, oy, oth = tel.pose
-        if math.hypot(x - ox, y - oy) < FIX_MIN_MM and abs(_wrap(th - oth)) < FIX_MIN_RAD:
+        min_mm, min_rad = (FIX_MIN_SETTLE_MM, FIX_MIN_SETTLE_RAD) if step in ("enter", "settle") \
+            else (FIX_MIN_MM, FIX_MIN_RAD)
+        if math.hypot(x - ox, y - oy) < min_mm and abs(_wrap(th - oth)) < min_rad:
             return False
         self.fixes_applied += 1
         self._send("fix", self.client.set_pose(x, y, th), motion=False)
@@ -591,15 +723,6 @@ class VehicleBridge:
         lateral = -(node.x_mm - x) * s + (node.y_mm - y) * c
         return along < -ARRIVE_MM and abs(lateral) <= REVERSE_LATERAL_MM
 
-    def _on_axis(self, node: Node) -> bool:
-        """Already on the lane axis before the node (a master that routes to the lane's
-        mouth): the leg drives straight in without a lane-entry point of its own."""
-        x, y, _ = self.pose
-        c, s = math.cos(node.theta), math.sin(node.theta)
-        along = (x - node.x_mm) * c + (y - node.y_mm) * s
-        lateral = -(x - node.x_mm) * s + (y - node.y_mm) * c
-        return along <= -ON_AXIS_BEHIND_MM and abs(lateral) <= ON_AXIS_LATERAL_MM
-
     def _next_leg_step(self) -> None:
         node = self._leg_node
         while self._leg:
@@ -610,7 +733,15 @@ class VehicleBridge:
             if step == "undock":
                 tel = self.client.telemetry
                 if tel is None or tel.state == "DOCKED" or (tel.state == "IDLE" and tel.bumper):
-                    self._send("undock", self.client.undock())
+                    # One firmware undock all the way to a node behind on the lane axis (its
+                    # mouth), as a direct run backs out; the reverse step then has nothing left.
+                    dist = 0.0                # the firmware's UNDOCK_MM
+                    if self._leg and self._leg[0][0] == "reverse" and self.pose is not None:
+                        tx, ty = self._leg[0][1]
+                        px, py, pth = self.pose
+                        back = -((tx - px) * math.cos(pth) + (ty - py) * math.sin(pth))
+                        dist = min(max(back, PARAMS["UNDOCK_MM"].min), PARAMS["UNDOCK_MM"].max)
+                    self._send("undock", self.client.undock(dist))
                     return
                 # Not docked as far as the firmware knows (stopped in the lane, e.g. by its
                 # link watchdog): it refuses UNDOCK, so back straight out with a MOVE.
@@ -629,27 +760,47 @@ class VehicleBridge:
                 continue
             if step == "turn":
                 dx, dy = arg[0] - x, arg[1] - y
-                if math.hypot(dx, dy) > ARRIVE_MM:
+                d = math.hypot(dx, dy)
+                if d > ARRIVE_MM:
                     a = _wrap(math.atan2(dy, dx) - th)
-                    if abs(a) > ALIGN_RAD:
+                    if d < SHORT_BACK_MM and abs(a) > math.pi / 2 and self._leg \
+                            and self._leg[0][0] == "move":
+                        # A short way to a point behind: backwards, not a half turn first.
+                        a = _wrap(a - math.pi)
+                        self._leg[0] = ("back", self._leg[0][1])
+                    if abs(a) > (arg[2] if len(arg) > 2 else ALIGN_RAD):
                         self._send("turn", self.client.turn(a, self.turn_speed, self.accel))
                         return
-            elif step == "move":
+            elif step in ("move", "back"):
                 d = math.hypot(arg[0] - x, arg[1] - y)
                 if d > ARRIVE_MM:
                     edge = self.edges[0] if self.edges else None
                     v = self.speed if edge is None or edge.max_speed_mm_s is None \
                         else min(self.speed, edge.max_speed_mm_s)
+                    if step == "back":
+                        d, v = -d, min(v, self.turn_speed)
                     self._send("move", self.client.move(d, v, self.accel))
                     return
             elif step == "align":
-                a = _wrap(arg - th)
-                if abs(a) > ALIGN_RAD:
+                theta, tol = arg
+                a = _wrap(theta - th)
+                if abs(a) > tol:
                     self._send("align", self.client.turn(a, self.turn_speed, self.accel))
                     return
+            elif step == "nudge":
+                if abs(arg) > 1.0:
+                    self._send("move", self.client.move(arg, self.turn_speed, self.accel))
+                    return
+            elif step == "enter":
+                if not self._enter(arg):
+                    continue
+            elif step == "settle":
+                if not self._settle(arg):
+                    continue
         # nothing left to drive: the robot is there
         self._leg_node = None
         self._leg_failures = 0
+        self._pass_nodes(every=True)
         self._reach(node)
 
     def _command_failed(self, kind: str, cmd: Command) -> None:
@@ -662,6 +813,7 @@ class VehicleBridge:
         # The leg is planned again from where the robot stands, up to LEG_RETRIES times.
         self._leg.clear()
         self._leg_node = None
+        self._passing = []
         self._leg_failures += 1
         level = "FATAL" if self._leg_failures >= LEG_RETRIES else "WARNING"
         self._error("moveFailed", level, text,
