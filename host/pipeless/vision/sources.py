@@ -91,6 +91,8 @@ class CaptureSource:
         self.spec, self.clock, self.is_file = spec, clock, is_file
         self.cap = cv2.VideoCapture(spec)
         if not self.cap.isOpened():
+            if isinstance(spec, str) and os.path.isfile(spec):  # there, but not a video
+                raise SourceError(f"camera source {spec!r}: not a video or image OpenCV can read")
             raise SourceError(f"camera source {spec!r}: cannot open (no such device, file or stream)")
         self._index = 0
 

@@ -38,6 +38,15 @@ def test_locate_bad_input(tmp_path):
     assert r.exit_code != 0 and "camera model is 1600" in r.output
 
 
+def test_locate_on_a_file_that_is_not_a_video_says_so(tmp_path):
+    notes = tmp_path / "notes.txt"   # an existing file: not "no such file"
+    notes.write_text("not a video\n")
+    r = CliRunner(mix_stderr=False).invoke(main, ["locate", str(notes)])
+    assert r.exit_code == 2 and "not a video or image OpenCV can read" in r.stderr, r.stderr
+    r = CliRunner(mix_stderr=False).invoke(main, ["locate", str(tmp_path / "gone.mp4")])
+    assert r.exit_code == 2 and "not a video" not in r.stderr, r.stderr
+
+
 def test_bench_vision_json_keys():
     r = CliRunner().invoke(bench, ["vision", "--frames", "15", "--json"])
     assert r.exit_code == 0, r.output
