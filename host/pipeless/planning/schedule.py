@@ -39,7 +39,7 @@ from ..model.plant import Plant
 from .recipe import Recipe
 from .roadmap import park_place
 from .schedule_battery import Exchange, physical_agv, plan_exchanges, start_place
-from .schedule_bound import agv_load_bound, station_bound
+from .schedule_bound import StorageVisits, agv_storage_bound, station_bound
 from .travel import DT, TravelModel, dock_s, param
 from ..model.timebase import SCHEDULE_DT, ticks as grid_ticks
 
@@ -783,10 +783,14 @@ class _CpModel:
         the one storage dock and their last drop-offs there, and the last hardening."""
         d, storage, W, H, clear = self.d, self.storage, self.W, self.H, self.clear
         releases = [sum(_home_legs(self.plant, a, storage, d, W, self.stagger)[:2]) for a in self.names]
-        own_bound = agv_load_bound(releases, sum(self.min_busies), first_extra=d[storage] + self.pick - self.pick_docked,
-                                   start_block=2 * d[storage] + self.pick + clear, end_block=2 * d[storage] + self.drop + clear,
-                                   hardening=H)
-        own_bound = max(own_bound, _station_bounds(self.jobs, self.plant, self.names, d, W, releases, H, clear))
+        visits = StorageVisits(pickup=2 * d[storage] + self.pick + clear, dropoff=2 * d[storage] + self.drop + clear,
+                               stay_saving=(d[storage] + self.pick - self.pick_docked) + (d[storage] + clear),
+                               after_last=d[storage] + self.drop + H)
+        home = min(_home_legs(self.plant, a, storage, d, W, self.stagger)[2] for a in self.names)
+        own_bound = agv_storage_bound(releases, self.n, sum(self.min_busies), first_extra=d[storage] + self.pick - self.pick_docked,
+                                      start_block=visits.pickup, end_block=visits.dropoff, hardening=H, home=home,
+                                      free_moves=len(self.exchanges), storage=visits)
+        own_bound = max(own_bound, _station_bounds(self.jobs, self.plant, d, W, releases, H, clear, self.min_busies))
         if use_own_bound:
             self.m.Add(self.makespan >= own_bound)
         return own_bound
@@ -917,21 +921,31 @@ def _solve_interruptibly(solver: cp_model.CpSolver, model: cp_model.CpModel) -> 
     return out["status"]
 
 
-def _station_bounds(jobs, plant, names, d, W, releases, H, clear) -> int:
+def _station_bounds(jobs, plant, d, W, releases, H, clear, min_busies) -> int:
     """schedule_bound.station_bound for the mixer and each filling station. A job's head at
-    a station: the earliest release, a pick-up from outside (an AGV's first is never a
-    docked one; the bound takes the cheaper docked one for all but that), then the shortest
-    way there; its tail: the rest of the layer from the visit's start to the end of its
-    hardening."""
+    a station: the earliest release, the piece's earlier layers (each at least its
+    `min_busies` entry from pick-up to drop-off, then hardened), a pick-up (the earliest of
+    all is one from outside, a docked one follows a drop-off), then the shortest way there;
+    its tail: the rest of the layer from the visit's start to the end of its hardening, then
+    the piece's later layers likewise."""
     storage = plant.of_type("storage")[0].name
     mixer = plant.of_type("mixing")[0].name
     st_t = plant.stations[storage].times
-    pick_docked = ticks(st_t.get("pickup_docked", st_t["pickup"]))
+    pick, pick_docked = ticks(st_t["pickup"]), ticks(st_t.get("pickup_docked", st_t["pickup"]))
     drop = ticks(st_t["dropoff"])
     mix_visit = 2 * d[mixer] + ticks(sum(plant.stations[mixer].times.values()))
     r0 = min(releases) if releases else 0
     after_mixer = W(mixer, storage) + d[storage] + drop + H
     per: dict[str, tuple[list, list, list]] = {}
+    before: dict[int, int] = {}  # job → least time its piece's earlier layers take, hardening included
+    after: dict[int, int] = {}  # job → the same for the later layers
+    pieces: dict[str, list] = {}
+    for job in jobs:
+        pieces.setdefault(job.piece, []).append(job)
+    for pj in pieces.values():
+        cycle = [min_busies[j.idx] + H for j in pj]
+        for q, job in enumerate(pj):
+            before[job.idx], after[job.idx] = sum(cycle[:q]), sum(cycle[q + 1:])
 
     def add(station, head, visit, tail):
         hs, vs, ts = per.setdefault(station, ([], [], []))
@@ -940,7 +954,9 @@ def _station_bounds(jobs, plant, names, d, W, releases, H, clear) -> int:
         ts.append(tail)
 
     for job in jobs:
-        start = r0 + pick_docked + d[storage]  # at the earliest: released, picked up, undocked
+        # At the earliest: released, the piece's earlier layers done, picked up (the very
+        # first pick-up at storage is one from outside: a docked one follows a drop-off), undocked.
+        start = r0 + before[job.idx] + max(pick + 2 * d[storage], pick_docked + d[storage])
         fills = [(f, 2 * d[f] + ticks(op)) for f, op, _ in job.fills]
         orders = [fills] if len(fills) == 1 else [fills, fills[::-1]]
         heads: dict[str, int] = {}
@@ -956,9 +972,9 @@ def _station_bounds(jobs, plant, names, d, W, releases, H, clear) -> int:
                 t += v
             t += W(places[-2], mixer)
             heads[mixer] = min(heads.get(mixer, t), t)
-        add(mixer, heads[mixer], mix_visit, mix_visit + after_mixer)
+        add(mixer, heads[mixer], mix_visit, mix_visit + after_mixer + after[job.idx])
         for f, v in fills:
-            add(f, heads[f], v, tails[f])
+            add(f, heads[f], v, tails[f] + after[job.idx])
     return max((station_bound(hs, vs, ts, clear) for hs, vs, ts in per.values()), default=0)
 
 
@@ -1075,7 +1091,9 @@ def _extract(sol: _Sol, jobs, plant: Plant, names, tm: TravelModel, exchanges) -
     ms = sol.makespan
     gap = (ms - sol.bound) / ms if ms > 0 else 0.0
     spares = [e.spare for e in exchanges if e.spare]
-    sched = Schedule(tasks, _S(ms), _S(sol.bound), max(0.0, gap), sol.status == "OPTIMAL", sol.status, 0.0, list(names) + spares)
+    # A bound that meets the makespan proves it optimal, whoever proved the bound.
+    proven = sol.status == "OPTIMAL" or sol.bound >= ms
+    sched = Schedule(tasks, _S(ms), _S(sol.bound), max(0.0, gap), proven, sol.status, 0.0, list(names) + spares)
     return sched
 
 
