@@ -9,7 +9,7 @@ import click
 
 from ..bench.plan import run_bench
 from .bench import bench
-from .common import PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json
+from .common import PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, separation_mm
 
 
 def _range(text: str, lo: int, hi: int, what: str) -> tuple[int, int]:
@@ -25,10 +25,6 @@ def _range(text: str, lo: int, hi: int, what: str) -> tuple[int, int]:
 
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
-
-
-def _mm(v: float) -> str:
-    return f"{v:.0f} mm" if math.isfinite(v) else "—"
 
 
 @bench.command("plan")
@@ -70,7 +66,7 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
         else:
             quality = "optimal" if r["proven_optimal"] else f"gap {r['gap_pct']:.1f} %"
             what = (f"makespan {r['makespan']:.0f} s, {quality}, "
-                    f"{r['violations']} violations, min separation {_mm(r['min_sep_mm'])}, planned in {r['plan_s']:.1f} s")
+                    f"{r['violations']} violations, min separation {separation_mm(r['min_sep_mm'])}, planned in {r['plan_s']:.1f} s")
         click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {what}", err=True)
 
     click.echo(f"bench plan: {instances} random recipes, scheduler budget {time_limit:g} s each", err=True)
@@ -87,11 +83,11 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
             continue
         click.echo(f"{i + 1:>3} {r['pieces']:>3} {r['layers']:>3} {r['agvs']:>3} {r['makespan']:>9.1f} {r['gap_pct']:>6.2f} "
                    f"{'yes' if r['proven_optimal'] else 'no':>3} {r['solve_s']:>7.2f} {r['router_ms_max_group']:>8.0f} "
-                   f"{r['violations']:>4} {r['min_sep_mm']:>7.0f}")
+                   f"{r['violations']:>4} {separation_mm(r['min_sep_mm']).removesuffix(' mm'):>7}")
     click.echo(f"instances {out['instances']}, proven optimal {out['proven_optimal']}, max gap {out['max_gap_pct']:.2f} %, "
                f"max solve {out['max_solve_s']:.2f} s, slowest group {out['router_ms_max']:.0f} ms "
                f"({out['router_cpu_ms_max']:.0f} ms CPU), dependency graph ≤ {out['depgraph_ms_max']:.0f} ms, "
-               f"checker violations {out['checker_violations']}, unsolved {out['unsolved']}, min separation {out['min_sep_mm']} mm "
+               f"checker violations {out['checker_violations']}, unsolved {out['unsolved']}, min separation {separation_mm(out['min_sep_mm'] if out['min_sep_mm'] is not None else math.inf)} "
                f"(need {out['required_sep_mm']:.0f})")
     if failed:
         raise SystemExit(1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from typing import Any, NoReturn
 
 import click
@@ -35,14 +36,31 @@ class CommandFailed(click.ClickException):
 
 
 def emit_json(obj: Any) -> None:
-    """Print one JSON document on stdout (for --json)."""
-    click.echo(json.dumps(obj, indent=2, sort_keys=False, default=_default))
+    """Print one JSON document on stdout (for --json). A figure without a value (the
+    separation of a single AGV is infinite) is null: Python would write Infinity or NaN,
+    which no JSON parser but Python's takes."""
+    click.echo(json.dumps(_finite(obj), indent=2, sort_keys=False, default=_default, allow_nan=False))
+
+
+def separation_mm(v: float) -> str:
+    """A separation for people, or "—" where there is none (a single AGV: infinite)."""
+    return f"{v:.0f} mm" if math.isfinite(v) else "—"
+
+
+def _finite(o: Any) -> Any:
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if hasattr(o, "tolist"):  # numpy scalars and arrays
+        return _finite(o.tolist())
+    return o
 
 
 def _default(o: Any) -> Any:
-    # numpy scalars/arrays and Paths appear in results; make them plain JSON.
-    if hasattr(o, "tolist"):
-        return o.tolist()
+    # Paths and other objects in results: their text.
     return str(o)
 
 

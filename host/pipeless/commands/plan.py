@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from ..planning.view import HANDOVER_MIN_S, MOUTH_MM
-from .common import AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, fail, parse_agvs
+from .common import (AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, fail,
+                     parse_agvs, separation_mm)
 
 
 # Why `plan`/`run` and `schedule` give different makespans for one recipe (planning/view.py).
@@ -124,9 +125,9 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
         click.echo(f"makespan {plan.schedule.makespan:.1f} s (bound {plan.schedule.lower_bound:.1f} s, gap {100 * plan.schedule.gap:.2f} %"
                    f"{', optimal' if plan.schedule.proven_optimal else ''}); routed {len(plan.routes.groups)} groups in "
                    f"{plan.routes.router_ms:.0f} ms (slowest group {plan.routes.router_ms_max_group:.0f} ms)")
-        click.echo(f"check: {'OK' if result.ok else 'FAILED'}; min separation {result.min_separation_mm:.0f} mm "
+        click.echo(f"check: {'OK' if result.ok else 'FAILED'}; min separation {separation_mm(result.min_separation_mm)} "
                    f"(need {result.required_mm:.0f}); {result.dependencies} dependencies, acyclic: {result.acyclic}; "
-                   f"delay trials {result.robust_trials} (min {result.robust_min_separation_mm:.0f} mm)")
+                   f"delay trials {result.robust_trials} (min {separation_mm(result.robust_min_separation_mm)})")
         click.echo(f"(scheduled with {ROUTING_ROOM}, so the makespan can be longer than `pipeless schedule` "
                    "gives for the same recipe)")
         for w in plan.schedule.warnings:

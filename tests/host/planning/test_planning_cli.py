@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import yaml
 from click.testing import CliRunner
 
 from pipeless.cli import main
@@ -107,3 +108,29 @@ def test_agvs_that_may_not_be_moved_are_bad_input_before_planning(tmp_path):
             r = _run(*cmd[:1], SMALL, *cmd[1:], "--plant", str(plant), *flags)
             assert r.exit_code == 2 and words in r.stderr, (cmd, flags, r.exit_code, r.stderr)
             assert "planning" not in r.stderr, r.stderr
+
+
+def _strict_json(text: str):
+    """JSON as every parser reads it: Infinity and NaN are not JSON."""
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_a_single_agv_has_no_separation_and_says_so(tmp_path):
+    """One AGV: no pair, so no separation. --json gives null (Python would write Infinity,
+    which jq and browsers reject) and the text a dash, not 'inf mm'."""
+    doc = yaml.safe_load((ROOT / "examples/plants/default.yaml").read_text())
+    doc["agvs"] = doc["agvs"][:1]
+    one = tmp_path / "one.yaml"
+    one.write_text(yaml.safe_dump(doc))
+    r = _run("plan", SMALL, "--plant", str(one), "--time-limit", "1", "--json")
+    assert r.exit_code == 0, r.stderr
+    d = _strict_json(r.stdout)
+    assert d["check"]["min_separation_mm"] is None and d["check"]["robust_min_separation_mm"] is None
+    r = _run("plan", SMALL, "--plant", str(one), "--time-limit", "1")
+    assert r.exit_code == 0 and "min separation — " in r.stdout and "inf" not in r.stdout, r.stdout
+    r = _run("bench", "plan", "--plant", str(one), "--instances", "1", "--pieces", "1", "--layers", "1",
+             "--time-limit", "1", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert _strict_json(r.stdout)["rows"][0]["min_sep_mm"] is None
