@@ -355,6 +355,8 @@ def write_report(res, plant, out_dir: Path) -> Path:
               "(the chain of work the makespan waited for, traced back from the end): driving, docking and "
               "undocking, station operations, waiting for a station, for another AGV (the dependency graph), "
               "for hardening, for a battery exchange, and idle.</p>" + budget_table(res.time_budget))
+    # The links are counted by the process that ran; a resumed run's count starts at its resume.
+    link_span = f" since it was resumed at {hist.resumes[-1]:.0f} s" if hist is not None and hist.resumes else ""
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>pipeless run report</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1300px}} table{{border-collapse:collapse;margin:1em 0}}
 th,td{{border:1px solid #ccc;padding:3px 8px;font-size:13px;text-align:left}} img{{max-width:100%}}
@@ -371,7 +373,7 @@ td{{font-variant-numeric:tabular-nums}}</style></head>
 <th>heading error [°]</th><th>estimated position error [mm]</th><th>estimated heading error [°]</th>
 <th>within tolerance</th></tr>{ho_rows}</table>
 {budget}<h2>Battery</h2><img src="battery.png">
-<h2>Link statistics</h2><p>Per AGV over the run (this part of it, after a resume): protocol frames,
+<h2>Link statistics</h2><p>Per AGV over the run{link_span}: protocol frames,
 errors and retries, round-trip time of acknowledged commands, and radio bytes per second.</p>
 <table><tr><th>AGV</th>{link_head}</tr>{link_rows}</table>
 </body></html>"""

@@ -39,6 +39,7 @@ def test_report_files(tmp_path):
     assert "mixer" in text and "within 10 mm" in text
     assert "physical limit" in text and "80.0 s (proven optimum" in text and "1.25× the limit" in text
     assert "Where the time went" in text and "critical path" in text
+    assert "resume" not in text.split("Link statistics")[1]  # a run that was never resumed
     for name in ("gantt.png", "trajectories.png", "handovers.png", "battery.png", "overview.png", "budget.png"):
         assert (tmp_path / name).stat().st_size > 1000
 
@@ -85,7 +86,7 @@ def test_a_resumed_run_report_shows_the_history_before_the_interrupt(tmp_path):
     assert "resumed at 30 s" in text and "agv1 and agv2 at 21 s" in text
     assert "radio loss 5 %" in text and "link of agv2 killed at 25 s" in text
     assert "<td>35.0</td>" in text  # the hand-over of the resumed part, from the journal
-    assert "RTT mean [ms]" in text
+    assert "RTT mean [ms]" in text and "over the run since it was resumed at 30 s" in text
 
 
 def test_report_words_and_legends_name_only_what_happened(tmp_path, monkeypatch):
