@@ -58,9 +58,12 @@ def gantt(sched: Schedule, plant: Plant, path: Path) -> Path:
                          hatch="//" if k == "harden" else None) for k in kinds]
     handles.append(plt.Line2D([], [], color="red", ls="--", lw=1))
     labels = kinds + ["makespan"]
-    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(labels), fontsize=8)
+    # Below the x label at a fixed distance in points (a fraction of the axes would put it
+    # over the label on a chart with few rows).
+    ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), borderaxespad=4.5,
+              ncol=len(labels), fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
 

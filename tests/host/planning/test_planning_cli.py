@@ -117,13 +117,42 @@ def _strict_json(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
-def test_a_single_agv_has_no_separation_and_says_so(tmp_path):
-    """One AGV: no pair, so no separation. --json gives null (Python would write Infinity,
-    which jq and browsers reject) and the text a dash, not 'inf mm'."""
+def _one_agv_plant(tmp_path) -> Path:
     doc = yaml.safe_load((ROOT / "examples/plants/default.yaml").read_text())
     doc["agvs"] = doc["agvs"][:1]
     one = tmp_path / "one.yaml"
     one.write_text(yaml.safe_dump(doc))
+    return one
+
+
+def test_a_short_gantt_keeps_its_legend_off_the_axis_label(tmp_path, monkeypatch):
+    """Few rows (one AGV) make a short chart; the legend below it must still clear the label."""
+    import matplotlib.figure
+
+    boxes = []
+    real_savefig = matplotlib.figure.Figure.savefig
+
+    def savefig(fig, path, *args, **kw):
+        if Path(path).name == "gantt.png":
+            fig.canvas.draw()  # lays the label out where it is drawn
+            r = fig.canvas.get_renderer()
+            ax = fig.axes[0]
+            boxes.append((ax.get_legend().get_window_extent(r), ax.xaxis.label.get_window_extent(r)))
+        return real_savefig(fig, path, *args, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    red = tmp_path / "red.yaml"   # one filling station: five rows in all
+    red.write_text("pieces:\n  - name: p\n    layers:\n      - {colours: [red], volume_ml: 30}\n")
+    r = _run("plan", str(red), "--plant", str(_one_agv_plant(tmp_path)), "--time-limit", "1", "--report", str(tmp_path / "rep"))
+    assert r.exit_code == 0, r.stderr
+    [(legend, label)] = boxes
+    assert legend.y1 < label.y0, f"the legend (top {legend.y1:.0f} px) covers the x label (bottom {label.y0:.0f} px)"
+
+
+def test_a_single_agv_has_no_separation_and_says_so(tmp_path):
+    """One AGV: no pair, so no separation. --json gives null (Python would write Infinity,
+    which jq and browsers reject) and the text a dash, not 'inf mm'."""
+    one = _one_agv_plant(tmp_path)
     r = _run("plan", SMALL, "--plant", str(one), "--time-limit", "1", "--json")
     assert r.exit_code == 0, r.stderr
     d = _strict_json(r.stdout)
