@@ -109,13 +109,14 @@ def remaining_recipe(recipe: Recipe, done: set[tuple[str, int]]) -> tuple[Recipe
 
 
 def _plan(recipe: Recipe, plant: Plant, time_limit_s: float, agvs=None, from_state: bool = False,
-          carried: dict | None = None):
+          carried: dict | None = None, curves: bool = True):
     """Schedule + routes. Exchanges are decided at run time from telemetry, so the plan is
     made as if every battery were full. from_state: the AGVs stand where a previous run
     left them; the plan first gets them out of the way and the `carried` vessels back into
-    storage (planning/start_state.py)."""
+    storage (planning/start_state.py). curves: corners may be driven on arcs (not for the
+    classic strategy, which turns in place)."""
     return make_plan(recipe, planning_plant(plant), time_limit_s=time_limit_s, agvs=agvs, from_state=from_state,
-                     carried=carried)
+                     carried=carried, curves=curves)
 
 
 def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = None, *,
@@ -192,7 +193,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         todo, offsets = remaining_recipe(recipe, done_layers | finishing)
 
     plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
-                                  journal, session, state is not None, carried)
+                                  journal, session, state is not None, carried, curves=strategy == "event")
     sched = plan.schedule
     ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
                         dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
@@ -257,11 +258,12 @@ def _camera_feed(vision_loop, agvs: dict, ex_box: list) -> Callable[[float], Non
 
 
 def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit_s: float, use_agvs,
-                  offsets: dict[str, int], journal: Journal, session, resumed: bool, carried: dict):
+                  offsets: dict[str, int], journal: Journal, session, resumed: bool, carried: dict,
+                  curves: bool = True):
     """Plan what is left to do from where the AGVs stand, journal the plan, and turn it into
     per-role actions; a failure ends the set-up (RunError, exit 1) with the session closed."""
     try:
-        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed, carried=carried)
+        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed, carried=carried, curves=curves)
     except KeyboardInterrupt:  # Ctrl-C while planning: nothing moved, a fresh run leaves nothing
         _abandon_interrupted(journal, not resumed)
         session.close()

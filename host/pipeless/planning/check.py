@@ -3,7 +3,15 @@
 1. Plan timing: every pair of AGVs, positions linearly interpolated between waypoints on a
    time grid four times finer than the routes' grid (static between legs), minimum
    centre distance against footprint + safety margin.
-2. Limits: speed between consecutive waypoints, floor bounds.
+2. Limits: speed between consecutive waypoints, floor bounds; on curves the sideways
+   acceleration v·ω (the vessel's spill limit, the plant's acceleration limit) and the
+   outer wheel's speed |v| + |ω|·wheelbase/2 (at most what a straight drive or a turn in
+   place at the plant's limits asks of it).
+2b. The plant: every move's footprint (the Create's circle, swept at four points per
+   waypoint step, so along the curve the waypoints trace) clear of the obstacles and of
+   every station's end stop, and its centre out of every dock lane beyond the mouth
+   (only docking and undocking drive there; a move may start or end in one lane, as a
+   resumed run's way out does, and come no closer to an obstacle than it is at its ends).
 3. Dependency graph: events "AGV reaches point k"; acyclic (Kahn's algorithm).
 4. Delay robustness: random executions that respect only the dependency graph (any AGV
    may pause anywhere for any time), with the exact distance between the segments the
@@ -19,8 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model.plant import Plant
+from ..model.create import WHEELBASE_MM
+from ..model.plant import CREATE_RADIUS_MM, Plant
 from .route import Routes
+
+SWEEP_PER_STEP = 4  # footprint positions per waypoint step in the sweep against the plant
+LANE_SLACK_MM = 20.0  # how far past its mouth pose a move's centre may be (tracking)
 
 
 @dataclass
@@ -74,6 +86,7 @@ def check(routes: Routes, plant: Plant, trials: int = 3, seed: int = 1) -> Check
             res.max_speed_mm_s = max(res.max_speed_mm_s, vmax)
             if vmax > lim.speed_mm_s * 1.02 + 1.0:
                 res.violations.append(f"{a}: speed {vmax:.0f} mm/s exceeds the limit {lim.speed_mm_s:.0f}")
+        _check_curvature(a, t, x, y, routes.agvs[a], lim, res)
         if np.any(dd[~moving] > 1e-6):
             res.violations.append(f"{a}: jumps {float(np.max(dd[~moving])):.0f} mm in no time")
         # The centre stays on the floor (a docked footprint may overhang a lane's end).
@@ -87,11 +100,84 @@ def check(routes: Routes, plant: Plant, trials: int = 3, seed: int = 1) -> Check
             res.min_separation_mm = min(res.min_separation_mm, float(d[k]))
             if d[k] < required - 1e-6:
                 res.violations.append(f"{a} and {b} are {d[k]:.0f} mm apart at t = {grid[k]:.2f} s (need {required:.0f})")
+    _sweep_plant(routes, plant, res)
     _check_graph(routes, res)
     if res.acyclic and trials:
         _robustness(routes, res, required, trials, seed)
     res.ok = not res.violations
     return res
+
+
+def _headings(route) -> np.ndarray:
+    """Headings along _timeline's rows (the start pose's, the waypoints', the last again)."""
+    hs = [route.start[2]] + [w[2] for leg in route.legs for w in leg.waypoints]
+    return np.array(hs + [hs[-1]])
+
+
+def _check_curvature(a, t, x, y, route, lim, res: CheckResult) -> None:
+    dt = np.diff(t)
+    moving = dt > 1e-9
+    if not np.any(moving):
+        return
+    dth = np.diff(_headings(route))
+    dth = np.arctan2(np.sin(dth), np.cos(dth))
+    v = np.hypot(np.diff(x), np.diff(y))[moving] / dt[moving]
+    w = np.abs(dth[moving]) / dt[moving]
+    sideways = v * w
+    k = int(np.argmax(sideways))
+    if sideways[k] > lim.accel_mm_s2 * 1.05 + 1.0:
+        res.violations.append(f"{a}: {sideways[k]:.0f} mm/s² sideways at t = {t[:-1][moving][k]:.2f} s "
+                              f"(v {v[k]:.0f} mm/s, ω {w[k]:.2f} rad/s) exceeds the limit {lim.accel_mm_s2:.0f}")
+    half = max(WHEELBASE_MM.values()) / 2.0
+    wheel = v + w * half
+    allowed = max(lim.speed_mm_s, lim.turn_rate_rad_s * half)
+    k = int(np.argmax(wheel))
+    if wheel[k] > allowed * 1.02 + 1.0:
+        res.violations.append(f"{a}: outer wheel at {wheel[k]:.0f} mm/s at t = {t[:-1][moving][k]:.2f} s "
+                              f"exceeds {allowed:.0f}")
+
+
+def _sweep_plant(routes: Routes, plant: Plant, res: CheckResult) -> None:
+    R = CREATE_RADIUS_MM
+    f = np.arange(SWEEP_PER_STEP) / SWEEP_PER_STEP
+    for a, route in routes.agvs.items():
+        for leg in route.legs:
+            w = np.asarray(leg.waypoints, float)
+            if leg.kind != "move" or len(w) < 2:
+                continue
+            x = np.append((w[:-1, 0, None] + np.diff(w[:, 0])[:, None] * f).ravel(), w[-1, 0])
+            y = np.append((w[:-1, 1, None] + np.diff(w[:, 1])[:, None] * f).ravel(), w[-1, 1])
+            t = np.append((w[:-1, 3, None] + np.diff(w[:, 3])[:, None] * f).ravel(), w[-1, 3])
+            where = f"{a}: the move of {leg.task}"
+            for n, (x0, x1, y0, y1) in enumerate(plant.obstacles):
+                d = np.hypot(np.maximum(0, np.maximum(x0 - x, x - x1)), np.maximum(0, np.maximum(y0 - y, y - y1)))
+                k = int(np.argmin(d))
+                # where it stands at its ends is given (a resumed run starts where the AGV is)
+                if d[k] < min(R, d[0], d[-1]) - 1.0:
+                    res.violations.append(f"{where} comes {d[k]:.0f} mm from obstacle {n + 1} at t = {t[k]:.2f} s "
+                                          f"(its footprint needs {R:.0f})")
+                    break
+            for name, st in plant.stations.items():
+                ap = st.approach
+                c, s_ = math.cos(ap.theta), math.sin(ap.theta)
+                along = (x - ap.x) * c + (y - ap.y) * s_
+                across = -(x - ap.x) * s_ + (y - ap.y) * c
+                in_lane = (along > LANE_SLACK_MM) & (along < st.lane_mm + R) & (np.abs(across) < st.tape_offset_mm)
+                if in_lane[0] or in_lane[-1]:
+                    continue  # it starts or ends in this lane
+                (ex0, ey0), (ex1, ey1) = st.end_stop
+                d_stop = _pt_seg_dist(x, y, ex0, ey0, ex1, ey1)
+                if np.any(in_lane) or np.any(d_stop < R - 1.0):
+                    k = int(np.argmax(in_lane)) if np.any(in_lane) else int(np.argmin(d_stop))
+                    res.violations.append(f"{where} drives into the lane of station {name} at t = {t[k]:.2f} s "
+                                          f"(only docking may)")
+
+
+def _pt_seg_dist(x, y, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    u = np.clip(((x - ax) * dx + (y - ay) * dy) / L2, 0.0, 1.0) if L2 > 0 else 0.0
+    return np.hypot(x - ax - u * dx, y - ay - u * dy)
 
 
 # --- dependency graph ----------------------------------------------------------------

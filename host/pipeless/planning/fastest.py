@@ -54,9 +54,15 @@ def _clean(points) -> list[tuple[float, float]]:
     return out
 
 
-def blended_path(points, lim: Limits) -> list[tuple[float, float, float]]:
+def blended_path(points, lim: Limits, max_cut_mm: float = math.inf,
+                 wheel_mm_s: float | None = None, wheelbase_mm: float = 0.0) -> list[tuple[float, float, float]]:
     """The polyline with arcs at its corners: [(length mm, speed cap mm/s, bend rad), ...]
-    in order (bend 0 on the straights)."""
+    in order (bend 0 on the straights; signed, left turns positive).
+
+    `max_cut_mm` bounds how far an arc may pass inside its corner (the arc's midpoint is
+    R·(1/cos(bend/2) − 1) from the corner), for a path that must stay near the polyline it
+    was found as. `wheel_mm_s` (with `wheelbase_mm`) caps the outer wheel on an arc:
+    v·(1 + wheelbase/(2R)) ≤ wheel_mm_s."""
     pts = _clean(points)
     n = len(pts) - 1  # segments
     if n < 1:
@@ -68,18 +74,24 @@ def blended_path(points, lim: Limits) -> list[tuple[float, float, float]]:
     trimmed = list(seg_len)
     arcs: list[tuple[float, float, float] | None] = [None] * n  # the arc after segment k
     for k in range(n - 1):
-        bend = abs(wrap(seg_th[k + 1] - seg_th[k]))
+        signed = wrap(seg_th[k + 1] - seg_th[k])
+        bend = abs(signed)
         if bend < 1e-9:
             continue
         if bend >= math.pi - 1e-9:
             tangent = radius = 0.0  # a reversal: stop and turn in place (profile_s charges it)
         else:
             tangent = min(share[k], share[k + 1])
+            if math.isfinite(max_cut_mm):
+                # tangent length T = R·tan(bend/2); cut = R·(1/cos(bend/2) − 1)
+                tangent = min(tangent, max_cut_mm * math.tan(bend / 2.0) / (1.0 / math.cos(bend / 2.0) - 1.0))
             radius = tangent / math.tan(bend / 2.0)
         trimmed[k] -= tangent
         trimmed[k + 1] -= tangent
         cap = min(vmax, wmax * radius, math.sqrt(acc * radius))
-        arcs[k] = (radius * bend, cap, bend)
+        if wheel_mm_s is not None and radius > 0:
+            cap = min(cap, wheel_mm_s / (1.0 + wheelbase_mm / (2.0 * radius)))
+        arcs[k] = (radius * bend, cap, signed)
     out = []
     for k in range(n):
         if trimmed[k] > 1e-9:
@@ -89,15 +101,17 @@ def blended_path(points, lim: Limits) -> list[tuple[float, float, float]]:
     return out
 
 
-def profile_s(elements, lim: Limits) -> float:
-    """Rest-to-rest time over [(length, speed cap, bend), ...] at the acceleration limit.
-    An element of zero length with a bend (a reversal) is a stop with a turn in place."""
+def speed_profile(elements, lim: Limits) -> tuple[np.ndarray, np.ndarray, float]:
+    """The fastest rest-to-rest speeds over [(length, speed cap, bend), ...] at the
+    acceleration limit: (step lengths ds, speeds at the len(ds)+1 nodes between the steps,
+    seconds of turning in place for reversals). Steps are at most STEP_MM long and never
+    cross an element's end."""
     acc = lim.accel_mm_s2
     lengths, caps = [], []
     extra = 0.0
     for length, cap, bend in elements:
         if length <= 1e-9:
-            if bend > 0:
+            if bend != 0:
                 extra += turn_s(bend, lim)
                 lengths.append(0.0)
                 caps.append(0.0)
@@ -105,9 +119,9 @@ def profile_s(elements, lim: Limits) -> float:
         k = max(1, int(math.ceil(length / STEP_MM)))
         lengths.extend([length / k] * k)
         caps.extend([cap] * k)
-    if not lengths:
-        return extra
     ds = np.array(lengths)
+    if not lengths:
+        return ds, np.zeros(1), extra
     cap = np.array(caps)
     # speed at the n+1 nodes between steps: each step's cap applies at both its nodes
     node_cap = np.full(len(ds) + 1, np.inf)
@@ -119,10 +133,23 @@ def profile_s(elements, lim: Limits) -> float:
         v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * acc * ds[i - 1]))
     for i in range(len(v) - 2, -1, -1):
         v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * acc * ds[i]))
-    # time per step under constant acceleration between its two node speeds
+    return ds, v, extra
+
+
+def step_times(ds: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Seconds per step under constant acceleration between its two node speeds."""
     vs = v[:-1] + v[1:]
+    out = np.zeros(len(ds))
     moving = ds > 0
-    return extra + float(np.sum(2.0 * ds[moving] / vs[moving]))
+    out[moving] = 2.0 * ds[moving] / vs[moving]
+    return out
+
+
+def profile_s(elements, lim: Limits) -> float:
+    """Rest-to-rest time over [(length, speed cap, bend), ...] at the acceleration limit.
+    An element of zero length with a bend (a reversal) is a stop with a turn in place."""
+    ds, v, extra = speed_profile(elements, lim)
+    return extra + float(np.sum(step_times(ds, v)))
 
 
 def fastest_s(points, th_start: float, th_end: float, lim: Limits) -> float:

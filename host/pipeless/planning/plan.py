@@ -49,7 +49,8 @@ def _nothing_left(start) -> Schedule:
 
 
 def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4,
-              view: bool = False, from_state: bool = False, carried: dict | None = None) -> Plan:
+              view: bool = False, from_state: bool = False, carried: dict | None = None,
+              curves: bool = True) -> Plan:
     """Schedule the recipe, then route the schedule.
 
     view=True plans on the planning view of the plant (view.planning_view: lane mouths,
@@ -65,8 +66,14 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     from_state=True plans from where the plant's AGVs really stand (a resumed run; see
     start_state.py): get-out moves first, then the recipe from every AGV's home. `carried`
     (with from_state): agv -> start_state.Carried, the vessels the get-out moves first put
-    back into storage."""
+    back into storage.
+
+    curves=False: every corner is turned in place (the 2015 strategy drives
+    rotate–translate–rotate and cannot follow an arc); else the router may drive corners on
+    arcs (curves.py)."""
     p = planning_view(plant) if view else plant
+    if not curves:
+        p = replace(p, planning={**p.planning, "curves": False})
     notes = []
     attempts = []  # each routing attempt's failures and slowest group (reported in routes.attempts)
     tm = None

@@ -16,8 +16,12 @@ on one global time grid (travel.DT).
   around AGVs that stand still for STAND_S or more in the window.  Its *timing* is found by
   SIPP over stop points along that path (piece ends and points every STOP_MM): from a
   stop, the AGV may wait while the stop is safe and then drive to a later stop on the same
-  straight (one ramp profile) or through one turn in place.  Turning takes time (turn-rate
-  and angular-acceleration limited); the 2015 plant-wide pause is gone.
+  straight (one ramp profile), through one turn in place, or on through one or more
+  corners on arcs (curves.py; the arc samples are timed against the other AGVs like any
+  others, so the separation rule below holds on the curve itself, and they stay clear of
+  the static plant and of the standing AGVs the path was found around).  Turning takes
+  time (turn-rate and angular-acceleration limited); the 2015 plant-wide pause is gone.
+  Where a move starts or ends (a lane mouth, a park pose) the AGV turns in place.
 * If no timing exists: let an overlapping lower-priority transit go first (priority swap;
   never one that arrives at the station this one leaves), then ignore the nominal guesses
   and also try paths through side points of the station mouths (VIA_MM), then detour
@@ -45,7 +49,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .depgraph import add_dependencies
-from .motion import Piece, line
+from .curves import corner_moves
+from .motion import Piece, line, wrap
+from ..model.create import WHEELBASE_MM
 from ..model.plant import Plant, Pose
 from .roadmap import NoPath, place_pose
 from .schedule import Schedule
@@ -215,17 +221,25 @@ class _Move:
     i: int
     j: int
     rel: np.ndarray  # (n+1, 5): x, y, heading, v, w at r*DT
+    curved: bool = False  # through a corner on an arc (curves.py)
 
     def __post_init__(self):
         self.step = _steps(self.rel[:, 0], self.rel[:, 1])
 
 
-def _moves(pieces: list[Piece], plant: Plant):
-    """Stop points and the moves between them."""
+def _moves(pieces: list[Piece], plant: Plant, rm=None, curve_last: bool = True, blockers=()):
+    """Stop points and the moves between them: straight hops and turns in place, and (with
+    the roadmap `rm`) curved moves through the corners (curves.py), each sample clear of
+    the static plant and of the standing AGVs `blockers` the path was found around (an
+    arc cuts its corner: it must stay in the free space the polyline was found in, or it
+    takes a corridor the router's later transits count on). `curve_last`: the corner
+    before the last straight may be driven on an arc (not where that straight is a dock
+    lane's entry: its mouth is turned onto in place)."""
     lim = plant.limits
     stops = [(pieces[0].x0, pieces[0].y0, pieces[0].th)]
     moves: list[_Move] = []
-    for p in pieces:
+    lines: list[tuple[int, list[int]]] = []  # (piece index, its stops from its start)
+    for pi, p in enumerate(pieces):
         base = len(stops) - 1
         if p.kind == "turn":
             stops.append((p.x0, p.y0, p.th1))
@@ -233,6 +247,7 @@ def _moves(pieces: list[Piece], plant: Plant):
             continue
         L = p.ramp.dist
         k = max(1, int(math.ceil(L / STOP_MM)))
+        lines.append((pi, list(range(base, base + k + 1))))
         marks = [L * q / k for q in range(k + 1)]
         for q in range(1, k + 1):
             f = marks[q] / L
@@ -245,7 +260,40 @@ def _moves(pieces: list[Piece], plant: Plant):
                 sub = line(p.x0 + (p.x1 - p.x0) * f0, p.y0 + (p.y1 - p.y0) * f0, p.x0 + (p.x1 - p.x0) * f1,
                            p.y0 + (p.y1 - p.y0) * f1, lim.speed_mm_s, lim.accel_mm_s2, heading=p.th)
                 moves.append(_Move(base + q0, base + q1, sub.sample(DT)))
+    if rm is not None:
+        if not curve_last and lines and lines[-1][0] == len(pieces) - 1:
+            lines = lines[:-1]
+        chains = _chains(pieces, lines, stops)
+        shrunk = _shrunk(pieces, blockers)
+        clear = lambda x, y: rm.points_ok(x, y, shrunk)  # noqa: E731
+        for i, j, rel in corner_moves(chains, lim, DT, max(WHEELBASE_MM.values()), clear):
+            moves.append(_Move(i, j, rel, curved=True))
     return stops, moves
+
+
+def _shrunk(pieces, blockers):
+    """The blockers (x, y, radius) as Roadmap.path shrinks them: the AGV may start and end
+    that close to one."""
+    s0, g0 = (pieces[0].x0, pieces[0].y0), (pieces[-1].x1, pieces[-1].y1)
+    return [(bx, by, br, math.hypot(s0[0] - bx, s0[1] - by) - 1.0, math.hypot(g0[0] - bx, g0[1] - by) - 1.0, s0, g0)
+            for bx, by, br in blockers]
+
+
+def _chains(pieces, lines, stops):
+    """Runs of consecutive straights joined by a corner that is not a reversal, each line
+    as its stops [(index, (x, y))] (curves.corner_moves)."""
+    chains: list[list] = []
+    prev = None
+    for pi, idx in lines:
+        pts = [(i, (stops[i][0], stops[i][1])) for i in idx]
+        joined = prev is not None and (pi == prev + 1 or (
+            pi == prev + 2 and abs(wrap(pieces[prev + 1].th1 - pieces[prev + 1].th)) < math.pi - 0.05))
+        if joined:
+            chains[-1].append(pts)
+        else:
+            chains.append([pts])
+        prev = pi
+    return [c for c in chains if len(c) > 1]
 
 
 def _steps(x, y):
@@ -759,12 +807,16 @@ def _vias(plant, tm, seg) -> tuple:
 def _path_moves(plant, tm, a, b, blockers, via=None):
     """Pieces, stops and moves of the transit a → b (through `via`). The path that ignores
     other AGVs is computed once per pair of places and reused whenever the blockers leave
-    it clear."""
+    it clear. The plant's planning entry `curves` (default true; make_plan sets it) says
+    whether corners may be driven on arcs."""
+    curves = bool(plant.planning.get("curves", True))
+
     def with_moves(blk):
-        key = ("moves", a, b, via, _blockers_key(blk))
+        key = ("moves", a, b, via, _blockers_key(blk), curves)
         if key not in tm.paths:
             pieces = _pieces(plant, tm, a, b, blk, via)
-            tm.paths[key] = (pieces,) + (_moves(pieces, plant) if pieces else ([], []))
+            rm = tm.rm if curves else None
+            tm.paths[key] = (pieces,) + (_moves(pieces, plant, rm, b not in plant.stations, blk) if pieces else ([], []))
         return tm.paths[key]
 
     pieces, stops, moves = with_moves(())
@@ -772,12 +824,18 @@ def _path_moves(plant, tm, a, b, blockers, via=None):
         key = ("clear", a, b, via, _blockers_key(blockers))
         if key not in tm.paths:
             pts = [(p.x0, p.y0) for p in pieces] + [(pieces[-1].x1, pieces[-1].y1)]
-            s0, g0 = pts[0], pts[-1]
-            shrunk = [(bx, by, br, math.hypot(s0[0] - bx, s0[1] - by) - 1.0, math.hypot(g0[0] - bx, g0[1] - by) - 1.0, s0, g0)
-                      for bx, by, br in blockers]
+            shrunk = _shrunk(pieces, blockers)
             tm.paths[key] = all(tm.rm.segment_ok(p, q, shrunk) for p, q in zip(pts, pts[1:]) if p != q)
         if not tm.paths[key]:
             pieces, stops, moves = with_moves(blockers)
+        else:
+            # the path is clear of them; its arcs, which cut the corners, must be too
+            ckey = ("curves clear", a, b, via, _blockers_key(blockers), curves)
+            if ckey not in tm.paths:
+                shrunk = _shrunk(pieces, blockers)
+                tm.paths[ckey] = [mv for mv in moves if not mv.curved
+                                  or tm.rm.points_ok(mv.rel[:, 0], mv.rel[:, 1], shrunk)]
+            moves = tm.paths[ckey]
     return pieces, stops, moves
 
 

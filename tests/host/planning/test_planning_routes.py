@@ -141,3 +141,13 @@ def test_dropping_dependencies_breaks_delay_robustness(plan, plant):
             leg.deps = []
     res = check(r, plant, trials=6, seed=3)
     assert any("delay test" in v for v in res.violations)
+
+
+def test_demo_plan_drives_corners_on_arcs(plan, plant):
+    lim = plant.limits
+    moves = [l for r in plan.routes.agvs.values() for l in r.legs if l.kind == "move"]
+    curved = [l for l in moves if any(w[4] > 50.0 and abs(w[5]) > 0.05 for w in l.waypoints)]
+    assert len(curved) >= len(moves) // 3, f"{len(curved)} of {len(moves)} moves turn while driving"
+    for leg in curved:
+        w = [wp for wp in leg.waypoints if wp[4] > 1.0]
+        assert max(wp[4] * abs(wp[5]) for wp in w) <= lim.accel_mm_s2 + 1.0  # sideways: spill limit
