@@ -281,3 +281,36 @@ def test_limiter_keeps_curvature_when_saturating():
     assert max(abs(l), abs(r)) == pytest.approx(200.0)
     v, w = lim.wheels_to_unicycle(l, r)
     assert w / v == pytest.approx(1.0 / 400.0)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_follower_tracks_a_planned_arc_through_a_corner(seed):
+    """A corner as the router plans it (planning/curves.py): the follower drives the arc
+    with its curvature as feed-forward, close to the curve and in about the planned time,
+    without stopping to turn."""
+    from pipeless.model.plant import Limits
+    from pipeless.planning.curves import blend_samples
+
+    lim_plan = Limits(speed_mm_s=200.0, accel_mm_s2=200.0, turn_rate_rad_s=math.radians(90))
+    rows = blend_samples([(0, 0), (1200, 0), (1200, 1200)], lim_plan, 0.1, WB)
+    path = TimedPath([(k * 0.1, r[0], r[1], r[2]) for k, r in enumerate(rows)])
+    rng = random.Random(seed)
+    robot = Robot((0.0, 0.0, 0.0), rng)
+    est = PoseEstimator(initial=robot.pose)
+    f = MoveFollower(path, WheelLimiter(WB, 200.0, 200.0))
+    off = []
+
+    def step(t, p):
+        if f.done:
+            return None
+        if f.state == "track":
+            off.append(min(math.hypot(robot.x - r[0], robot.y - r[1]) for r in rows))
+        return f.step(t, p)
+
+    t, trace = run_loop(robot, est, step, 60.0, rng)
+    assert f.done and f.within_tolerance
+    assert max(off) < 20.0, f"{max(off):.1f} mm off the planned curve"
+    # it kept moving through the corner: forward speed never dropped to a stop mid-way
+    mid = [0.5 * (c[0] + c[1]) for tt, _, c in trace if 2.0 < tt < path.duration - 2.0]
+    assert min(mid) > 50.0
+    assert t < path.duration + 6.0
