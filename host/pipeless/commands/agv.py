@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from contextlib import ExitStack
 from typing import Any, Callable
 
 import click
@@ -268,11 +269,17 @@ def telemetry_cmd(uri: str, sim: dict, as_json: bool, count: int) -> None:
             tb.add_row(*_telemetry_row(d))
         return tb
 
-    with Live(table(), console=Console(width=max(Console().width, 120)),
-              refresh_per_second=8) as live:
+    # The table appears with the first frame: an AGV that cannot be reached leaves only the
+    # error, not an empty table above it.
+    with ExitStack() as stack:
+        live: list[Live] = []
+
         def show(t: Telemetry, c: AgvClient) -> None:
             rows.append(t.as_dict())
-            live.update(table())
+            if not live:
+                live.append(stack.enter_context(Live(table(), console=Console(width=max(Console().width, 120)),
+                                                     refresh_per_second=8)))
+            live[0].update(table())
         try:
             r = ops.stream_telemetry(uri, count, show, realtime=True, **sim)
         except KeyboardInterrupt:

@@ -11,7 +11,7 @@ from typing import Callable
 from ..model.camera import resolve_plant_path
 from ..model.plant import Plant, plant_line
 from ..session import Session
-from ..sim import RadioParams, SimPlant
+from ..sim import FirmwareError, RadioParams, SimError, SimPlant
 from ..stations import driver_for_plant
 from ..vision import CameraModel, Localizer
 from ..vision.camera import CameraModelError
@@ -63,7 +63,8 @@ def open_simulation(plant: Plant, fs: FaultSpec, *, seed: int, firmware: str, dt
         sim = SimPlant(plant, seed=seed, firmware=firmware, radio=radio)
     except Exception as exc:
         driver.close()
-        raise SimSetupError(f"simulator: {exc}", 1) from None
+        # A missing firmware build or a wrong target is configuration (exit 2); the rest failed.
+        raise SimSetupError(f"simulator: {exc}", 2 if isinstance(exc, (FirmwareError, SimError)) else 1) from None
     for spec in plant.agvs:
         pct = battery.get(spec.name) or spec.battery_pct
         sim.robots[spec.name].battery_pct = max(0.0, min(100.0, pct))

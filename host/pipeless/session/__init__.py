@@ -25,7 +25,7 @@ from ..link import LinkError, UriError, open_transport, parse_uri
 from ..link.pty_bridge import PtyBridge, run_realtime
 from ..model.clock import WallClock
 from ..model.plant import Plant, load_plant
-from ..sim import SimPlant
+from ..sim import FirmwareError, SimError, SimPlant
 
 DEFAULT_DT = 0.005          # s; the simulator's step and the hardware loop's tick
 # Opening a serial port resets an Arduino Mega (DTR); its bootloader waits ~1–2 s.
@@ -244,7 +244,10 @@ def make_sim(agv_names: Sequence[str], *, plant: Any = None, seed: int = 0,
         raise ValueError(f"unknown firmware target {firmware!r}; use sil or avr")
     try:
         return SimPlant(plant, seed=seed, firmware=firmware, radio=radio, agvs=list(agv_names))
-    except (RuntimeError, OSError, ValueError) as exc:   # FirmwareError, SimError: missing .so...
+    except (FirmwareError, SimError) as exc:   # a missing build, a wrong target: configuration
+        raise type(exc)(f"sim://{','.join(agv_names)}: cannot start the simulated plant "
+                        f"(firmware {firmware}): {exc}") from None
+    except (RuntimeError, OSError, ValueError) as exc:
         raise LinkError(f"sim://{','.join(agv_names)}: cannot start the simulated plant "
                         f"(firmware {firmware}): {exc}") from None
 

@@ -3,6 +3,7 @@
 import json
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -94,3 +95,21 @@ def test_link_budget_of_two_agvs():
         assert per["rtt_ms"]["samples"] > 5
     assert d["total_bytes_per_s"] == pytest.approx(
         sum(p["bytes_in_per_s"] + p["bytes_out_per_s"] for p in d["agvs"].values()), abs=0.5)
+
+
+def test_a_missing_firmware_build_is_configuration_in_every_command(tmp_path, monkeypatch):
+    """--firmware avr without `make avrsim`: one message saying how to build it and exit 2
+    (configuration) from every command that starts a simulated AGV, not 3 (unreachable)."""
+    monkeypatch.setenv("PIPELESS_FW_AVR", str(tmp_path / "not-built.so"))
+    small = str(Path(__file__).resolve().parents[3] / "examples/recipes/small.yaml")
+    for args in (["agv", "info", "sim://agv1"], ["agv", "move", "sim://agv1", "--distance", "10"],
+                 ["agv", "link", "sim://agv1", "--for", "0.5"], ["sim", "serve", "--pty", "--duration", "1"],
+                 ["run", small, "--quiet", "--report", str(tmp_path / "rep")]):
+        r = CliRunner(mix_stderr=False).invoke(main, [*args, "--firmware", "avr"])
+        assert r.exit_code == 2 and "not-built.so does not exist" in r.stderr, (args, r.exit_code, r.stderr)
+
+
+def test_telemetry_of_an_agv_it_cannot_reach_prints_no_empty_table(tmp_path):
+    r = _run("telemetry", f"serial://{tmp_path / 'no-such-port'}", "--count", "2")
+    assert r.exit_code == 3 and "cannot open" in r.stderr, r.stderr
+    assert r.stdout.strip() == "", r.stdout
