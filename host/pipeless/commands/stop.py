@@ -4,7 +4,9 @@ While a `pipeless run` of that plant is going it holds the robots' links, so the
 asks the run through its stop channel (pipeless/execute/stop_channel.py): the run sends
 STOP to every AGV at its next tick and ends resumable (`pipeless run --resume JOURNAL`).
 Without a run it opens each AGV's link itself, handshakes (a new session already stops the
-firmware's motion) and sends STOP until the robot acknowledges it.
+firmware's motion) and sends STOP until the robot acknowledges it; a VDA 5050 vehicle
+(`vda5050://` URI) gets the instant action cancelOrder over its broker and is stopped when
+its state says it stands (pipeless/vda5050/stop.py).
 
 Exit codes (the rule of every command): 0 every AGV was stopped (or a simulated plant has no
 run, so nothing moves) · 1 a run did not end in time, or an AGV refused the STOP · 2 bad
@@ -66,6 +68,8 @@ def _stop_one(plant, index: int, spec, timeout: float) -> dict:
     from ..session.ops import agv_stop
 
     where = plant_line(plant, ("agvs", index, "uri"), f"agvs[{index}].uri")
+    if spec.uri.startswith("vda5050://"):
+        return _stop_vehicle(spec, where, timeout)
     try:
         r = agv_stop(spec.uri, timeout=min(timeout, 5.0))
         out = {"agv": spec.name, "uri": spec.uri, "stopped": True, "exit": EXIT_OK,
@@ -78,6 +82,21 @@ def _stop_one(plant, index: int, spec, timeout: float) -> dict:
     except (HandshakeError, LinkError, VersionError, UriError) as exc:
         code, why = EXIT_UNREACHABLE, str(exc)
     except (CommandError, SessionTimeout) as exc:
+        code, why = EXIT_FAILED, str(exc)
+    return {"agv": spec.name, "uri": spec.uri, "stopped": False, "exit": code, "error": f"{where}: {why}"}
+
+
+def _stop_vehicle(spec, where: str, timeout: float) -> dict:
+    from ..vda5050 import BrokerUnreachable, VdaError
+    from ..vda5050.stop import VehicleNotStopped, stop_vehicle
+
+    try:
+        r = stop_vehicle(spec.uri, timeout=min(timeout, 10.0))
+        return {"agv": spec.name, "uri": spec.uri, "stopped": True, "exit": EXIT_OK,
+                "robot_id": None, "state": f"order cancelled ({r['cancel']})", "rtt_s": r["rtt_s"]}
+    except BrokerUnreachable as exc:
+        code, why = EXIT_UNREACHABLE, str(exc)
+    except (VehicleNotStopped, VdaError) as exc:
         code, why = EXIT_FAILED, str(exc)
     return {"agv": spec.name, "uri": spec.uri, "stopped": False, "exit": code, "error": f"{where}: {why}"}
 
@@ -95,7 +114,8 @@ def _print(out: dict) -> None:
     else:
         for a in out["agvs"]:
             if a["stopped"]:
-                click.echo(f"{a['agv']} ({a['uri']}): stopped, robot id {a['robot_id']}, state {a['state']}")
+                who = f"robot id {a['robot_id']}, " if a["robot_id"] is not None else ""
+                click.echo(f"{a['agv']} ({a['uri']}): stopped, {who}state {a['state']}")
                 if a.get("warning"):
                     click.echo(f"warning: {a['warning']}", err=True)
             else:
