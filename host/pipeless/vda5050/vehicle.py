@@ -45,7 +45,8 @@ SETTLE_MM, SETTLE_RAD = 4.0, math.radians(0.5)   # a dock node is reached this w
 SETTLE_ALIGN_RAD = 0.006       # the final turn at a dock node aims this close
 SETTLE_BACK_MM = 150.0         # a dock node missed sideways: back off this far, come in again
 MAX_SETTLES = 3
-PASS_LINE_MM = 10.0            # released nodes this close to one straight run are driven through
+PASS_LINE_MM = 10.0            # released nodes this close to one straight run are driven through,
+PASS_MAX_MM = 1000.0           # up to this far (then it stops for the camera to check its heading)
 LEG_RETRIES = 3                # failed commands on the way to one node before giving up
 ARRIVE_MM = 5.0                # closer than this, a leg drives no MOVE
 REVERSE_LATERAL_MM = 60.0      # a node behind a docked robot this close to its axis: reverse
@@ -54,6 +55,8 @@ DEFAULT_DEVIATION_MM = 100.0   # node reached if within this (unless allowedDevi
 CHARGE_WAIT_S = 5.0
 FIX_SETTLE_S = 0.1             # a camera fix counts if captured this long after the robot stopped
 FIX_WAIT_S = 1.0               # how long a stopped robot waits for such fixes (camera at 5 Hz)
+FIX_WAIT_LONG_S = 3.0          # ... before a long MOVE (a heading error grows sideways with it)
+LONG_MOVE_MM = 400.0
 FIX_AGREE_MM, FIX_AGREE_RAD = 6.0, 0.015  # two fixes of a standing robot agree this well
 FIX_MIN_MM, FIX_MIN_RAD = 8.0, 0.01   # smaller disagreements are left to the odometry
 FIX_MIN_SETTLE_MM, FIX_MIN_SETTLE_RAD = 1.5, 0.003   # ... except at a dock node
@@ -574,7 +577,7 @@ class VehicleBridge:
             if any(a.action_type == "finePositioning" for a in nxt.actions):
                 break
             if any(_off_line(n, (x, y), (nxt.x_mm, nxt.y_mm)) > PASS_LINE_MM
-                   for n in nodes[:k + 1]):
+                   for n in nodes[:k + 1]) or math.hypot(nxt.x_mm - x, nxt.y_mm - y) > PASS_MAX_MM:
                 break
             k += 1
         return nodes[:k], nodes[k]
@@ -683,7 +686,7 @@ class VehicleBridge:
         self._leg.extendleft(reversed(steps))
         return False
 
-    def _correct_from_camera(self, step: str) -> bool:
+    def _correct_from_camera(self, step: str, arg: Any = None) -> bool:
         """Before a turn or move: if a camera fix taken while the robot stood still disagrees
         with the odometry, SET_POSE it first (True: a command went out, or we wait for the
         camera or for telemetry that shows the corrected pose)."""
@@ -702,7 +705,11 @@ class VehicleBridge:
         # camera's stream buffer (still showing the robot on its way) is never taken.
         still = [f for f in self._fixes_seen if f[0] >= self._still_since + FIX_SETTLE_S]
         if len(still) < 2 or not _agree(still[-2][1], still[-1][1]):
-            return self.now - self._still_since < FIX_WAIT_S   # wait a little for fresh ones
+            wait = FIX_WAIT_S
+            if step == "move" and tel is not None \
+                    and math.hypot(arg[0] - tel.pose[0], arg[1] - tel.pose[1]) > LONG_MOVE_MM:
+                wait = FIX_WAIT_LONG_S
+            return self.now - self._still_since < wait   # wait a little for fresh ones
         x, y, th = still[-1][1]
         ox, oy, oth = tel.pose
         min_mm, min_rad = (FIX_MIN_SETTLE_MM, FIX_MIN_SETTLE_RAD) if step in ("enter", "settle") \
@@ -727,7 +734,7 @@ class VehicleBridge:
         node = self._leg_node
         while self._leg:
             step, arg = self._leg[0]
-            if self._correct_from_camera(step):
+            if self._correct_from_camera(step, arg):
                 return
             self._leg_step = self._leg.popleft()
             if step == "undock":
