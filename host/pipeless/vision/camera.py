@@ -258,7 +258,10 @@ class CameraModel:
                        float(d.get("led_height_mm", DEFAULT_LED_HEIGHT_MM)), dict(d.get("meta") or {}), xi)
         except CameraModelError:
             raise
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        except KeyError as exc:
+            raise CameraModelError(f"{where}: no {exc.args[0]!r}: not a camera model (one has model, K, dist "
+                                   "and image; `pipeless calibrate --out FILE` writes one)") from None
+        except (TypeError, ValueError, AttributeError) as exc:
             raise CameraModelError(f"{where}: missing or invalid field ({exc})") from None
 
     @classmethod

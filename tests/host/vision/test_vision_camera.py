@@ -65,7 +65,7 @@ def test_shipped_sim_camera_file_matches_default():
 
 
 @pytest.mark.parametrize("text,msg", [
-    ("model: pinhole\n", "missing or invalid"),
+    ("model: pinhole\n", "no 'K': not a camera model"),
     ("image: {width: 10, height: 10}\nmodel: weird\nK: [[1,0,0],[0,1,0],[0,0,1]]\ndist: [0,0,0,0,0]\n", "weird"),
     ("image: {width: 10, height: 10}\nmodel: fisheye\nK: [[1,0,0],[0,1,0],[0,0,1]]\ndist: [0,0,0,0,0]\n", "4 values"),
     ("[1, 2", "not valid YAML"),

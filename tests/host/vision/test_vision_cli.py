@@ -56,3 +56,13 @@ def test_bench_vision_json_keys():
         assert key in doc
     assert doc["frames"] == 15 and doc["id_errors"] == 0 and doc["phantoms"] == 0
     assert doc["pos_rms_mm"] < 3.0
+
+
+def test_locate_with_a_plant_file_as_camera_says_it_is_not_a_camera_model(tmp_path):
+    from pathlib import Path
+
+    plant = Path(__file__).resolve().parents[3] / "examples/plants/default.yaml"
+    frame = tmp_path / "f.png"
+    cv2.imwrite(str(frame), np.zeros((1200, 1600, 3), np.uint8))
+    r = CliRunner(mix_stderr=False).invoke(main, ["locate", str(frame), "--camera", str(plant)])
+    assert r.exit_code == 2 and f"{plant}: no 'K': not a camera model" in r.stderr, r.stderr
