@@ -94,8 +94,9 @@ def _run_command(uri: str, sim_options: dict[str, Any], make: Callable[[AgvClien
 
 def agv_stop(uri: str, timeout: float = 3.0, **sim_options: Any) -> dict[str, Any]:
     """Handshake (a new session already stops any motion in the firmware), then STOP until it
-    is acknowledged; the robot id and the state the robot reports after it."""
-    with _session(uri, sim_options) as s:
+    is acknowledged; the robot id and the state the robot reports after it. `timeout` bounds
+    the handshake too: whoever stops the plant is told within it which robot does not answer."""
+    with _session(uri, {"handshake_timeout": timeout, **sim_options}) as s:
         c = s.client()
         cmd = s.execute(c.stop(), timeout)
         t = _telemetry_after(s, c)

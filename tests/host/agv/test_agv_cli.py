@@ -113,3 +113,29 @@ def test_telemetry_of_an_agv_it_cannot_reach_prints_no_empty_table(tmp_path):
     r = _run("telemetry", f"serial://{tmp_path / 'no-such-port'}", "--count", "2")
     assert r.exit_code == 3 and "cannot open" in r.stderr, r.stderr
     assert r.stdout.strip() == "", r.stdout
+
+
+def test_stop_gives_up_on_a_silent_robot_within_its_timeout(tmp_path):
+    """`pipeless stop --timeout 1`: the operator hears within about a second which robot did
+    not answer; the handshake does not wait its own 5 s first."""
+    import socket
+
+    import yaml
+
+    ports = []
+    for _ in range(2):   # two free UDP ports: the robot's (nobody listens) and the host's
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        ports.append(s)
+    silent, local = (s.getsockname()[1] for s in ports)
+    for s in ports:
+        s.close()
+    doc = yaml.safe_load((Path(__file__).resolve().parents[3] / "examples/plants/default.yaml").read_text())
+    doc["agvs"] = [dict(doc["agvs"][0], uri=f"udp://127.0.0.1:{silent}?local={local}")]
+    plant = tmp_path / "p.yaml"
+    plant.write_text(yaml.safe_dump(doc))
+    t0 = time.monotonic()
+    r = CliRunner(mix_stderr=False).invoke(main, ["stop", "--plant", str(plant), "--timeout", "1"])
+    took = time.monotonic() - t0
+    assert r.exit_code == 3 and "within 1 s" in r.stdout + r.stderr, (r.stdout, r.stderr)
+    assert took < 4.0, f"stop took {took:.1f} s with --timeout 1"
