@@ -140,23 +140,32 @@ def _check_curvature(a, t, x, y, route, lim, res: CheckResult) -> None:
 def _sweep_plant(routes: Routes, plant: Plant, res: CheckResult) -> None:
     R = CREATE_RADIUS_MM
     f = np.arange(SWEEP_PER_STEP) / SWEEP_PER_STEP
+    obstacles = np.array(plant.obstacles, float).reshape(-1, 4)
     for a, route in routes.agvs.items():
         for leg in route.legs:
             w = np.asarray(leg.waypoints, float)
             if leg.kind != "move" or len(w) < 2:
                 continue
+            # waiting and turning in place sweep nothing new: the distinct positions only
+            moved = np.ones(len(w), bool)
+            moved[1:] = np.hypot(np.diff(w[:, 0]), np.diff(w[:, 1])) > 1e-6
+            w = w[moved]
+            if len(w) < 2:
+                continue
             x = np.append((w[:-1, 0, None] + np.diff(w[:, 0])[:, None] * f).ravel(), w[-1, 0])
             y = np.append((w[:-1, 1, None] + np.diff(w[:, 1])[:, None] * f).ravel(), w[-1, 1])
             t = np.append((w[:-1, 3, None] + np.diff(w[:, 3])[:, None] * f).ravel(), w[-1, 3])
             where = f"{a}: the move of {leg.task}"
-            for n, (x0, x1, y0, y1) in enumerate(plant.obstacles):
-                d = np.hypot(np.maximum(0, np.maximum(x0 - x, x - x1)), np.maximum(0, np.maximum(y0 - y, y - y1)))
-                k = int(np.argmin(d))
+            if obstacles.size:
+                ox0, ox1, oy0, oy1 = (obstacles[:, c, None] for c in range(4))
+                d = np.hypot(np.maximum(0, np.maximum(ox0 - x, x - ox1)), np.maximum(0, np.maximum(oy0 - y, y - oy1)))
                 # where it stands at its ends is given (a resumed run starts where the AGV is)
-                if d[k] < min(R, d[0], d[-1]) - 1.0:
-                    res.violations.append(f"{where} comes {d[k]:.0f} mm from obstacle {n + 1} at t = {t[k]:.2f} s "
+                bad = np.flatnonzero(d.min(axis=1) < np.minimum(R, np.minimum(d[:, 0], d[:, -1])) - 1.0)
+                if bad.size:
+                    n = int(bad[0])
+                    k = int(np.argmin(d[n]))
+                    res.violations.append(f"{where} comes {d[n, k]:.0f} mm from obstacle {n + 1} at t = {t[k]:.2f} s "
                                           f"(its footprint needs {R:.0f})")
-                    break
             for name, st in plant.stations.items():
                 ap = st.approach
                 c, s_ = math.cos(ap.theta), math.sin(ap.theta)
