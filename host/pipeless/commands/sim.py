@@ -112,7 +112,9 @@ def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth
                               truth_path=truth_path, truth_period_s=truth_period)
     except PlantError as exc:
         fail(str(exc), EXIT_BAD_INPUT)
-    except (ServeError, LinkError, OSError, ValueError) as exc:
+    except ServeError as exc:
+        fail(str(exc), exc.exit_code)
+    except (LinkError, OSError, ValueError) as exc:
         fail(str(exc), EXIT_UNREACHABLE)
     if as_json:
         emit_json(summary)

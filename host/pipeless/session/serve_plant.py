@@ -47,7 +47,13 @@ from . import make_sim
 
 
 class ServeError(RuntimeError):
-    """A resource of the plant file cannot be served (names it and why)."""
+    """A resource of the plant file cannot be served (names it and why). exit_code: 2 when the
+    plant file asks for what sim serve cannot serve, 3 when this host refuses it (a port in
+    use, an address it does not have)."""
+
+    def __init__(self, message: str, exit_code: int = 2) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
 
 
 # --------------------------------------------------------------------------- AGV bridges
@@ -63,7 +69,7 @@ class _TcpBridge:
             self.listener.bind((host, port))
         except OSError as exc:
             self.listener.close()
-            raise ServeError(f"AGV {name}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+            raise ServeError(f"AGV {name}: cannot listen on {host}:{port}: {exc.strerror or exc}", 3) from None
         self.listener.listen(1)
         self.listener.setblocking(False)
         self.conn: socket.socket | None = None
@@ -130,7 +136,7 @@ class _UdpBridge:
             self.sock.bind((host, port))
         except OSError as exc:
             self.sock.close()
-            raise ServeError(f"AGV {name}: cannot bind UDP {host}:{port}: {exc.strerror or exc}") from None
+            raise ServeError(f"AGV {name}: cannot bind UDP {host}:{port}: {exc.strerror or exc}", 3) from None
         self.sock.setblocking(False)
         self.peer: tuple | None = None
         self.bytes_in = self.bytes_out = self.dropped = self.clients = 0
@@ -389,7 +395,7 @@ def _start_plc(drv, motor_speed: float) -> "PlcSimServer | None":
         plc.start()
     except OSError as exc:
         raise ServeError(f"PLC: cannot listen on {drv.get('host')}:{drv.get('port')}: "
-                         f"{exc.strerror or exc}") from None
+                         f"{exc.strerror or exc}", 3) from None
     except StationError as exc:
         raise ServeError(f"PLC: {exc}") from None
     return plc

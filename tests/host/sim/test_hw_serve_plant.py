@@ -133,3 +133,23 @@ def test_no_fake_robots_under_dev():
     with pytest.raises(ServeError, match="under /dev"):
         serve_plant(REPO_ROOT / "examples" / "plants" / "lab-hardware.yaml", on_ready=lambda r: None,
                     duration=0.1)
+
+
+def test_sim_serve_exit_codes_tell_a_wrong_plant_file_from_a_busy_port(tmp_path):
+    """A plant file sim serve cannot serve is bad input (2); a port this host will not give it
+    is a resource it cannot reach (3)."""
+    from click.testing import CliRunner
+
+    from pipeless.cli import main
+
+    def serve(plant):
+        return CliRunner(mix_stderr=False).invoke(main, ["sim", "serve", "--plant", str(plant), "--duration", "0.1"])
+
+    r = serve(REPO_ROOT / "examples" / "plants" / "avr-test.yaml")
+    assert r.exit_code == 2 and "simulated already" in r.stderr, (r.exit_code, r.stderr)
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        port = busy.getsockname()[1]
+        r = serve(_plant(tmp_path, f"serial://socket://127.0.0.1:{port}"))
+    assert r.exit_code == 3 and f"cannot listen on 127.0.0.1:{port}" in r.stderr, (r.exit_code, r.stderr)
