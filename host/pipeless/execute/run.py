@@ -193,7 +193,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         todo, offsets = remaining_recipe(recipe, done_layers | finishing)
 
     plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
-                                  journal, session, state is not None, carried, curves=strategy == "event")
+                                  journal, session, state is not None, carried, curves=_curves(strategy, plant))
     sched = plan.schedule
     ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
                         dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
@@ -255,6 +255,14 @@ def _camera_feed(vision_loop, agvs: dict, ex_box: list) -> Callable[[float], Non
                         rt_.est.on_camera(fix.t_capture, fix.pose)
 
     return feed_camera
+
+
+def _curves(strategy: str, plant: Plant) -> bool:
+    """Whether the plan may drive corners on arcs: not for the classic strategy (it turns
+    in place, as the 2015 system did) nor with a VDA 5050 vehicle in the fleet (its bridge
+    drives straight edges from node to node, stopping at each: an arc would become short
+    chords, each with a stop and a turn)."""
+    return strategy == "event" and not any(a.uri.startswith("vda5050://") for a in plant.agvs)
 
 
 def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit_s: float, use_agvs,

@@ -103,3 +103,14 @@ def test_planning_view_moves_approaches_out_of_the_lane_mouth():
             along = dx * math.cos(ap.theta) + dy * math.sin(ap.theta)
             if -400 < along < 0:
                 assert abs(across) > st.tape_offset_mm + 30
+
+
+def test_only_the_event_strategy_with_direct_agvs_plans_curves():
+    import dataclasses
+
+    from pipeless.execute.run import _curves
+
+    plant = load_plant()
+    assert _curves("event", plant) and not _curves("classic", plant)
+    agvs = [dataclasses.replace(plant.agvs[0], uri="vda5050://c1@127.0.0.1:1883")] + list(plant.agvs[1:])
+    assert not _curves("event", dataclasses.replace(plant, agvs=agvs))
