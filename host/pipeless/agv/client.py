@@ -442,7 +442,7 @@ class AgvClient:
                 f"{self.uri}: the robot has a signing key but this host none: name its key file "
                 f"in the plant file (agvs: key_file: PATH) or pass --key-file" if keyed else
                 f"{self.uri}: this host signs with a key, but the robot has none (or another "
-                f"record): write it with `pipeless agv key --key-file FILE --robot-id N --port PORT`"))
+                f"record): {self._how_to_key_the_robot()}"))
             return
         if peer[1] != self.host_version[1]:
             self.warnings.append(
@@ -457,6 +457,12 @@ class AgvClient:
         self.session = session
         self.sessions_opened += 1
         self.state = READY
+
+    def _how_to_key_the_robot(self) -> str:
+        if self.uri.startswith("sim://"):   # its emulated EEPROM is filled from the plant file
+            return ("a simulated robot takes its key from the plant file (agvs: key_file: PATH, with "
+                    "--plant); --key-file is the host's key only")
+        return "write it with `pipeless agv key --key-file FILE --robot-id N --port PORT`"
 
     def _reopen(self, why: str) -> None:
         """The firmware lost our session (it restarted): open a new one. Motions it was
@@ -495,8 +501,8 @@ class AgvClient:
         if self.signer is not None and self.signer.check(msg) is not None:
             if name == "INFO" and self.state == HANDSHAKE and not f.get("keyed", 0):
                 self._die(KeyMismatchError(
-                    f"{self.uri}: this host signs with a key, but the robot has none: write "
-                    f"it with `pipeless agv key --key-file FILE --robot-id N --port PORT`"))
+                    f"{self.uri}: this host signs with a key, but the robot has none: "
+                    f"{self._how_to_key_the_robot()}"))
                 return
             self.stats.bad_signature += 1   # not from the robot holding the key: ignored
             return

@@ -235,7 +235,8 @@ def test_a_simulated_robot_is_not_announced_as_an_open_radio(capsys, monkeypatch
 def test_a_host_with_a_key_refuses_a_robot_without_one():
     s = Session(["sim://agv1"], seed=0, dt=DT, keys={"sim://agv1": new_key()})
     try:
-        with pytest.raises(KeyMismatchError, match="pipeless agv key"):
+        # A simulated robot's key is the plant file's: the hint says so, not how to flash one.
+        with pytest.raises(KeyMismatchError, match="takes its key from the plant file"):
             s.connect()
     finally:
         s.close()
@@ -298,3 +299,13 @@ def test_agv_move_with_the_plant_key_and_with_a_wrong_key_file(tmp_path):
     r = CliRunner().invoke(main, ["agv", "move", "sim://agv1", "--plant", str(plant),
                                   "--key-file", str(wrong), "--distance", "200"])
     assert r.exit_code == 2 and "not this robot's" in r.output and "Traceback" not in r.output
+
+
+def test_a_key_file_for_an_unkeyed_simulated_robot_says_where_its_key_comes_from(tmp_path):
+    from click.testing import CliRunner
+    from pipeless.cli import main
+    key = tmp_path / "host.key"
+    write_key_file(key, new_key())
+    r = CliRunner(mix_stderr=False).invoke(main, ["agv", "info", "sim://agv1", "--key-file", str(key)])
+    assert r.exit_code == 2 and "takes its key from the plant file" in r.stderr, r.stderr
+    assert "--port PORT" not in r.stderr   # no robot to flash
