@@ -50,10 +50,12 @@ PASS_MAX_MM = 1000.0           # up to this far (then it stops for the camera to
 LEG_RETRIES = 3                # failed commands on the way to one node before giving up
 ARRIVE_MM = 5.0                # closer than this, a leg drives no MOVE
 REVERSE_LATERAL_MM = 60.0      # a node behind a docked robot this close to its axis: reverse
+REVERSE_MAX_MM = 800.0         # ... and behind any robot, up to this far (a lane and its mouth)
 ALIGN_RAD = 0.02               # smaller heading errors are not turned away
 DEFAULT_DEVIATION_MM = 100.0   # node reached if within this (unless allowedDeviationXY)
 CHARGE_WAIT_S = 5.0
 FIX_SETTLE_S = 0.1             # a camera fix counts if captured this long after the robot stopped
+HALT_SETTLE_S = 0.6            # ... and after a STOP, once the Create has braked (~0.4 s from 200 mm/s)
 FIX_WAIT_S = 1.0               # how long a stopped robot waits for such fixes (camera at 5 Hz)
 FIX_WAIT_LONG_S = 3.0          # ... before a long MOVE (a heading error grows sideways with it)
 LONG_MOVE_MM = 400.0
@@ -416,6 +418,9 @@ class VehicleBridge:
         """Stop the wheels; the interrupted leg step or action starts again on resume."""
         if self._cmd is not None and not self._cmd.finished:
             self._stopping = self.client.stop()
+            # Camera fixes count again only once it stands (frames from before the stop
+            # show it on its way).
+            self._still_since = self.now + HALT_SETTLE_S
             if self._running is not None:
                 self._running.status = "WAITING"
                 self._node_queue.appendleft(self._running)
@@ -610,8 +615,10 @@ class VehicleBridge:
         leg: deque = deque()
         if self.docked or self.in_lane:
             leg.append(("undock", None))
-            if self._behind_on_axis(node):
-                leg.append(("reverse", (node.x_mm, node.y_mm)))
+        if self._behind_on_axis(node, None if (self.docked or self.in_lane) else REVERSE_MAX_MM):
+            # Straight back to a node behind on the robot's axis (a lane's mouth, also when
+            # an interrupted undock left it part-way in): never a half turn on the spot.
+            leg.append(("reverse", (node.x_mm, node.y_mm)))
         fine = node.theta is not None and any(a.action_type == "finePositioning"
                                               for a in node.actions)
         target = (node.x_mm, node.y_mm)
@@ -720,7 +727,7 @@ class VehicleBridge:
         self._send("fix", self.client.set_pose(x, y, th), motion=False)
         return True
 
-    def _behind_on_axis(self, node: Node) -> bool:
+    def _behind_on_axis(self, node: Node, within_mm: float | None = None) -> bool:
         pose = self.pose
         if pose is None or not node.has_position:
             return False
@@ -728,7 +735,8 @@ class VehicleBridge:
         c, s = math.cos(th), math.sin(th)
         along = (node.x_mm - x) * c + (node.y_mm - y) * s
         lateral = -(node.x_mm - x) * s + (node.y_mm - y) * c
-        return along < -ARRIVE_MM and abs(lateral) <= REVERSE_LATERAL_MM
+        return (along < -ARRIVE_MM and abs(lateral) <= REVERSE_LATERAL_MM
+                and (within_mm is None or along >= -within_mm))
 
     def _next_leg_step(self) -> None:
         node = self._leg_node

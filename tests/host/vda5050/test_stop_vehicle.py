@@ -49,7 +49,8 @@ def test_stop_cancels_a_driving_vehicle_and_names_an_offline_one(mosquitto, spy,
         assert out["via"] == "links" and out["agvs"][0]["stopped"], out
         st = m.wait(lambda s: not s["driving"], 5, "standing")
         assert st["lastNodeId"] != "far" and not st["nodeStates"], st
-        here = st["agvPosition"]
+        time.sleep(1.0)                     # the Create brakes ~0.4 s after its wheels are told 0
+        here = m.state()["agvPosition"]
         time.sleep(1.5)
         now = m.state()["agvPosition"]                               # and it stays there
         assert abs(now["x"] - here["x"]) < 0.005 and abs(now["y"] - here["y"]) < 0.005
