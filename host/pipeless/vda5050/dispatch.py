@@ -68,9 +68,11 @@ def dock_vehicle(broker_uri: str, serial: str, station: str, *, manufacturer: st
                 time.sleep(0.01)
             return False
 
-        if not run(lambda: edge.ready and edge.pose is not None, ONLINE_TIMEOUT_S):
+        online_s = min(ONLINE_TIMEOUT_S, timeout)   # the user's --timeout bounds this wait too
+        if not run(lambda: edge.ready and edge.pose is not None, online_s):
+            last = f" (its last connection message: {edge.connection})" if edge.connection != "UNKNOWN" else ""
             raise BrokerUnreachable(f"{manufacturer}/{serial}: no vehicle online with a known "
-                                  f"position on {broker} within {ONLINE_TIMEOUT_S:g} s")
+                                    f"position on {broker} within {online_s:g} s{last}")
         route = dock_route(plant, station, edge.pose)
         progress(f"{serial}: {len(route)} nodes to {station}")
         t0 = time.monotonic()

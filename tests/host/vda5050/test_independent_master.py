@@ -11,6 +11,7 @@ import math
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from vda5050 import Action, BlockingType, MasterClient, MasterConfig, OrderBuilder
@@ -100,3 +101,18 @@ def test_pipeless_master_docks_along_the_roadmap(mosquitto, spy):
     out = json.loads(r.stdout)
     assert out["result"] == "FINISHED" and out["nodes"] >= 2
     assert summary["ground_truth"]["docked_at"] == "mixer", summary["ground_truth"]
+
+
+def test_dock_of_a_vehicle_that_is_not_there_ends_within_its_timeout(mosquitto):
+    """No vehicle under that serial: `vda5050 dock --timeout 2` says so after about 2 s (the
+    online wait is bounded by the user's timeout, not its own 20 s), exit 3."""
+    from click.testing import CliRunner
+
+    from pipeless.cli import main
+
+    t0 = time.monotonic()
+    r = CliRunner(mix_stderr=False).invoke(main, ["vda5050", "dock", "nobody-here", "mixer", "--broker",
+                                                  mosquitto.url, "--timeout", "2"])
+    took = time.monotonic() - t0
+    assert r.exit_code == 3 and "no vehicle online" in r.stderr and "within 2 s" in r.stderr, r.stderr
+    assert took < 10, f"took {took:.1f} s with --timeout 2"
