@@ -8,6 +8,7 @@ assembles them.
 from __future__ import annotations
 
 import importlib
+import math
 import os
 import sys
 import traceback
@@ -145,12 +146,44 @@ _MODULE_OF_COMMAND = {"schedule": "plan"}
 _loaded: set[str] = set()
 
 
+class _FiniteFloat(click.types.FloatParamType):
+    """A float option that refuses nan and inf (click takes both, and a nan passes every
+    range check: `--time-limit nan` scheduled, `agv turn --angle inf` crashed)."""
+
+    def convert(self, value, param, ctx):
+        return _finite(self, super().convert(value, param, ctx), value, param, ctx)
+
+
+class _FiniteFloatRange(click.FloatRange):
+    def convert(self, value, param, ctx):
+        return _finite(self, super().convert(value, param, ctx), value, param, ctx)
+
+
+def _finite(kind: click.ParamType, number, value, param, ctx):
+    if isinstance(number, float) and not math.isfinite(number):
+        kind.fail(f"{value!r} is not a finite number", param, ctx)
+    return number
+
+
+def _finite_floats(cmd: click.Command) -> None:
+    """Every float option and argument of `cmd` (and its subcommands) finite only."""
+    for p in cmd.params:
+        t = p.type
+        if type(t) is click.types.FloatParamType:
+            p.type = _FiniteFloat()
+        elif type(t) is click.FloatRange:
+            p.type = _FiniteFloatRange(t.min, t.max, t.min_open, t.max_open, t.clamp)
+    for sub in getattr(cmd, "commands", {}).values():
+        _finite_floats(sub)
+
+
 def _register(name: str) -> None:
     """Import one command module and add its commands (an import error is never skipped)."""
     if name in _loaded:
         return
     module = importlib.import_module(f"pipeless.commands.{name}")
     for cmd in getattr(module, "COMMANDS", ()):
+        _finite_floats(cmd)
         main.add_command(cmd)
     _loaded.add(name)
 

@@ -459,6 +459,33 @@ def test_every_command_is_listed_with_a_whole_sentence():
     assert not cut, cut
 
 
+def test_no_float_option_takes_nan_or_inf():
+    """click takes 'nan' and 'inf' for a float, and nan passes every range check."""
+    import click
+
+    takes = []
+
+    def walk(cmd, path):
+        if isinstance(cmd, click.Group):
+            for name in cmd.list_commands(None):
+                walk(cmd.get_command(None, name), path + [name])
+        for p in cmd.params:
+            if isinstance(p.type, click.types.FloatParamType):
+                for bad in ("nan", "inf", "-inf"):
+                    try:
+                        p.type.convert(bad, p, None)
+                        takes.append(f"{' '.join(path)} {p.opts[0]} {bad}")
+                    except click.BadParameter:
+                        pass
+
+    walk(main, [])
+    assert not takes, takes
+    r = _invoke(["agv", "turn", "sim://agv1", "--angle", "inf"])
+    assert r.exit_code == 2 and "'inf' is not a finite number" in r.stderr, r.stderr
+    r = _invoke(["schedule", RECIPE, "--time-limit", "nan"])
+    assert r.exit_code == 2 and "'nan' is not a finite number" in r.stderr, r.stderr
+
+
 def test_long_benches_show_progress_off_a_terminal():
     r = _invoke(["bench", "vision", "--frames", "10"])
     assert r.exit_code == 0, r.stderr
