@@ -48,6 +48,9 @@ class FaultSpec:
                 "dock_fail": dict(self.dock_fail)}
 
 
+MAX_DELAY_S = 1.0   # latency and jitter; the simulated handshake waits 3 s for a robot
+
+
 def _duration(key: str, text: str) -> float:
     # A unit is required: "latency=100" could mean 100 ms or 100 s, a factor of 1000 apart.
     t = text.strip().lower()
@@ -57,8 +60,14 @@ def _duration(key: str, text: str) -> float:
                 value = float(t[:-len(suffix)])
             except ValueError:
                 break
+            if value != value:
+                raise FaultSpecError(f"--faults {key}={text}: not a number")
             if not value >= 0.0:
                 raise FaultSpecError(f"--faults {key}={text}: must not be negative")
+            if value * scale > MAX_DELAY_S:
+                # A radio that slow answers no handshake: the run would fail as "unreachable".
+                raise FaultSpecError(f"--faults {key}={text}: must be at most {MAX_DELAY_S:g} s "
+                                     "(for a link that never answers: kill-link=AGV@SECONDS)")
             return value * scale
     raise FaultSpecError(f"--faults {key}={text}: give a duration with its unit, e.g. {key}=100ms or {key}=0.1s")
 
@@ -81,6 +90,8 @@ def _at(key: str, text: str) -> tuple[str, float]:
         t = float(when[:-1] if when.endswith("s") else when)
     except ValueError:
         raise FaultSpecError(f"--faults {key}={text}: {when!r} is not a time in seconds") from None
+    if t != t or t == float("inf"):
+        raise FaultSpecError(f"--faults {key}={text}: {when!r} is not a time in seconds")
     if not t >= 0.0:
         raise FaultSpecError(f"--faults {key}={text}: the time must not be negative")
     return name, t

@@ -79,7 +79,10 @@ def test_faults_option():
     assert fs.kill_link == [("agv2", 120.0)]
     for bad, msg in [("radio-loss=2", "between 0 and 1"), ("latency=fast", "with its unit"), ("latency=100", "with its unit"),
                      ("jitter=-5ms", "negative"), ("kill-link=agv2@-1", "negative"),
-                     ("warp=1", "unknown fault"), ("kill-link=agv2", "AGV@SECONDS"), ("loss", "KEY=VALUE")]:
+                     ("warp=1", "unknown fault"), ("kill-link=agv2", "AGV@SECONDS"), ("loss", "KEY=VALUE"),
+                     # Not numbers, and a radio too slow for any handshake (the run said "unreachable").
+                     ("latency=nanms", "not a number"), ("latency=infms", "at most 1 s"), ("jitter=2s", "at most 1 s"),
+                     ("kill-link=agv2@nan", "not a time"), ("kill-link=agv2@inf", "not a time")]:
         with pytest.raises(FaultSpecError, match=msg):
             parse_faults(bad)
 
