@@ -419,43 +419,41 @@ def test_a_plc_the_simulated_plant_names_is_reached_before_anything_moves(tmp_pa
     assert not report.exists() or not any(report.iterdir())
 
 
+def _every_command():
+    """(path, command) for the CLI and every group and command below it."""
+    import click
+
+    todo = [([], main)]
+    while todo:
+        path, cmd = todo.pop(0)
+        yield path, cmd
+        if isinstance(cmd, click.Group):
+            todo += [(path + [name], cmd.get_command(None, name)) for name in cmd.list_commands(None)]
+
+
 def test_every_option_of_every_command_says_what_it_does():
     import click
 
     missing = []
-
-    def walk(cmd, path):
+    for path, cmd in _every_command():
         if isinstance(cmd, click.Group):
-            for name in cmd.list_commands(None):
-                walk(cmd.get_command(None, name), path + [name])
-        else:
-            missing.extend(f"{' '.join(path)} {p.opts[0]}" for p in cmd.params
-                           if isinstance(p, click.Option) and not p.hidden and not p.help)
-            text = " ".join(_invoke(path + ["--help"]).stdout.split())
-            if "examples/plants/default.yaml)" in text:
-                missing.append(f"{' '.join(path)}: --help names a default plant path of the source tree")
-
-    walk(main, [])
+            continue
+        missing.extend(f"{' '.join(path)} {p.opts[0]}" for p in cmd.params
+                       if isinstance(p, click.Option) and not p.hidden and not p.help)
+        text = " ".join(_invoke(path + ["--help"]).stdout.split())
+        if "examples/plants/default.yaml)" in text:
+            missing.append(f"{' '.join(path)}: --help names a default plant path of the source tree")
     assert not missing, missing
 
 
 def test_every_command_is_listed_with_a_whole_sentence():
     """The one line a group's --help gives each command is its docstring's first sentence, cut
     at the first word ending in '.' ('(e.g.' left a bracket open and the rest unsaid)."""
-    import click
-
     cut = []
-
-    def walk(cmd, path):
-        if isinstance(cmd, click.Group):
-            for name in cmd.list_commands(None):
-                sub = cmd.get_command(None, name)
-                line = sub.get_short_help_str(limit=10_000)
-                if line.count("(") != line.count(")") or line.endswith(("e.g.", "...", "i.e.")):
-                    cut.append(f"{' '.join(path + [name])}: {line}")
-                walk(sub, path + [name])
-
-    walk(main, [])
+    for path, cmd in _every_command():
+        line = cmd.get_short_help_str(limit=10_000)
+        if path and (line.count("(") != line.count(")") or line.endswith(("e.g.", "...", "i.e."))):
+            cut.append(f"{' '.join(path)}: {line}")
     assert not cut, cut
 
 
@@ -464,11 +462,7 @@ def test_no_float_option_takes_nan_or_inf():
     import click
 
     takes = []
-
-    def walk(cmd, path):
-        if isinstance(cmd, click.Group):
-            for name in cmd.list_commands(None):
-                walk(cmd.get_command(None, name), path + [name])
+    for path, cmd in _every_command():
         for p in cmd.params:
             if isinstance(p.type, click.types.FloatParamType):
                 for bad in ("nan", "inf", "-inf"):
@@ -477,8 +471,6 @@ def test_no_float_option_takes_nan_or_inf():
                         takes.append(f"{' '.join(path)} {p.opts[0]} {bad}")
                     except click.BadParameter:
                         pass
-
-    walk(main, [])
     assert not takes, takes
     r = _invoke(["agv", "turn", "sim://agv1", "--angle", "inf"])
     assert r.exit_code == 2 and "'inf' is not a finite number" in r.stderr, r.stderr
