@@ -23,7 +23,7 @@ extern "C" {
 #endif
 
 #define PL_WHEEL_TAU_S 0.09f
-#define PL_WHEEL_ACCEL_UP 350.0f   /* mm/s^2 */
+#define PL_WHEEL_ACCEL_UP 200.0f   /* mm/s^2: the Create's own speed-up limit */
 #define PL_WHEEL_ACCEL_DOWN 900.0f /* mm/s^2 */
 #define PL_WHEEL_STEP_CREATE2 28.5f
 /* The servo settles this far below a (nonzero) command: its steady-state P error. The

@@ -42,7 +42,7 @@ Model summary (details in the modules):
     137/145/146 drive, 142/149/148 sensors with group packets 0-6 (Create 2: 100-107),
     big-endian, deltas 19/20 truncated on read and saturated, Create 2 counts 43/44.
   * body.py       wheel servo (first order, accel-limited up/down), per-wheel scale error,
-    slip, spin on a hard speed-up, OU slip noise, 2.5 ms kinematics (one exact arc step
+    slip, OU slip noise, 2.5 ms kinematics (one exact arc step
     while the wheels are steady), 15 ms sensor tick with a random phase per robot,
     battery drain/charge.
   * params.py     every physical number; the odometry ones are fitted to the 2015 report's

@@ -8,11 +8,8 @@ Odometry chain (why the encoder reading and the ground truth differ):
   commanded speed -> wheel servo (first order, accel-limited, separately up/down) -> the
   wheel turns at w (what the encoders count) -> the ground moves at
   w * wheel_scale * ground_scale * (1 - slip_k * max(0, |w| - slip_onset)^2) * (1 + OU noise)
-  (and * ground_scale_reverse when the wheel turns backwards), less the spin of a hard
-  speed-up: while the servo is more than spin_onset behind a command that asks for more
-  speed, the motor runs at full torque and the tyre spins, so the ground gets
-  spin_k * (error - spin_onset) mm/s less than the wheel turns (never backwards) -> pose,
-  blocked by end stops and other robots (the wheels then spin: the encoders keep
+  (and * ground_scale_reverse when the wheel turns backwards) -> pose, blocked by end
+  stops and other robots (the wheels then spin: the encoders keep
   counting, the body stays).
 """
 
@@ -139,7 +136,6 @@ class Body:
         up, down = p.accel_up_mm_s2 * h, p.accel_down_mm_s2 * h
         slip_k, onset = p.slip_k, p.slip_onset_mm_s
         rev = p.ground_scale_reverse
-        spin_k, spin_onset = p.spin_k, p.spin_onset_mm_s
         base = p.wheelbase_mm * p.wheelbase_ratio
         r = p.radius_mm
         cmd_l, cmd_r = self.tgt_l, self.tgt_r
@@ -176,9 +172,6 @@ class Body:
                 e = abs(wr) - onset
                 if e > 0:
                     gr *= 1.0 - slip_k * e * e
-            if spin_k:
-                gl = _spin(gl, wl, cmd_l, spin_k, spin_onset)
-                gr = _spin(gr, wr, cmd_r, spin_k, spin_onset)
             v = 0.5 * (gl + gr)
             om = (gr - gl) / base
             thm = th + 0.5 * om * h
@@ -300,18 +293,6 @@ class Body:
         # NiMH 12 cells: ~12.0 V empty .. ~16.4 V full, plus the IR drop of the current.
         v = 12.0 + 3.6 * soc + 0.8 * soc ** 8 + self.p.internal_resistance_ohm * self.current_ma / 1000.0
         return int(max(0.0, v) * 1000.0)
-
-
-def _spin(g: float, w: float, target: float, k: float, onset: float) -> float:
-    """Ground speed g of a wheel turning at w, less its spin while the servo speeds it up
-    toward target with an error above onset (the tyre cannot carry full motor torque)."""
-    if target > 0.0 and w >= 0.0:
-        e = target - w - onset
-        return max(0.0, g - k * e) if e > 0.0 else g
-    if target < 0.0 and w <= 0.0:
-        e = w - target - onset
-        return min(0.0, g + k * e) if e > 0.0 else g
-    return g
 
 
 def _servo_dv(w: float, target: float, k: float, up: float, down: float) -> float:

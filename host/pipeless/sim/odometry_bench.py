@@ -32,37 +32,37 @@ including the Create's tick phase, comes from the run's seed.
 How the simulator was fitted (Tables 1-4 jointly)
 -------------------------------------------------
 Two things are modelled apart. The 2015 measurement chain (Chain2015): the 200 ms OI
-poll, the physical XBee (12 ms + 0..4 ms a frame), and the delay the 2015 PC and relay
-added after the crossing reading before the stop reached the robot, a fixed part plus a
-part that grows with the commanded speed. It exists only in the host-stop runs (Tables
+poll, the physical XBee (12 ms + 0..4 ms a frame) and one fixed delay the 2015 PC added
+before its stop went out (at most 0.1 s). It exists only in the host-stop runs (Tables
 1-2). The robot's physics (params.CreateParams, shared with every simulated run): the
-wheel servo (tau 0.09 s, 350 / 900 mm/s^2 up / down, no deficit: the firmware's pl_wheel.h
-uses the same values, so they are not fitted), the Create 1 encoder (0.267 mm a count,
-deltas truncated on every OI read), and what the encoders cannot see: ground travel per
-encoder mm (ground_scale, ground_scale_reverse backwards), steady traction slip above
-80 mm/s (slip_k; the onset is the firmware's PL_WHEEL_SLIP_ONSET_MM_S), the spin of a
-hard speed-up (spin_k, spin_onset_mm_s: while the servo is far behind a step in the
-command, the tyre spins) and the effective turning wheelbase (wheelbase_ratio).
+wheel servo (first order, tau 0.09 s, braking at up to 900 mm/s^2, no deficit, not fitted)
+and its speed-up limit (accel_up_mm_s2: the Create brings a step in the drive command up
+to speed at its own rate), the Create 1 encoder (0.267 mm a count, deltas truncated on
+every OI read), and what the encoders cannot see: ground travel per encoder mm
+(ground_scale, ground_scale_reverse backwards), steady traction slip above 80 mm/s
+(slip_k; the onset is the firmware's PL_WHEEL_SLIP_ONSET_MM_S) and the effective turning
+wheelbase (wheelbase_ratio). The ground follows the wheels: a speed-up never spins the
+tyres, so what the encoders count during a start is what the robot drove.
 
-Which rows bound what. Tables 3-4 at 50 mm/s (501 and 504 mm in 10 s, below the slip
-onset and with small steps) fix ground_scale near 1; the rectangle losing 2-6 % where
-the ramp of the same area loses 0.3-3 % is the spin of the rectangle's one big step
-(the ramp climbs in 100 ms steps of 2-40 mm/s), and the ramp's remaining loss at 150-190
-mm/s (peak 200 mm/s for 5-9 s) is the steady slip. Table 1 at 50 mm/s fixes the chain's
-fixed delay (the whole overshoot is 2.5 mm, about half a poll of travel), its rise with
-speed the speed-dependent part (the spin at the start of a fast host-stop move must be
-made up before the odometry counts 500 mm); the backward rows the reverse factor; Table 2
+Which rows bound what. The rectangles of Table 4 lose 2-6 % where the ramps of the same
+area (Table 3) lose 0.3-3 %: the difference is the speed-up limit, which a step from
+standstill meets in full and the ramp's 100 ms steps (2-40 mm/s) mostly not; the ramps'
+remaining loss at 150-190 mm/s (peak 200 mm/s for 5-9 s) is the steady slip. Tables 3-4
+at 50 mm/s (501 and 504 mm in 10 s, below the slip onset, a small step) fix ground_scale
+near 1. Table 1 is the 2015 host stopping on the odometry it summed: the overshoot is half
+a poll of travel on average, the radio and the braking (quadratic in speed once braking
+is rate-limited), less the slip at speed; it bounds the PC's delay (at 50 mm/s the whole
+overshoot is 2.5 mm, less than half a poll) and, backwards, the reverse factor; it
+bounds the speed-up limit only weakly (the encoders see the slow start). Table 2 bounds
 the wheelbase.
 
 The fit (python -m pipeless.sim.odometry_fit, minutes of CPU, not in the tests) is a
 damped Gauss-Newton on every row's residual in units of its bar (row_bar: the 2015
 samples' standard deviation for Tables 1-2, 1 % of target for Tables 3-4), each
-parameter inside physical bounds. --cv fits on every three tables and predicts the fourth.
-The fitted values are the defaults (params.py, CHAIN_2015); tests/host/sim checks that
-they keep every row within 1.5 bars (most within one; the fitted model does not bring
-the last few inside: the spin law is quadratic in the step where Table 4 grows about
-linearly, and Table 1 at 50 mm/s wants less delay than the faster rows) and firmware-stop
-within 0.5 % / 1 %.
+parameter inside physical bounds. --cv fits on every three tables from the nominal values
+and predicts the fourth. The fitted values are the defaults (params.py, CHAIN_2015);
+tests/host/sim checks that they keep every row within 1.5 bars and firmware-stop within
+0.5 % / 1 %.
 """
 
 from __future__ import annotations
@@ -234,26 +234,19 @@ class Chain2015:
     once the sum reached the target, sent a zero velocity back through the XBee and the
     Arduino to the OI. The bench has the same shape: the firmware's TELEMETRY carries the
     200 ms OI poll, the radio is the physical XBee (RadioParams' 12 ms + 0..4 ms per frame,
-    SimPlant's default), and what the 2015 PC and relay added before the stop reached the
-    robot is a delay after the crossing reading arrives:
-
-      stop_delay_s + stop_delay_per_mm_s * |commanded wheel speed|
-
-    The fixed part is bounded by Table 1 at 50 mm/s (0.5 % over: the whole chain there
-    is about half a poll); the speed-dependent part by the rise of Tables 1-2 with speed
-    (a faster robot's readings crossed the target later in the PC's loop). Only the
-    host-stop runs use it; open-loop profiles and firmware moves have no stop decision.
+    SimPlant's default), and what the 2015 PC added before its stop went out is one fixed
+    delay after the crossing reading arrives (stop_delay_s, its GUI loop and serial write:
+    bounded to 0.1 s in the fit). Nothing in that chain depends on the robot's speed; the
+    overshoot growing with speed is the poll (half a poll of travel on average) and the
+    braking. Only the host-stop runs use it; open-loop profiles and firmware moves have no
+    stop decision.
     """
 
     stop_delay_s: float = 0.0
-    stop_delay_per_mm_s: float = 0.0
-
-    def stop_delay(self, speed_mm_s: float) -> float:
-        return self.stop_delay_s + self.stop_delay_per_mm_s * abs(speed_mm_s)
 
 
 # Fitted jointly with the robot's physics (odometry_fit).
-CHAIN_2015 = Chain2015(stop_delay_s=0.0755, stop_delay_per_mm_s=0.00247)
+CHAIN_2015 = Chain2015(stop_delay_s=0.0)
 
 
 @dataclass
@@ -331,20 +324,21 @@ CAL_ACCEL_MM_S2 = 200   # the firmware's default ACCEL_MM_S2
 CAL_REPEATS = 4
 
 
-def drive_run(cfg: BenchConfig, speed: int, seconds: float, tag: str, i: int = 0) -> tuple[float, float]:
-    """One open-loop straight DRIVE at `speed` for `seconds` on the calibrated robot
-    (cfg's calibration params); returns (real distance, the firmware's odometry distance)
-    once the robot stands, both in mm."""
-    sim, h = _start(cfg, i, "calibration", tag, speed)
+def drive_run(cfg: BenchConfig, speed: int, seconds: float, i: int = 0) -> tuple[float, float]:
+    """One open-loop straight DRIVE at `speed` for `seconds` on the i-th calibration robot
+    with cfg's calibration params; returns (real distance, the firmware's odometry
+    distance) once the robot stands, both in mm. The i-th robot is the same for every
+    speed, as a lab drives one robot slowly, backwards and fast: each ratio then measures
+    its own effect, not also the difference between two sets of robots."""
+    sim, h = _start(cfg, i, "calibration", "ground")
     try:
         b = h.robot.body
         x0, y0 = b.x, b.y
         d0 = h.telemetry["distance_mm"]
         t0 = sim.now
         t_end = t0 + seconds
-        # Speed up as the firmware's own moves do (ACCEL_MM_S2), in 20 ms steps: a step to
-        # full speed would spin the tyres, and that start-up loss is not the slip per mm
-        # the calibration is after.
+        # Speed up as the firmware's own moves do (ACCEL_MM_S2), in 20 ms steps, so that the
+        # drive is the kind of motion the calibration will correct.
         v = 0
         while sim.now < t_end:
             slot = math.floor((sim.now - t0) / 0.02 + 1e-9) + 1
@@ -372,21 +366,20 @@ def calibrate_ground(cfg: BenchConfig) -> tuple[int, int, int]:
     speed. First a slow drive forward (50 mm/s for 15 s, below the slip onset): scale =
     real / odometry. With that scale set, a slow drive backwards: reverse = real /
     odometry. Then a fast drive forward (200 mm/s for 10 s): slip = 1 - real / odometry.
-    Each drive speeds up at the firmware's default acceleration (a step would spin the
-    tyres). The fast drive's speed-up and stop are slower than 200 mm/s, so its slip comes out a
+    Each drive speeds up at the firmware's default acceleration. The fast drive's speed-up and stop are slower than 200 mm/s, so its slip comes out a
     few per cent low (the firmware weights the slip by the modelled wheel speed along the
     law in pl_wheel.h, so it need not know the profile).
     """
-    def ratio(c: BenchConfig, speed: int, tag: str) -> float:
-        runs = [drive_run(c, speed, CAL_DRIVE_S, tag, i) for i in range(CAL_REPEATS)]
+    def ratio(c: BenchConfig, speed: int) -> float:
+        runs = [drive_run(c, speed, CAL_DRIVE_S, i) for i in range(CAL_REPEATS)]
         return sum(real for real, _ in runs) / sum(odo for _, odo in runs)
 
     base = replace(cfg, odom_scale_ppm=None, odom_reverse_ppm=None, odom_slip_ppm=None,
                    wheelbase_um=None)
-    scale = int(round(1e6 * ratio(base, CAL_SLOW_MM_S, "scale")))
+    scale = int(round(1e6 * ratio(base, CAL_SLOW_MM_S)))
     base = replace(base, odom_scale_ppm=scale)
-    reverse = int(round(1e6 * ratio(base, -CAL_SLOW_MM_S, "reverse")))
-    slip = max(0, int(round(1e6 * (1.0 - ratio(base, CAL_FAST_MM_S, "slip")))))
+    reverse = int(round(1e6 * ratio(base, -CAL_SLOW_MM_S)))
+    slip = max(0, int(round(1e6 * (1.0 - ratio(base, CAL_FAST_MM_S)))))
     return scale, reverse, slip
 
 
@@ -408,7 +401,7 @@ def calibrate_wheelbase(cfg: BenchConfig, speed: int = 100) -> int:
 def _stop_after_chain(h: BenchHost, cfg: BenchConfig, speed: float, left: int, right: int) -> None:
     """STOP once the 2015 chain's delay after the crossing reading has passed; until
     then the host keeps driving as it did (DRIVE on every TELEMETRY)."""
-    t_stop = h.sim.now + cfg.chain.stop_delay(speed)
+    t_stop = h.sim.now + cfg.chain.stop_delay_s
     while h.sim.now < t_stop - 1e-9:
         if h.step():
             h.send("DRIVE", left_mm_s=left, right_mm_s=right)
@@ -516,7 +509,7 @@ def _row(samples: list[float], target: float) -> tuple[float, float]:
 
 # The robot-physics fields fitted to Tables 1-4 (printed by the bench).
 FITTED_PHYSICS = ("ground_scale", "ground_scale_reverse", "slip_k", "slip_onset_mm_s",
-                  "wheelbase_ratio", "spin_k", "spin_onset_mm_s")
+                  "wheelbase_ratio", "accel_up_mm_s2")
 
 
 def _bar(row: tuple, mean: float, seed_mean: float) -> dict:
@@ -544,8 +537,7 @@ def run_odometry_bench(cfg: BenchConfig, methods=METHODS, profiles: bool = True,
     out["physics"] = {k: getattr(cfg.params, k) for k in FITTED_PHYSICS}
     out["chain_2015"] = {"poll_s": POLL_S, "radio_latency_s": cfg.radio.latency_s,
                          "radio_jitter_s": cfg.radio.jitter_s,
-                         "stop_delay_s": cfg.chain.stop_delay_s,
-                         "stop_delay_per_mm_s": cfg.chain.stop_delay_per_mm_s}
+                         "stop_delay_s": cfg.chain.stop_delay_s}
     out["firmware_stop_wheelbase_um"] = cfg.wheelbase_um
     out["firmware_stop_calibration"] = {"WHEELBASE_UM": cfg.wheelbase_um,
                                         "ODOM_SCALE_PPM": cfg.odom_scale_ppm,

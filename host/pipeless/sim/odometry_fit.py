@@ -32,21 +32,21 @@ from .odometry_bench import (CHAIN_2015, LINEAR_MM, PROFILE_S, SEED_ANGULAR, SEE
                              row_bar, turn_run)
 from .params import create_params_for
 
-CHAIN_FIELDS = ("stop_delay_s", "stop_delay_per_mm_s")
+CHAIN_FIELDS = ("stop_delay_s",)
 # name: (nominal, low, high, finite-difference step). Nominal = a Create as specified
-# (no ground error, no slip, the 258 mm wheelbase) and no extra delay.
+# (no ground error, no slip, the 258 mm wheelbase), the speed-up limit the firmware's wheel
+# model had before any fit (350 mm/s^2), and no extra delay in the 2015 PC. The bounds are
+# what is physically plausible: the PC's own share of the stop path at most 0.1 s (a GUI
+# loop and a serial write), a speed-up limit between a sluggish 120 mm/s^2 and the braking
+# 900 mm/s^2.
 PARAMS = {
     "ground_scale": (1.0, 0.95, 1.05, 0.004),
     "ground_scale_reverse": (1.0, 0.97, 1.05, 0.005),
     "slip_k": (0.0, 0.0, 2e-5, 1e-6),
     "wheelbase_ratio": (1.0, 0.85, 1.1, 0.01),
-    "spin_k": (0.0, 0.0, 3.0, 0.2),
-    "stop_delay_s": (0.0, 0.0, 0.3, 0.02),
-    "stop_delay_per_mm_s": (0.0, 0.0, 0.005, 0.0003),
+    "accel_up_mm_s2": (350.0, 120.0, 900.0, 25.0),
+    "stop_delay_s": (0.0, 0.0, 0.1, 0.02),
 }
-# spin_onset_mm_s is not searched: every fit ran it to its lowest physical value, 25 mm/s
-# (above the 18 mm/s servo error of the firmware's own 200 mm/s^2 ramps, which must not
-# spin), so it is set there in params.py.
 # Weight of the pull toward nominal, per (parameter range), against residuals in bars.
 PRIOR_WEIGHT = 0.05
 TABLES = ("T1", "T2", "T3", "T4")
@@ -77,6 +77,12 @@ def seed_value(row: tuple) -> float:
 def target_of(row: tuple) -> float:
     table, speed = row
     return {"T1": LINEAR_MM, "T2": TURN_DEG}.get(table, speed * PROFILE_S)
+
+
+def neutral_values() -> dict[str, float]:
+    """Every fitted parameter at its nominal value: where each cross-validation fold
+    starts, so that no fold starts from a fit that has seen its held-out table."""
+    return {n: spec[0] for n, spec in PARAMS.items()}
 
 
 def current_values() -> dict[str, float]:
@@ -194,8 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cv", action="store_true", help="also fit on three tables, predict the fourth")
     ap.add_argument("--hold-out", action="append", choices=TABLES, default=[],
                     help="with --cv: only these folds (default all four)")
-    ap.add_argument("--no-fit", action="store_true", help="only evaluate the defaults (with --cv: "
-                    "start every fold from them)")
+    ap.add_argument("--no-fit", action="store_true", help="only evaluate the defaults")
     a = ap.parse_args(argv)
     start = current_values()
     best = start if a.no_fit else fit(start, TABLES, a.runs, a.seed, a.rounds, a.firmware)
@@ -206,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.cv:
         for out in a.hold_out or TABLES:
             train = tuple(t for t in TABLES if t != out)
-            vals = fit(best, train, a.runs, a.seed, a.rounds, a.firmware)
+            vals = fit(neutral_values(), train, a.runs, a.seed, a.rounds, a.firmware)
             print(f"fit on {'+'.join(train)}: " + ", ".join(f"{n}={vals[n]:.6g}" for n in PARAMS))
             held.update(report(vals, a.check_runs, a.seed, a.firmware, rows((out,))))
     print(f"{'row':>8s} {'2015':>8s} {'sim':>8s} {'bar':>6s} {'in bar':>6s} {'held-out':>9s} {'% tgt':>6s}")

@@ -46,9 +46,12 @@ class CreateParams:
     radius_mm: float = CREATE_RADIUS_MM      # 330 mm disc
     wheelbase_mm: float = WHEELBASE_MM["create1"]  # the Create's own constant (angle packet 20)
     # Wheel-servo dynamics: the commanded wheel speed is tracked by a first-order response
-    # whose rate of change is limited, separately when speeding up and when braking.
+    # whose rate of change is limited, separately when speeding up and when braking. The
+    # speed-up limit is the Create's own: a step in the drive command is not passed to the
+    # motors as a step (fitted: it is what the rectangles of Table 4 lose against the ramps
+    # of Table 3; the firmware's pl_wheel.h models the servo with the same values).
     tau_s: float = 0.09                      # not fitted (firmware pl_wheel.h uses it)
-    accel_up_mm_s2: float = 350.0
+    accel_up_mm_s2: float = 200.0            # fitted
     accel_down_mm_s2: float = 900.0          # not fitted (firmware pl_wheel.h uses it)
     # Create 2 quantises commanded wheel speeds to steps of about 28.5 mm/s.
     speed_step_mm_s: float = 0.0
@@ -58,16 +61,11 @@ class CreateParams:
     # odometry_bench; the firmware corrects it with the ODOM_* calibration params):
     #  ground travel of a wheel = encoder travel * ground_scale (* ground_scale_reverse
     #      backwards) * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)  (slip at speed)
-    ground_scale: float = 0.99908            # fitted
-    ground_scale_reverse: float = 0.99451    # fitted: extra factor while a wheel turns backwards
+    ground_scale: float = 1.004              # fitted
+    ground_scale_reverse: float = 1.0        # fitted: extra factor while a wheel turns backwards
     slip_onset_mm_s: float = 80.0            # chosen (firmware pl_wheel.h uses it)
-    slip_k: float = 1.9654e-06               # fitted, per (mm/s)^2
+    slip_k: float = 1.8e-06                  # fitted, per (mm/s)^2
     wheelbase_ratio: float = 0.96906         # fitted: real effective wheelbase / wheelbase_mm
-    # Spin on a hard speed-up (body.py): ground mm/s lost per mm/s of servo error above
-    # the onset. The onset stays above the error of the firmware's own ramps (ACCEL_MM_S2
-    # 200 mm/s^2 x tau 0.09 s = 18 mm/s), so only steps in the command spin.
-    spin_k: float = 2.0261                   # fitted
-    spin_onset_mm_s: float = 25.0            # chosen: the lowest the ramps allow (above)
     wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
     slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
     slip_noise_tau_s: float = 0.5

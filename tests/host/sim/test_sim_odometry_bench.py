@@ -79,10 +79,11 @@ def test_ground_calibration_measures_what_the_encoders_cannot_see(calibrated):
 
 def test_calibration_reaches_the_firmware_and_corrects_moves_and_turns(calibrated):
     raw = BenchConfig(runs=2)
+    # uncalibrated, the slip at speed makes the ground fall short of the odometry
+    # (backwards at 150 mm/s the ground scale and the slip nearly cancel)
+    assert abs(linear_run(raw, 200, "firmware-stop", 0) - 500) > 5
     for speed in (-150, 200):   # backwards; and fast, with slip
-        d_raw = linear_run(raw, speed, "firmware-stop", 0)
         d_cal = linear_run(calibrated, speed, "firmware-stop", 0)
-        assert abs(d_raw - 500) > 5           # uncalibrated: the ground is not the odometry
         assert abs(d_cal - 500) < 2.5, (speed, d_cal)
     a_raw = turn_run(raw, 100, "firmware-stop", 1)
     a_cal = turn_run(calibrated, 100, "firmware-stop", 1)
@@ -163,22 +164,27 @@ def test_json_names_the_fitted_physics_and_the_2015_chain(bench_defaults):
 
     p = create_params_for("create1")
     assert bench_defaults["physics"]["ground_scale"] == p.ground_scale
-    assert bench_defaults["physics"]["spin_k"] == p.spin_k
+    assert bench_defaults["physics"]["accel_up_mm_s2"] == p.accel_up_mm_s2
     chain = bench_defaults["chain_2015"]
     assert chain["poll_s"] == 0.2 and chain["radio_latency_s"] == 0.012
-    assert {"stop_delay_s", "stop_delay_per_mm_s"} <= set(chain)
+    # the 2015 PC's share of the stop path is one fixed delay: nothing in it knows the speed
+    assert set(chain) == {"poll_s", "radio_latency_s", "radio_jitter_s", "stop_delay_s"}
+    assert 0.0 <= chain["stop_delay_s"] <= 0.1
 
 
-def test_a_step_spins_the_tyres_and_a_ramp_of_the_same_area_does_not():
-    """The open-loop loss the 2015 rectangle shows and its ramp does not: the step start."""
+def test_the_speed_up_limit_costs_a_step_and_hardly_a_ramp_of_the_same_area():
+    """The open-loop loss the 2015 rectangle shows and its ramp does not: the Create
+    brings a step in the drive command up to speed at its own limited rate, which a
+    ramp of 100 ms steps mostly stays under."""
     from pipeless.sim.odometry_bench import profile_run
     from pipeless.sim.params import create_params_for
 
     p = create_params_for("create1")
-    assert p.spin_k > 0
+    assert p.accel_up_mm_s2 < p.accel_down_mm_s2
     cfg = BenchConfig(runs=1)
-    no_spin = BenchConfig(runs=1, params=_replace(p, spin_k=0.0))
-    rect_loss = profile_run(no_spin, 190, "rectangular", 0) - profile_run(cfg, 190, "rectangular", 0)
-    ramp_loss = profile_run(no_spin, 150, "ramp", 0) - profile_run(cfg, 150, "ramp", 0)
+    stiff = BenchConfig(runs=1, params=_replace(p, accel_up_mm_s2=p.accel_down_mm_s2))
+    rect_loss = profile_run(stiff, 190, "rectangular", 0) - profile_run(cfg, 190, "rectangular", 0)
+    ramp_loss = profile_run(stiff, 150, "ramp", 0) - profile_run(cfg, 150, "ramp", 0)
     assert rect_loss > 20.0          # mm lost to the one 0 -> 190 mm/s step
     assert abs(ramp_loss) < 0.25 * rect_loss
+

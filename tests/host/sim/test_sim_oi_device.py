@@ -83,9 +83,21 @@ def test_passive_ignores_drive_and_safe_accepts_it():
     run(body, oi, 0.5)
     assert body.x == 0.0
     ask(oi, 131, *drive_direct(200, 200))
-    # a step to 200 mm/s first spins the tyres (params.spin_k) for about half a second
-    run(body, oi, 1.0)
-    assert body.x > 30
+    # the wheels come up to 200 mm/s at the Create's speed-up limit (params.accel_up_mm_s2)
+    run(body, oi, 0.5)
+    assert body.x > 0.5 * body.p.accel_up_mm_s2 * 0.4 ** 2
+
+
+def test_a_step_start_does_not_spin_the_tyres():
+    """The wheels come up to speed at the Create's speed-up limit, and the ground follows
+    them all the way: per encoder mm the robot moves the ground scale less the slip at
+    the speed reached, during the start as later."""
+    body, oi = make(slip_noise_sigma=0.0, wheel_scale_sigma=0.0)
+    ask(oi, 128, 132, *drive_direct(200, 200))
+    run(body, oi, 0.3)
+    p = body.p
+    per_mm = body.x / (0.5 * (body.enc_l + body.enc_r))
+    assert p.ground_scale * (1 - p.slip_k * (200 - p.slip_onset_mm_s) ** 2) <= per_mm <= p.ground_scale
 
 
 def test_query_list_order_signedness_and_big_endian():

@@ -26,7 +26,7 @@ struct FakeCreate {
     int mode = 0;               // 0 off, 1 passive, 2 safe, 3 full
     int16_t vl = 0, vr = 0;     // commanded
     double wl = 0, wr = 0;      // real wheel speeds: a servo follows the command
-    bool servo = true;          // first order 90 ms, 350 / 900 mm/s^2 (the simulator's)
+    bool servo = true;          // first order 90 ms, 200 / 900 mm/s^2 (the simulator's)
     double scale_l = 1.0, scale_r = 1.0;
     double x = 0, y = 0, th = 0; // true pose (mm, rad)
     double travelled = 0;       // true centre distance, signed
@@ -127,7 +127,7 @@ struct FakeCreate {
         double err = target - w;
         if (std::fabs(err) < 0.05) return target;
         double dv = err * std::min(1.0, dt / 0.09);
-        double lim = ((w >= 0 && dv > 0) || (w <= 0 && dv < 0)) ? 350.0 * dt : 900.0 * dt;
+        double lim = ((w >= 0 && dv > 0) || (w <= 0 && dv < 0)) ? 200.0 * dt : 900.0 * dt;
         return w + std::max(-lim, std::min(lim, dv));
     }
 
