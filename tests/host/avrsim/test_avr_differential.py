@@ -187,6 +187,7 @@ def test_telemetry_within_tolerance(runs):
     avr_by_t = tel["avr"]
     assert len(tel["sil"]) > 100 and abs(len(tel["sil"]) - len(avr_by_t)) <= 3
     dock_ms = 1000 * runs["sil"]["schedule"][[x[0] for x in STEPS].index("DOCK")]
+    battery_ms = 1000 * runs["sil"]["schedule"][[x[0] for x in STEPS].index("battery 25 %")]
     dock_start = next(m["distance_mm"] for m in tel["sil"] if m["t_ms"] >= dock_ms)
     dock_len = next(m["detail"] for _, m in runs["sil"]["received"]
                     if m.name == "EVENT" and EVENT_NAMES[m["code"]] == "DOCKED")
@@ -208,9 +209,12 @@ def test_telemetry_within_tolerance(runs):
             assert abs(d) <= TOL_MRAD, (k, s["t_ms"], s[k], a[k])
         # charge is smooth; voltage sags with the motor current, which differs for the
         # one poll around a start or stop, so it is compared only at equal load
-        assert abs(s["charge_mah"] - a["charge_mah"]) <= TOL_MAH
-        if abs(s["current_ma"] - a["current_ma"]) <= 100:
-            assert abs(s["battery_mv"] - a["battery_mv"]) <= TOL_MV
+        # The battery drops in one step, read by the two firmwares a few ms apart: the one
+        # full poll (200 ms) around the step may see it on one side and not the other.
+        if abs(s["t_ms"] - battery_ms) > 200 + TELEMETRY_PAIR_MS:
+            assert abs(s["charge_mah"] - a["charge_mah"]) <= TOL_MAH
+            if abs(s["current_ma"] - a["current_ma"]) <= 100:
+                assert abs(s["battery_mv"] - a["battery_mv"]) <= TOL_MV
         assert s["bad_frames"] == a["bad_frames"] == 0
         assert s["oi_errors"] == a["oi_errors"] == 0
     assert paired >= 0.9 * len(tel["sil"])
