@@ -31,8 +31,11 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
 
     Plans go through plan.make_plan, i.e. on the same planning view of the plant that
     `pipeless run` executes (lane mouths, tape guards), with its re-scheduling retries.
-    Router time per group: wall time of the group's own work plus all whole-plan work
-    (set-up, legs, dependency graph), also as thread CPU time (the machine may be shared).
+    Router time per group (router_ms_max_group, router_ms_max): the thread CPU time of the
+    group's own work (its nominal moves and its transits, every mode and retry) plus all
+    whole-plan work (set-up, legs, dependency graph), the slowest group of every routing
+    attempt of the instance counted, not only the last one's. CPU time, because wall time on a
+    shared machine measures the neighbours; the wall time is router_wall_ms_max_group.
     started(i, row) is called as instance i (0-based) begins, with its size; progress(i, row)
     when it is done, with its figures."""
     rng = random.Random(seed)
@@ -57,12 +60,10 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
         rows.append({"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs, "makespan": s.makespan,
                      "lower_bound": s.lower_bound, "gap_pct": round(100 * s.gap, 3), "proven_optimal": s.proven_optimal,
                      "solve_s": round(s.solve_s, 3), "plan_s": round(total, 2),
-                     "router_ms_max_group": round(plan.routes.router_ms_max_group, 1),
-                     "router_cpu_ms_max_group": round(plan.routes.router_cpu_ms_max_group, 1),
+                     "router_ms_max_group": round(max(x["router_cpu_ms_max_group"] for x in plan.routes.attempts), 1),
+                     "router_wall_ms_max_group": round(max(x["router_ms_max_group"] for x in plan.routes.attempts), 1),
                      "depgraph_ms": round(plan.routes.depgraph_ms, 1),
                      "attempts": len(plan.routes.attempts),
-                     "router_cpu_ms_max_group_any_attempt": max((x["router_cpu_ms_max_group"] for x in plan.routes.attempts),
-                                                                default=0.0),
                      "route_failures": len(plan.routes.failures), "violations": len(res.violations),
                      "min_sep_mm": round(res.min_separation_mm, 1), "acyclic": res.acyclic,
                      "first_violation": res.violations[0] if res.violations else None})
@@ -76,9 +77,8 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
             "max_gap_pct": max((r["gap_pct"] for r in rows_ok), default=0.0),
             "max_solve_s": max((r["solve_s"] for r in rows_ok), default=0.0),
             "router_ms_max": max((r["router_ms_max_group"] for r in rows_ok), default=0.0),
-            "router_cpu_ms_max": max((r["router_cpu_ms_max_group"] for r in rows_ok), default=0.0),
+            "router_wall_ms_max": max((r["router_wall_ms_max_group"] for r in rows_ok), default=0.0),
             "depgraph_ms_max": max((r["depgraph_ms"] for r in rows_ok), default=0.0),
-            "router_cpu_ms_max_any_attempt": max((r["router_cpu_ms_max_group_any_attempt"] for r in rows_ok), default=0.0),
             "rescheduled": sum(1 for r in rows_ok if r["attempts"] > 1),
             "checker_violations": sum(r["violations"] for r in rows_ok),
             "unsolved": len(errors),

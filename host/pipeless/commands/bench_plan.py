@@ -85,8 +85,8 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
                    f"{'yes' if r['proven_optimal'] else 'no':>3} {r['solve_s']:>7.2f} {r['router_ms_max_group']:>8.0f} "
                    f"{r['violations']:>4} {separation_mm(r['min_sep_mm']).removesuffix(' mm'):>7}")
     click.echo(f"instances {out['instances']}, proven optimal {out['proven_optimal']}, max gap {out['max_gap_pct']:.2f} %, "
-               f"max solve {out['max_solve_s']:.2f} s, slowest group {out['router_ms_max']:.0f} ms "
-               f"({out['router_cpu_ms_max']:.0f} ms CPU), dependency graph ≤ {out['depgraph_ms_max']:.0f} ms, "
+               f"max solve {out['max_solve_s']:.2f} s, slowest group {out['router_ms_max']:.0f} ms CPU "
+               f"({out['router_wall_ms_max']:.0f} ms wall), dependency graph ≤ {out['depgraph_ms_max']:.0f} ms, "
                f"checker violations {out['checker_violations']}, unsolved {out['unsolved']}, min separation {separation_mm(out['min_sep_mm'] if out['min_sep_mm'] is not None else math.inf)} "
                f"(need {out['required_sep_mm']:.0f})")
     if failed:

@@ -87,14 +87,20 @@ class Roadmap:
         return bool(np.all(self._points_ok(np.asarray(x, float), np.asarray(y, float), blockers)))
 
     def _points_ok(self, x: np.ndarray, y: np.ndarray, blockers) -> np.ndarray:
-        """Per point (any array shape): clear of floor edge, obstacles, lanes, blockers."""
+        """Per point (any array shape): clear of floor edge, obstacles, lanes, blockers
+        (shrunk blockers as tuples, or the same already packed by pack_blockers)."""
         x0, x1, y0, y1 = self.plant.floor
         i = np.rint((x - x0) / self.res).astype(int)
         j = np.rint((y - y0) / self.res).astype(int)
         inside = (i >= 0) & (j >= 0) & (i < self.raster.shape[0]) & (j < self.raster.shape[1])
         ok = inside & self.raster[np.clip(i, 0, self.raster.shape[0] - 1), np.clip(j, 0, self.raster.shape[1] - 1)]
-        if blockers:
-            b = np.array([(bx, by, br, ds, dg, s[0], s[1], g[0], g[1]) for (bx, by, br, ds, dg, s, g) in blockers])
+        b = blockers if isinstance(blockers, np.ndarray) else pack_blockers(blockers)
+        if b.size and x.size:
+            # A blocker reaches at most its radius: those farther from every point are out.
+            dx = np.maximum(0.0, np.maximum(x.min() - b[:, 0], b[:, 0] - x.max()))
+            dy = np.maximum(0.0, np.maximum(y.min() - b[:, 1], b[:, 1] - y.max()))
+            b = b[np.hypot(dx, dy) < b[:, 2]]
+        if b.size:
             sh = (-1,) + (1,) * x.ndim
             bx, by, br, ds, dg, sx, sy, gx, gy = (b[:, k].reshape(sh) for k in range(9))
             rr = np.minimum(br, np.minimum(ds + GROW * np.hypot(x - sx, y - sy), dg + GROW * np.hypot(x - gx, y - gy)))
@@ -121,6 +127,20 @@ class Roadmap:
         f = np.linspace(0.0, 1.0, n + 1)
         return self.points_ok(p[0] + (q[0] - p[0]) * f, p[1] + (q[1] - p[1]) * f, blockers)
 
+    def each_segment_ok(self, p, qs, blockers) -> np.ndarray:
+        """segment_ok(p, q) for each q of qs at once: every segment sampled exactly as
+        segment_ok samples it (its own count of points), padded with its end point."""
+        qs = np.asarray(qs, float).reshape(-1, 2)
+        if len(qs) == 0:
+            return np.zeros(0, bool)
+        n = np.array([max(2, int(math.hypot(q[0] - p[0], q[1] - p[1]) / 20.0) + 1) for q in qs.tolist()])
+        # np.linspace(0, 1, n + 1) is k * (1 / n) with the last value exactly 1.
+        k = np.arange(n.max() + 1)[None, :]
+        f = np.where(k < n[:, None], k * (1.0 / n)[:, None], 1.0)
+        x = p[0] + (qs[:, 0:1] - p[0]) * f
+        y = p[1] + (qs[:, 1:2] - p[1]) * f
+        return np.all(self._points_ok(x, y, blockers), axis=1)
+
     # --- search ----------------------------------------------------------------------
     def path(self, start: tuple[float, float], goal: tuple[float, float],
              blockers: list[tuple[float, float, float]] = ()) -> list[tuple[float, float]]:
@@ -128,18 +148,22 @@ class Roadmap:
         to leave the start and goal outside it (the AGV is already that close)."""
         # A blocker the AGV starts (or ends) close to must be moved away from (towards)
         # steadily: its radius grows with the distance from the start (goal).
+        # (A blocker named twice blocks the same points: it is tested once.)
         blockers = [(bx, by, br, math.hypot(start[0] - bx, start[1] - by) - 1.0, math.hypot(goal[0] - bx, goal[1] - by) - 1.0,
-                     start, goal) for bx, by, br in blockers]
-        if self.segment_ok(start, goal, blockers):
+                     start, goal) for bx, by, br in dict.fromkeys((float(bx), float(by), float(br)) for bx, by, br in blockers)]
+        packed = pack_blockers(blockers)
+        if self.segment_ok(start, goal, packed):
             return [start, goal]
         free = self.free.copy()
-        for (bx, by, br, ds, dg, s, g) in blockers:
-            r = np.minimum(br, np.minimum(ds + GROW * np.hypot(self.X - s[0], self.Y - s[1]), dg + GROW * np.hypot(self.X - g[0], self.Y - g[1])))
-            free &= np.hypot(self.X - bx, self.Y - by) >= r + 1.0
+        if blockers:
+            X, Y = self.X[None], self.Y[None]
+            bx, by, br, ds, dg, sx, sy, gx, gy = (packed[:, k, None, None] for k in range(9))
+            r = np.minimum(br, np.minimum(ds + GROW * np.hypot(X - sx, Y - sy), dg + GROW * np.hypot(X - gx, Y - gy)))
+            free &= np.all(np.hypot(X - bx, Y - by) >= r + 1.0, axis=0)
         # An AGV that stands where no planned path may go (beside a tape, against an
         # obstacle's margin) first makes a short straight move to the nearest free node.
-        s_nodes = self._attach(start, free, blockers) or self._escape(start, free)
-        g_nodes = set(self._attach(goal, free, blockers))
+        s_nodes = self._attach(start, free, packed) or self._escape(start, free)
+        g_nodes = set(self._attach(goal, free, packed))
         if not s_nodes or not g_nodes:
             raise NoPath(f"no free grid point next to {start if not s_nodes else goal}")
         nx, ny = free.shape
@@ -179,7 +203,7 @@ class Roadmap:
             cells.append((float(self.xs[n[0]]), float(self.ys[n[1]])))
             n = prev[n]
         pts = [start] + cells[::-1] + [goal]
-        return self._shortcut(pts, blockers)
+        return self._shortcut(pts, packed)
 
     def _attach(self, p, free, blockers):
         """Grid nodes near p reachable from p in a straight free line."""
@@ -212,15 +236,28 @@ class Roadmap:
         return [tuple(int(v) for v in np.unravel_index(k, d.shape))]
 
     def _shortcut(self, pts, blockers):
+        """From each kept point, straight to the farthest later point it sees."""
         out = [pts[0]]
         i = 0
         while i < len(pts) - 1:
-            j = len(pts) - 1
-            while j > i + 1 and not self.segment_ok(pts[i], pts[j], blockers):
-                j -= 1
+            j = i + 1
+            if len(pts) - 1 > i + 1:
+                ok = np.flatnonzero(self.each_segment_ok(pts[i], pts[i + 2:], blockers))
+                if ok.size:
+                    j = i + 2 + int(ok[-1])
             out.append(pts[j])
             i = j
         return out
+
+
+def pack_blockers(blockers) -> np.ndarray:
+    """Shrunk blockers (x, y, r, start shrink, goal shrink, start, goal) as one (m, 9)
+    array: packed once per search instead of once per point test."""
+    if isinstance(blockers, np.ndarray):
+        return blockers
+    if not blockers:
+        return np.zeros((0, 9))
+    return np.array([(bx, by, br, ds, dg, s[0], s[1], g[0], g[1]) for (bx, by, br, ds, dg, s, g) in blockers], float)
 
 
 def _seg_dist(X, Y, ax, ay, bx, by):

@@ -36,6 +36,10 @@ on one global time grid (travel.DT).
   nominal moves and its transits, wall and thread-CPU time; the whole-plan work (set-up,
   legs, dependency graph) is Routes.overhead_ms. Routes.router_ms_max_group counts all of
   it against the slowest group.
+* Reuse: paths (and their stop points and moves) per pair of places, via and blockers live
+  in the TravelModel, across groups and routing attempts; one transit's searches share the
+  free intervals of each stop point and the AGVs near each move (_Window) over every mode
+  and via they try; a move is sampled only once a search tries it.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ import heapq
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -53,7 +58,7 @@ from .curves import corner_moves
 from .motion import Piece, line, wrap
 from ..model.create import WHEELBASE_MM
 from ..model.plant import Plant, Pose
-from .roadmap import NoPath, place_pose
+from .roadmap import NoPath, pack_blockers, place_pose
 from .schedule import Schedule
 from .travel import DT, TravelModel, ticks, transit_pieces
 
@@ -218,13 +223,29 @@ def _render_lane(tr: _Track, seg: _Seg, plant: Plant, inward: bool):
 
 @dataclass
 class _Move:
+    """The drive from stop i to stop j. Sampled only when a search first looks at it: a
+    path has many more moves than any timing of it tries."""
     i: int
     j: int
-    rel: np.ndarray  # (n+1, 5): x, y, heading, v, w at r*DT
-    curved: bool = False  # through a corner on an arc (curves.py)
+    piece: Piece | None = None  # a straight or a turn: sampled when first needed
+    given: np.ndarray | None = None  # else its samples: through a corner on an arc (curves.py)
+    curved: bool = False
 
-    def __post_init__(self):
-        self.step = _steps(self.rel[:, 0], self.rel[:, 1])
+    @cached_property
+    def n(self) -> int:
+        """Grid steps of the move (Piece.sample's count, without sampling)."""
+        if self.piece is None:
+            return len(self.given) - 1
+        return max(1, int(math.ceil(self.piece.duration / DT - 1e-9)))
+
+    @cached_property
+    def rel(self) -> np.ndarray:
+        """(n+1, 5): x, y, heading, v, w at r*DT."""
+        return self.given if self.piece is None else self.piece.sample(DT)
+
+    @cached_property
+    def step(self) -> np.ndarray:
+        return _steps(self.rel[:, 0], self.rel[:, 1])
 
 
 def _moves(pieces: list[Piece], plant: Plant, rm=None, curve_last: bool = True, blockers=()):
@@ -243,7 +264,7 @@ def _moves(pieces: list[Piece], plant: Plant, rm=None, curve_last: bool = True, 
         base = len(stops) - 1
         if p.kind == "turn":
             stops.append((p.x0, p.y0, p.th1))
-            moves.append(_Move(base, base + 1, p.sample(DT)))
+            moves.append(_Move(base, base + 1, p))
             continue
         L = p.ramp.dist
         k = max(1, int(math.ceil(L / STOP_MM)))
@@ -259,15 +280,15 @@ def _moves(pieces: list[Piece], plant: Plant, rm=None, curve_last: bool = True, 
                 f0, f1 = marks[q0] / L, marks[q1] / L
                 sub = line(p.x0 + (p.x1 - p.x0) * f0, p.y0 + (p.y1 - p.y0) * f0, p.x0 + (p.x1 - p.x0) * f1,
                            p.y0 + (p.y1 - p.y0) * f1, lim.speed_mm_s, lim.accel_mm_s2, heading=p.th)
-                moves.append(_Move(base + q0, base + q1, sub.sample(DT)))
+                moves.append(_Move(base + q0, base + q1, sub))
     if rm is not None:
         if not curve_last and lines and lines[-1][0] == len(pieces) - 1:
             lines = lines[:-1]
         chains = _chains(pieces, lines, stops)
-        shrunk = _shrunk(pieces, blockers)
+        shrunk = pack_blockers(_shrunk(pieces, blockers))
         clear = lambda x, y: rm.points_ok(x, y, shrunk)  # noqa: E731
         for i, j, rel in corner_moves(chains, lim, DT, max(WHEELBASE_MM.values()), clear):
-            moves.append(_Move(i, j, rel, curved=True))
+            moves.append(_Move(i, j, given=rel, curved=True))
     return stops, moves
 
 
@@ -316,53 +337,79 @@ def _intervals(ok: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def _sipp(stops, moves, ox, oy, ostep, sep, deadline):
+class _Window:
+    """The other AGVs over one transit's window as one search sees them, with what every
+    search of that transit can share: the free intervals of each stop point and, per move,
+    the AGVs near it (the same paths and moves come back in each mode and via tried)."""
+
+    def __init__(self, ox, oy, ostep, sep):
+        self.T = ox.shape[1]
+        self.finite = ~np.isnan(ox)
+        self.oxf, self.oyf = np.nan_to_num(ox, nan=1e9), np.nan_to_num(oy, nan=1e9)
+        self.ostep, self.sep = ostep, sep
+        self._stops: dict[tuple[float, float], tuple] = {}
+        self._near: dict[int, tuple[_Move, np.ndarray, np.ndarray]] = {}  # by id, the move kept alive
+
+    def stop(self, x, y):
+        """(free at step 0, free intervals as [(lo, hi)], the same as two arrays) of a stop point."""
+        key = (x, y)
+        if key not in self._stops:
+            if self.oxf.shape[0] == 0:
+                ok = np.ones(self.T, bool)
+            else:
+                d = np.hypot(self.oxf - x, self.oyf - y)
+                ok = ~np.any(self.finite & (d < self.sep + 2.0 * self.ostep + 1.0), axis=0)
+            iv = _intervals(ok)
+            self._stops[key] = (bool(ok[0]), iv, (np.array([lo for lo, _ in iv], dtype=np.int64),
+                                                  np.array([hi for _, hi in iv], dtype=np.int64)))
+        return self._stops[key]
+
+    def near_agents(self, mv):
+        """The other AGVs that come within reach of this move at some step of the window,
+        and for them together the running count of the steps at which one of them does
+        (what _free_departures uses to skip departures with no one near). Within reach:
+        closer to the box of the move's end points than the separation widened by both
+        AGVs' largest step and a millimetre for rounding, so never a miss of the exact test;
+        the move itself is not sampled for this (most moves are never tried)."""
+        key = id(mv)
+        if key not in self._near:
+            pc = mv.piece
+            if pc is None:  # an arc: its own samples bound it
+                q_step = float(mv.step.max()) + 1.0
+                x0, x1 = mv.rel[:, 0].min() - 1.0, mv.rel[:, 0].max() + 1.0
+                y0, y1 = mv.rel[:, 1].min() - 1.0, mv.rel[:, 1].max() + 1.0
+            else:
+                q_step = (pc.ramp.peak * DT if pc.kind == "line" else 0.0) + 1.0
+                x0, x1 = min(pc.x0, pc.x1) - 1.0, max(pc.x0, pc.x1) + 1.0
+                y0, y1 = min(pc.y0, pc.y1) - 1.0, max(pc.y0, pc.y1) + 1.0
+            dx = np.maximum(0.0, np.maximum(x0 - self.oxf, self.oxf - x1))
+            dy = np.maximum(0.0, np.maximum(y0 - self.oyf, self.oyf - y1))
+            r = self.sep + 2.0 * (self.ostep + q_step) + 2.0
+            reach = dx * dx + dy * dy < r * r
+            rel_ag = np.flatnonzero(np.any(reach, axis=1))
+            self._near[key] = (mv, rel_ag, np.concatenate(([0], np.cumsum(np.any(reach[rel_ag], axis=0)))))
+        return self._near[key][1:]
+
+
+def _sipp(stops, moves, win: _Window, deadline):
     """Earliest timing that reaches the last stop by `deadline` (relative steps) and can
-    wait there until the deadline. ox, oy, ostep: (agents, deadline+1) on the window."""
-    T = deadline + 1
-    finite = ~np.isnan(ox)
-    oxf, oyf = np.nan_to_num(ox, nan=1e9), np.nan_to_num(oy, nan=1e9)
-
-    def static_ok(x, y):
-        if ox.shape[0] == 0:
-            return np.ones(T, bool)
-        d = np.hypot(oxf - x, oyf - y)
-        return ~np.any(finite & (d < sep + 2.0 * ostep + 1.0), axis=0)
-
-    ivs = []
-    okmaps = []
-    for (x, y, _) in stops:
-        ok = static_ok(x, y)
-        okmaps.append(ok)
-        ivs.append(_intervals(ok))
-    ivarr = [(np.array([a for a, _ in iv], dtype=np.int64), np.array([b for _, b in iv], dtype=np.int64)) for iv in ivs]
+    wait there until the deadline. win: the other AGVs on the window (deadline+1 steps)."""
+    per_stop = [win.stop(x, y) for (x, y, _) in stops]
+    ivs = [iv for _, iv, _ in per_stop]
+    ivarr = [arr for _, _, arr in per_stop]
     out_moves: dict[int, list[_Move]] = {}
     for mv in moves:
         out_moves.setdefault(mv.i, []).append(mv)
-    if not okmaps[0][0]:
+    if not per_stop[0][0]:
         return None
     goal = len(stops) - 1
+    oxf, oyf, ostep, finite, sep = win.oxf, win.oyf, win.ostep, win.finite, win.sep
 
     def iv_of(s, k):
         for n_, (lo, hi) in enumerate(ivs[s]):
             if lo <= k <= hi:
                 return n_
         return None
-
-    near_cache: dict[int, np.ndarray] = {}
-
-    def near_agents(mv):
-        """Other AGVs that come anywhere near this move's bounding box in the window."""
-        key = id(mv)
-        if key not in near_cache:
-            x0, x1 = mv.rel[:, 0].min(), mv.rel[:, 0].max()
-            y0, y1 = mv.rel[:, 1].min(), mv.rel[:, 1].max()
-            dx = np.maximum(0, np.maximum(x0 - oxf, oxf - x1))
-            dy = np.maximum(0, np.maximum(y0 - oyf, oyf - y1))
-            d = np.hypot(dx, dy)
-            hit = np.any(finite & (d < sep + 2.0 * (ostep + 25.0) + 1.0), axis=1) if ox.shape[0] else np.zeros(0, bool)
-            near_cache[key] = np.flatnonzero(hit)
-        return near_cache[key]
 
     start = (0, iv_of(0, 0))
     best = {start: 0}
@@ -381,11 +428,11 @@ def _sipp(stops, moves, ox, oy, ostep, sep, deadline):
         if s == goal and hi >= deadline:
             return _unwind(parent, state)
         for mv in out_moves.get(s, ()):
-            n = len(mv.rel) - 1
+            n = mv.n
             last_td = min(hi, deadline - n)
             if last_td < arr:
                 continue
-            good = _free_departures(mv, np.arange(arr, last_td + 1), near_agents(mv), oxf, oyf, ostep, finite, sep)
+            good = _free_departures(mv, np.arange(arr, last_td + 1), *win.near_agents(mv), oxf, oyf, ostep, finite, sep)
             for jv, ta in _arrival_intervals(good + n, ivarr[mv.j]):
                 st2 = (mv.j, jv)
                 if ta < best.get(st2, 1 << 30):
@@ -405,17 +452,24 @@ def _unwind(parent: dict, state) -> list:
     return path[::-1]
 
 
-def _free_departures(mv, tds, rel_ag, oxf, oyf, ostep, finite, sep):
+def _free_departures(mv, tds, rel_ag, busy, oxf, oyf, ostep, finite, sep):
     """The departure steps of `tds` at which the whole move keeps its separation from the
-    nearby AGVs `rel_ag` (each position's step length widening the margin)."""
+    nearby AGVs `rel_ag` (each position's step length widening the margin). busy: the
+    running count of steps at which one of them is within reach of the move at all; only
+    departures whose move overlaps such a step are tested point by point."""
     if not rel_ag.size:
         return tds
-    n = len(mv.rel) - 1
+    n = mv.n
+    test = busy[tds + n + 1] - busy[tds] > 0
+    if not test.any():
+        return tds
+    sub = tds[test]
     qx, qy, qstep = mv.rel[:, 0], mv.rel[:, 1], mv.step
-    K = tds[:, None] + np.arange(n + 1)[None, :]  # (D, n+1)
+    K = sub[:, None] + np.arange(n + 1)[None, :]  # (D, n+1)
     px, py, ps, pf = oxf[rel_ag][:, K], oyf[rel_ag][:, K], ostep[rel_ag][:, K], finite[rel_ag][:, K]
     d = np.hypot(px - qx[None, None, :], py - qy[None, None, :])
-    bad = np.any(pf & (d < sep + 2.0 * (ps + qstep[None, None, :]) + 1.0), axis=(0, 2))
+    bad = np.zeros(len(tds), bool)
+    bad[test] = np.any(pf & (d < sep + 2.0 * (ps + qstep[None, None, :]) + 1.0), axis=(0, 2))
     return tds[~bad]
 
 
@@ -427,8 +481,12 @@ def _arrival_intervals(ta_all, intervals) -> list[tuple[int, int]]:
         return []
     idx = np.searchsorted(lo_j, ta_all, side="right") - 1
     valid = (idx >= 0) & (ta_all <= hi_j[np.maximum(idx, 0)])
-    uniq, first = np.unique(idx[valid], return_index=True)
-    return [(int(jv), int(ta_all[valid][f])) for jv, f in zip(uniq, first)]
+    iv, ta = idx[valid], ta_all[valid]
+    if iv.size == 0:
+        return []
+    # Arrivals ascend, so their intervals do: the first arrival in each is where it changes.
+    first = np.flatnonzero(np.concatenate(([True], iv[1:] != iv[:-1])))
+    return list(zip(iv[first].tolist(), ta[first].tolist()))
 
 
 # --- the router --------------------------------------------------------------------------
@@ -681,19 +739,15 @@ def _standing(xs, ys, min_len: int) -> list[tuple[float, float]]:
     ok = np.isfinite(xs)
     same = np.zeros(len(xs), bool)
     same[1:] = ok[1:] & ok[:-1] & (np.abs(np.diff(xs)) < 0.5) & (np.abs(np.diff(ys)) < 0.5)
-    out = []
-    k, n = 0, len(xs)
-    while k < n:
-        if not ok[k]:
-            k += 1
-            continue
-        j = k
-        while j + 1 < n and same[j + 1]:
-            j += 1
-        if j - k >= min(min_len, n - 1):
-            out.append((float(xs[k]), float(ys[k])))
-        k = j + 1
-    return out
+    n = len(xs)
+    # A hold starts where a known position differs from the one before; it lasts until
+    # the next step that does not hold it.
+    breaks = np.flatnonzero(~same)
+    starts = np.flatnonzero(ok & ~same)
+    nxt = np.searchsorted(breaks, starts, side="right")
+    ends = np.where(nxt < len(breaks), breaks[np.minimum(nxt, len(breaks) - 1)] - 1, n - 1)
+    keep = starts[ends - starts >= min(min_len, n - 1)]
+    return [(float(xs[k]), float(ys[k])) for k in keep]
 
 
 def _split_midway(pieces, plant):
@@ -752,8 +806,11 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
     # 1: around everything known, including the nominal moves of later transits;
     # 2: only around what is firm (later transits will plan around this one);
     # 3: the same on the path that ignores standing AGVs.
-    table = {"all": ("stand", ox), "firm": ("stand_firm", ox_firm), "free": ("none", ox_firm), "detour": ("every", ox_firm)}
-    for kind, oxx in (table[m] for m in modes):
+    windows = {"all": _Window(ox, oy, ostep, sep)}
+    if any(m != "all" for m in modes):
+        windows["firm"] = _Window(ox_firm, oy, ostep, sep)
+    table = {"all": ("stand", "all"), "firm": ("stand_firm", "firm"), "free": ("none", "firm"), "detour": ("every", "firm")}
+    for kind, win in (table[m] for m in modes):
         if kind == "every":
             # Around every place another AGV is at (sampled each second) in the window.
             blk = list(blockers_firm)
@@ -774,7 +831,7 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
             if not pieces:
                 me.static(k0, k1 + 1, place_pose(plant, seg.b))
                 return True
-            plan = _sipp(stops, moves, oxx, oy, ostep, sep, k1 - k0)
+            plan = _sipp(stops, moves, windows[win], k1 - k0)
             if plan is None:
                 continue
             _render_plan(me, k0, k1, stops, plan, start_pose)
@@ -824,7 +881,7 @@ def _path_moves(plant, tm, a, b, blockers, via=None):
         key = ("clear", a, b, via, _blockers_key(blockers))
         if key not in tm.paths:
             pts = [(p.x0, p.y0) for p in pieces] + [(pieces[-1].x1, pieces[-1].y1)]
-            shrunk = _shrunk(pieces, blockers)
+            shrunk = pack_blockers(_shrunk(pieces, blockers))
             tm.paths[key] = all(tm.rm.segment_ok(p, q, shrunk) for p, q in zip(pts, pts[1:]) if p != q)
         if not tm.paths[key]:
             pieces, stops, moves = with_moves(blockers)
@@ -832,7 +889,7 @@ def _path_moves(plant, tm, a, b, blockers, via=None):
             # the path is clear of them; its arcs, which cut the corners, must be too
             ckey = ("curves clear", a, b, via, _blockers_key(blockers), curves)
             if ckey not in tm.paths:
-                shrunk = _shrunk(pieces, blockers)
+                shrunk = pack_blockers(_shrunk(pieces, blockers))
                 tm.paths[ckey] = [mv for mv in moves if not mv.curved
                                   or tm.rm.points_ok(mv.rel[:, 0], mv.rel[:, 1], shrunk)]
             moves = tm.paths[ckey]
