@@ -112,6 +112,7 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
         files.update(write_report(plan, plant, Path(report_dir)))
     summary = schedule_summary(plan.schedule)
     summary.update({"router_ms": round(plan.routes.router_ms, 1), "router_ms_max_group": round(plan.routes.router_ms_max_group, 1),
+                    "router_cpu_ms_max_group": round(plan.routes.router_cpu_ms_max_group, 1),
                     "groups": len(plan.routes.groups), "route_failures": plan.routes.failures,
                     "check": {"ok": result.ok, "min_separation_mm": round(result.min_separation_mm, 1),
                               "required_mm": result.required_mm, "acyclic": result.acyclic,
@@ -124,7 +125,8 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
     else:
         click.echo(f"makespan {plan.schedule.makespan:.1f} s (bound {plan.schedule.lower_bound:.1f} s, gap {100 * plan.schedule.gap:.2f} %"
                    f"{', optimal' if plan.schedule.proven_optimal else ''}); routed {len(plan.routes.groups)} groups in "
-                   f"{plan.routes.router_ms:.0f} ms (slowest group {plan.routes.router_ms_max_group:.0f} ms)")
+                   f"{plan.routes.router_ms:.0f} ms (slowest group {plan.routes.router_ms_max_group:.0f} ms, "
+                   f"{plan.routes.router_cpu_ms_max_group:.0f} ms of CPU)")
         click.echo(f"check: {'OK' if result.ok else 'FAILED'}; min separation {separation_mm(result.min_separation_mm)} "
                    f"(need {result.required_mm:.0f}); {result.dependencies} dependencies, acyclic: {result.acyclic}; "
                    f"delay trials {result.robust_trials} (min {separation_mm(result.robust_min_separation_mm)})")

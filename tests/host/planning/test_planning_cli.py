@@ -59,9 +59,12 @@ def test_bench_plan_json_keys():
     r = _run("bench", "plan", "--instances", "2", "--pieces", "1-2", "--layers", "1-2", "--time-limit", "2", "--json")
     assert r.exit_code == 0, r.stderr
     d = json.loads(r.stdout)
-    for k in ("instances", "proven_optimal", "max_gap_pct", "max_solve_s", "router_ms_max", "checker_violations", "min_sep_mm"):
+    for k in ("instances", "proven_optimal", "max_gap_pct", "max_solve_s", "router_ms_max", "router_wall_ms_max",
+              "checker_violations", "min_sep_mm"):
         assert k in d
     assert d["instances"] == 2
+    # The router's figure is the slowest group's CPU time over every attempt of every instance.
+    assert d["router_ms_max"] == max(row["router_ms_max_group"] for row in d["rows"]) > 0
 
 
 def test_plan_report_legends_name_only_what_is_drawn(tmp_path, monkeypatch):
