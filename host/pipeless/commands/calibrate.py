@@ -107,6 +107,12 @@ def calibrate_cmd(images, board, square, model, max_heldout, out, report_png, in
         files = _expand(images)
         result = None
         if intrinsics:
+            if files:
+                bad_input(f"--intrinsics {intrinsics}: give IMAGES to calibrate, or --intrinsics to keep "
+                          "its intrinsics, not both")
+            if not (floor_boards or floor_points or led_height is not None):
+                bad_input(f"--intrinsics {intrinsics}: nothing to add to it; give the floor mapping "
+                          "(--floor-board IMAGE@X,Y,DEG or --floor-points FILE)")
             cam = CameraModel.load(intrinsics)
         else:
             if not files:

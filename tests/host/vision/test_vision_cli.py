@@ -66,3 +66,18 @@ def test_locate_with_a_plant_file_as_camera_says_it_is_not_a_camera_model(tmp_pa
     cv2.imwrite(str(frame), np.zeros((1200, 1600, 3), np.uint8))
     r = CliRunner(mix_stderr=False).invoke(main, ["locate", str(frame), "--camera", str(plant)])
     assert r.exit_code == 2 and f"{plant}: no 'K': not a camera model" in r.stderr, r.stderr
+
+
+def test_calibrate_with_intrinsics_and_nothing_to_add_writes_nothing(tmp_path):
+    """--intrinsics keeps a model's intrinsics for the floor step: without a floor mapping it
+    has nothing to do, and IMAGES beside it would be ignored; both are said, nothing written."""
+    from pathlib import Path
+
+    model = Path(__file__).resolve().parents[3] / "calibration/sim-camera.yaml"
+    out = tmp_path / "cam.yaml"
+    shot = tmp_path / "shot.png"
+    cv2.imwrite(str(shot), np.zeros((1200, 1600, 3), np.uint8))
+    for extra, words in (([], "nothing to add"), ([str(shot)], "not both")):
+        r = CliRunner(mix_stderr=False).invoke(main, ["calibrate", *extra, "--intrinsics", str(model), "--out", str(out)])
+        assert r.exit_code == 2 and words in r.stderr, r.stderr
+        assert not out.exists()
