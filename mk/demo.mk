@@ -2,7 +2,8 @@
 # (rendered and localized) in the loop; writes the HTML report and says where it is.
 # make test-e2e: end-to-end runs (short run, kill-and-resume, faults, link death, battery
 # exchange, the hardware path over a loopback), a few minutes. The run on the emulated AVR
-# image (tests/e2e/test_avr_run.py) belongs to test-avrsim-e2e, which builds what it needs.
+# image (tests/e2e/test_avr_run.py) belongs to test-avrsim-e2e, which builds what it needs;
+# the multi-process VDA 5050 runs (tests/e2e/test_vda5050_run.py) to test-vda5050-run.
 .PHONY: demo test-e2e
 
 demo: setup sil
@@ -12,4 +13,5 @@ demo: setup sil
 test: test-e2e
 
 test-e2e: venv sil
-	$(PY) -m pytest -c $(ROOT)/host/pyproject.toml --rootdir=$(ROOT) -q tests/e2e --ignore=tests/e2e/test_avr_run.py
+	$(PY) -m pytest -c $(ROOT)/host/pyproject.toml --rootdir=$(ROOT) -q tests/e2e --ignore=tests/e2e/test_avr_run.py \
+	  --ignore=tests/e2e/test_vda5050_run.py

@@ -1,0 +1,199 @@
+"""`pipeless run` as a VDA 5050 master across processes on one private broker: the simulated
+world (`pipeless sim serve`: its AGVs behind TCP serial links, its ceiling camera as an
+MJPEG stream), a vision process publishing poses (`pipeless locate --publish`), a vehicle
+bridge per VDA 5050 AGV (`pipeless vda5050 vehicle`), and the master (`pipeless run
+small.yaml` on a plant file naming those AGVs `vda5050://SERIAL@HOST:PORT`). In the mixed
+fleet, two AGVs are the master's own over their serial links, seen by its own camera.
+Ground truth comes from the world's motion-capture file; the bars are a direct run's.
+
+The world runs in real time (the master, bridges and camera live on the wall clock), so one
+run takes as long as the recipe: ~630 s of makespan, about 12 minutes with its set-up. These
+tests are `make test-vda5050-run`, not part of `make test` (whose time budget they exceed).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeless.model.create import HANDOVER_HEADING_TOL_DEG, HANDOVER_POS_TOL_MM
+from pipeless.model.plant import load_plant
+from pipeless.vda5050.broker import Mosquitto
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+PIPELESS = str(Path(sys.executable).parent / "pipeless")
+RUN_LIMIT_S = 1500
+
+
+def _conformance_spy():
+    """The VDA 5050 suite's spy (every message validated against the official schemas)."""
+    path = REPO_ROOT / "tests" / "host" / "vda5050" / "conftest.py"
+    spec = importlib.util.spec_from_file_location("vda5050_conformance", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.ConformanceSpy
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _plants(tmp: Path, broker_port: int, direct: set[str]):
+    """The world's plant (serial links, an MJPEG camera) and the master's (vda5050 URIs for
+    every AGV not in `direct`)."""
+    doc = yaml.safe_load((REPO_ROOT / "examples" / "plants" / "default.yaml").read_text())
+    links = {}
+    for agv in doc["agvs"]:
+        agv["uri"] = links[agv["name"]] = f"serial://socket://127.0.0.1:{_port()}"
+    stream = f"http://127.0.0.1:{_port()}/stream.mjpg"
+    doc["camera"] = {"source": stream,
+                     "calibration": str(REPO_ROOT / "calibration" / "sim-camera.yaml"),
+                     "latency_s": 0.08, "rate_hz": 5}
+    world = tmp / "world.yaml"
+    world.write_text(yaml.safe_dump(doc, sort_keys=False))
+    bridged = {}
+    for agv in doc["agvs"]:
+        if agv["name"] not in direct:
+            bridged[agv["name"]] = links[agv["name"]]
+            agv["uri"] = f"vda5050://c{agv['name'][-1]}@127.0.0.1:{broker_port}"
+    master = tmp / "master.yaml"
+    master.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return world, master, stream, bridged
+
+
+def _spawn(*args: str, out=subprocess.DEVNULL, log: Path | None = None) -> subprocess.Popen:
+    err = log.open("w") if log is not None else subprocess.DEVNULL
+    # A bug shows its traceback in the process's log (the assertion prints the log's end).
+    env = {**os.environ, "PIPELESS_TRACEBACK": "1"}
+    return subprocess.Popen([PIPELESS, *args], stdout=out, stderr=err, text=True, cwd=REPO_ROOT,
+                            env=env)
+
+
+def _stop(*procs: subprocess.Popen) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+@pytest.mark.parametrize("direct", [set(), {"agv2", "agv3"}], ids=["vda5050", "mixed"])
+def test_small_recipe_through_vehicle_bridges(direct, tmp_path):
+    (tmp_path / "mosquitto").mkdir()
+    with Mosquitto(tmp_path / "mosquitto", max_lifetime_s=RUN_LIMIT_S + 300) as broker:
+        spy = _conformance_spy()(broker.port)
+        try:
+            result, records, truth = _run(tmp_path, broker, direct)
+            figures = truth_figures(records, truth, load_plant(tmp_path / "master.yaml"))
+            serials = sorted({m["serialNumber"] for m in spy.messages("state")})
+            rates = {s: {sub: round(len(spy.messages(sub, s)) / result["wall_s"], 2)
+                         for sub in ("order", "instantActions", "state", "visualization")}
+                     for s in serials}
+            orders = spy.messages("order")
+        finally:
+            spy.close()
+        assert not spy.bad, "non-conforming VDA 5050 messages:\n" + "\n".join(spy.bad[:20])
+    print(json.dumps({"fleet": "mixed" if direct else "vda5050",
+                      "makespan_s": result["makespan_s"],
+                      "planned_makespan_s": result["planned_makespan_s"],
+                      "wall_s": result["wall_s"], **figures, "messages_per_s": rates}))
+    assert result["status"] == "completed", result
+    assert result["layers_done"] == result["layers_total"] == 2
+    # the same bars as a direct run, against the world's ground truth
+    plant = load_plant(tmp_path / "master.yaml")
+    assert figures["collisions"] == 0, figures
+    assert figures["min_separation_mm"] > plant.limits.footprint_mm, figures
+    assert figures["handovers"] >= 6, figures
+    assert figures["worst_handover_mm"] <= HANDOVER_POS_TOL_MM, figures
+    assert figures["worst_handover_deg"] <= HANDOVER_HEADING_TOL_DEG, figures
+    bridged = {f"c{a.name[-1]}" for a in plant.agvs if a.uri.startswith("vda5050://")}
+    assert orders and {o["serialNumber"] for o in orders} <= bridged
+    if direct:
+        # the direct AGVs drove (their park legs), the bridged ones took the work
+        moved = {r["agv"] for r in records if r["type"] == "task_end"}
+        assert direct <= moved, moved
+
+
+def _run(tmp: Path, broker, direct: set[str]):
+    """Every process of the plant started, the master's run to its end, every process
+    stopped (also when anything fails)."""
+    world_plant, master_plant, stream, bridged = _plants(tmp, broker.port, direct)
+    truth = tmp / "truth.jsonl"
+    world = _spawn("sim", "serve", "--plant", str(world_plant), "--truth", str(truth),
+                   out=subprocess.PIPE, log=tmp / "world.log")
+    procs = [world]
+    try:
+        assert world.stdout.readline().strip() == "ready", (tmp / "world.log").read_text()[-2000:]
+        procs.append(_spawn("locate", stream, "--camera",
+                            str(REPO_ROOT / "calibration" / "sim-camera.yaml"),
+                            "--publish", broker.url, log=tmp / "vision.log"))
+        for name, uri in bridged.items():
+            procs.append(_spawn("vda5050", "vehicle", uri, "--plant", str(world_plant),
+                                "--broker", broker.url, "--serial", f"c{name[-1]}",
+                                "--poses", broker.url, log=tmp / f"bridge-{name}.log"))
+        journal = tmp / "journal.jsonl"
+        master = _spawn("run", str(REPO_ROOT / "examples" / "recipes" / "small.yaml"),
+                        "--plant", str(master_plant), "--journal", str(journal), "--json",
+                        out=subprocess.PIPE, log=tmp / "master.log")
+        procs.append(master)
+        try:
+            out, _ = master.communicate(timeout=RUN_LIMIT_S)
+        except subprocess.TimeoutExpired:
+            master.kill()
+            out, _ = master.communicate()
+        err = (tmp / "master.log").read_text()[-3000:]
+        assert master.returncode == 0, (master.returncode, err, out[-2000:])
+        result = json.loads(out)
+    finally:
+        _stop(*reversed(procs))
+    records = [json.loads(line) for line in journal.read_text().splitlines()]
+    return result, records, truth
+
+
+def truth_figures(records: list[dict], truth: Path, plant) -> dict:
+    """Hand-overs and separation from the world's motion capture: each journaled hand-over
+    against the true pose at that instant, and the smallest distance between two AGVs."""
+    wall0 = next(r for r in records if r["type"] == "hardware")["wall_epoch"]
+    frames = [json.loads(line) for line in truth.read_text().splitlines()]
+    walls = [f["wall"] for f in frames]
+
+    def at(wall: float) -> dict:
+        i = min(range(len(walls)), key=lambda k: abs(walls[k] - wall))
+        return frames[i]["poses"]
+
+    errors = []
+    for h in (r for r in records if r["type"] == "handover"):
+        ap = plant.stations[h["station"]].approach
+        x, y, th = at(wall0 + h["t"])[h["agv"]]
+        dth = (th - ap.theta + math.pi) % (2 * math.pi) - math.pi
+        errors.append((math.hypot(x - ap.x, y - ap.y), abs(math.degrees(dth))))
+    min_sep, contacts = math.inf, 0
+    for f in frames:
+        p = list(f["poses"].values())
+        for i in range(len(p)):
+            for j in range(i + 1, len(p)):
+                d = math.hypot(p[i][0] - p[j][0], p[i][1] - p[j][1])
+                min_sep = min(min_sep, d)
+                contacts += d < plant.limits.footprint_mm
+    return {"handovers": len(errors),
+            "handover_mm": [round(e[0], 1) for e in errors],
+            "handover_deg": [round(e[1], 2) for e in errors],
+            "worst_handover_mm": round(max((e[0] for e in errors), default=0.0), 1),
+            "worst_handover_deg": round(max((e[1] for e in errors), default=0.0), 2),
+            "min_separation_mm": round(min_sep), "collisions": contacts}
