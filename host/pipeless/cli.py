@@ -45,7 +45,7 @@ EXIT_CODE_OF_ERROR = {
     "TrajectoryError": EXIT_BAD_INPUT, "SimError": EXIT_BAD_INPUT, "FirmwareError": EXIT_BAD_INPUT,
     "AvrSimError": EXIT_BAD_INPUT, "VersionError": EXIT_BAD_INPUT, "ServeError": EXIT_BAD_INPUT,
     "UriError": EXIT_BAD_INPUT, "UriSyntaxError": EXIT_BAD_INPUT, "VdaError": EXIT_BAD_INPUT,
-    "KeyFileError": EXIT_BAD_INPUT, "KeyMismatchError": EXIT_BAD_INPUT,
+    "KeyFileError": EXIT_BAD_INPUT, "KeyMismatchError": EXIT_BAD_INPUT, "StayerBlocksStation": EXIT_BAD_INPUT,
     # the operation ran and failed
     "ScheduleError": EXIT_FAILED, "RouteError": EXIT_FAILED, "NoPath": EXIT_FAILED, "PlanError": EXIT_FAILED,
     "RunStopped": EXIT_FAILED, "CommandError": EXIT_FAILED, "SessionTimeout": EXIT_FAILED,

@@ -28,7 +28,7 @@ from ..planning.reach import load_plant
 from ..planning.limit import physical_limit
 from ..planning.plan import make_plan
 from ..planning.recipe import Layer, Piece, Recipe, RecipeError, load_recipe
-from ..planning.schedule import ScheduleError, select_agvs
+from ..planning.schedule import ScheduleError, StayerBlocksStation, select_agvs
 from ..planning.start_state import Carried
 from ..planning.view import planning_plant
 from ..stations import driver_positions
@@ -279,7 +279,8 @@ def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit
     except Exception as exc:  # planning errors of any kind end setup with a message
         _abandon(journal, not resumed, session.now, f"planning failed: {exc}")
         session.close()
-        raise RunError(f"planning failed: {exc}", exit_code=1) from None
+        bad_input = isinstance(exc, StayerBlocksStation)  # the plant file, as in plan
+        raise RunError(f"planning failed: {exc}", exit_code=2 if bad_input else 1) from None
     _restore_sigint()
     _renumber_layers(plan, offsets)
     _journal_plan(journal, plan, session.now)

@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass, field
 
 from ortools.sat.python import cp_model
 
-from ..model.plant import Plant
+from ..model.plant import Plant, plant_line
 from .recipe import Recipe
 from .roadmap import park_place
 from .schedule_battery import Exchange, physical_agv, plan_exchanges, start_place
@@ -59,6 +59,11 @@ def _windows(tm: TravelModel):
 
 class ScheduleError(RuntimeError):
     pass
+
+
+class StayerBlocksStation(ScheduleError):
+    """An AGV that may not be moved stands docked in a lane the recipe needs: bad input (the
+    plant file), found before solving."""
 
 
 @dataclass
@@ -185,6 +190,7 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     jobs = _jobs(recipe, plant)
     if not jobs:
         raise ScheduleError("the recipe has no layers")
+    _check_stayers(plant, names, jobs)
     exchanges: list[Exchange] = []
     store_ids = {j.idx: f"{j.piece}.L{j.layer}.store" for j in jobs}
     t0 = time.perf_counter()
@@ -1048,6 +1054,22 @@ def _idle_moves(plant: Plant, names: list[str], exchanges, d, W) -> list[Task]:
             t += W(start, pk)
             out.append(Task(f"{a}.dock_park", None, None, "travel", None, a, S(t), S(t + d[pk]), {"from": pk, "to": pk, "dock": True}))
     return out
+
+
+def _check_stayers(plant: Plant, names: list[str], jobs: list[_Job]) -> None:
+    """An AGV that may not be moved, docked in the lane of a station the recipe needs, keeps
+    every other AGV from docking there: say so before solving, at the AGV's line of the
+    plant file, instead of letting the checker find two AGVs touching in the lane. (One that
+    may be moved gets out first: plan.make_plan plans such a plant from its state.)"""
+    needed = {s.name for s in plant.of_type("storage") + plant.of_type("mixing")}
+    needed |= {st for j in jobs for st, _op, _ml in j.fills}
+    for i, agv in enumerate(plant.agvs):
+        if agv.movable or agv.name in names or agv.start_docked not in needed:
+            continue
+        raise StayerBlocksStation(f"{plant_line(plant, ('agvs', i), agv.name)}: {agv.name} starts docked at "
+                                  f"{agv.start_docked!r}, which this recipe needs, and may not be moved "
+                                  "(movable: false), so no other AGV could dock there: move it out of that "
+                                  "lane first")
 
 
 def _dispatch(jobs: list[_Job], names: list[str], capacity: int) -> dict[str, list[int]]:

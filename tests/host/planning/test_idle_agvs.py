@@ -15,7 +15,7 @@ from pipeless.planning.check import check
 from pipeless.planning.plan import make_plan
 from pipeless.model.plant import PlantError, Pose, load_plant
 from pipeless.planning.recipe import load_recipe
-from pipeless.planning.schedule import ScheduleError, select_agvs
+from pipeless.planning.schedule import ScheduleError, StayerBlocksStation, select_agvs
 from pipeless.planning.view import planning_view
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -111,3 +111,24 @@ def test_movable_flag_is_validated(tmp_path):
     f.write_text(bad)
     with pytest.raises(PlantError, match=r"p\.yaml:\d+:\d+: movable must be true or false"):
         load_plant(f)
+
+
+def test_an_agv_without_work_docked_where_the_recipe_works_gets_out_or_is_a_located_error(tmp_path):
+    # A spare put away in the mixer's lane, as a stopped run may leave one: the plan starts
+    # from that state, its first move takes it out of the lane to a free charger, checked
+    # like every other move. One that may not be moved blocks the mixer for good: said before
+    # solving, at the AGV's line of the plant file.
+    text = (ROOT / "examples/plants/default.yaml").read_text()
+    f = tmp_path / "p.yaml"
+    f.write_text(text.replace("start_docked: charger1, spare: true}", "start_docked: mixer, spare: true}"))
+    plant = load_plant(f)
+    rec = load_recipe(ROOT / "examples/recipes/small.yaml", plant)
+    plan = make_plan(rec, plant, time_limit_s=2, view=True)
+    assert not plan.routes.failures and check(plan.routes, planning_view(plant)).ok
+    out = [t for t in plan.schedule.tasks if t.agv == "agv4"]
+    assert out and out[0].detail.get("undock") and out[0].detail["from"] == "mixer"
+    assert out[-1].detail.get("dock") and plant.stations[out[-1].detail["to"]].type == "charging"
+    fixed = replace(plant, agvs=[replace(a, movable=False) if a.name == "agv4" else a for a in plant.agvs])
+    line = next(i for i, s in enumerate(f.read_text().splitlines(), 1) if "name: agv4" in s)
+    with pytest.raises(StayerBlocksStation, match=rf"p\.yaml:{line} \(agv4\): agv4 starts docked at 'mixer'.*may not be moved"):
+        make_plan(rec, fixed, time_limit_s=2, view=True)

@@ -166,3 +166,13 @@ def test_a_single_agv_has_no_separation_and_says_so(tmp_path):
              "--time-limit", "1", "--json")
     assert r.exit_code == 0, r.stderr
     assert _strict_json(r.stdout)["rows"][0]["min_sep_mm"] is None
+
+
+def test_an_agv_fixed_in_a_lane_the_recipe_needs_is_bad_input(tmp_path):
+    text = (ROOT / "examples/plants/default.yaml").read_text()
+    f = tmp_path / "p.yaml"
+    f.write_text(text.replace("start_docked: charger1, spare: true}", "start_docked: mixer, spare: true, movable: false}"))
+    for cmd in ("schedule", "plan"):
+        r = _run(cmd, SMALL, "--plant", str(f), "--time-limit", "2")
+        assert r.exit_code == 2, (cmd, r.stderr)
+        assert f"{f}:" in r.stderr and "agv4 starts docked at 'mixer'" in r.stderr and "Traceback" not in r.stderr
