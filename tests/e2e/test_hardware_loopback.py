@@ -47,13 +47,21 @@ def _run_cli(args: list[str], timeout: float) -> subprocess.CompletedProcess:
                           cwd=REPO_ROOT)
 
 
+# The run shares two cores with the simulated world, its firmware and the camera server, on
+# the wall clock; one stall of the whole host (seen once: a 720 ms tick with no device in it,
+# in a bare Debian run) would trip the loop's 100 ms overrun guard and end the run, which is
+# what the guard is for (tests/e2e/test_bounded_loop_loopback.py holds it to that). Here it
+# would only hide what this test is about, so the guard is set above such stalls.
+OVERRUN = ["--overrun-ms", "2000"]
+
+
 @pytest.fixture(scope="module")
 def interrupted_then_resumed(loopback):
     tmp, plant = loopback["tmp"], loopback["plant"]
     journal = tmp / "run.jsonl"
     # 1. Start the run; Ctrl-C (SIGINT) once the AGV has been driving its first leg a while.
     first = subprocess.Popen([str(CLI), "run", str(RECIPE), "--plant", str(plant), "--journal", str(journal),
-                              "--json", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              "--json", "--quiet", *OVERRUN], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, cwd=REPO_ROOT)
     deadline = time.monotonic() + 60
     moving_since = None
@@ -74,7 +82,7 @@ def interrupted_then_resumed(loopback):
     resumed = time.time()
     # 2. Resume it to the end.
     t0 = time.monotonic()
-    second = _run_cli(["run", "--resume", str(journal), "--json", "--quiet"], timeout=400)
+    second = _run_cli(["run", "--resume", str(journal), "--json", "--quiet", *OVERRUN], timeout=400)
     wall = time.monotonic() - t0
     return {"rc1": first.returncode, "out1": out1, "err1": err1, "lines1": lines1,
             "exited": exited, "resumed": resumed,
