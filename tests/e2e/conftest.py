@@ -3,6 +3,7 @@ reading the JSON-lines files (journals, ground truth) a running process is still
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import signal
 import socket
@@ -34,6 +35,20 @@ def read_jsonl(path: Path) -> list[dict]:
 @pytest.fixture(name="read_jsonl")
 def _read_jsonl():
     return read_jsonl
+
+
+def load_test_module(relpath: str, name: str):
+    """Another suite's test module, loaded by its path under the repository (the bad servers
+    and the schema spy the host tests built are reused here, not written again)."""
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / relpath)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(name="load_test_module")
+def _load_test_module():
+    return load_test_module
 
 
 def _free_port() -> int:

@@ -15,9 +15,7 @@ STOP to the AGV and names that device.
 
 from __future__ import annotations
 
-import importlib.util
 import time
-from pathlib import Path
 
 from pipeless.execute.loop_guard import DeviceMeter, Metered, OverrunGuard
 from pipeless.model.plant import load_plant
@@ -27,20 +25,11 @@ from pipeless.stations.framing import Framing
 from pipeless.stations.plc_tcp import PlcTcpDriver
 from pipeless.vision.mjpeg import MjpegStreamSource
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 DRIVE_S = 4.0
 
 
-def _bad_devices_module():
-    path = REPO_ROOT / "tests" / "host" / "execute" / "test_bounded_loop.py"
-    spec = importlib.util.spec_from_file_location("bounded_loop_servers", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_no_device_stalls_the_loop_and_the_watchdog_never_fires(loopback):
-    bad = _bad_devices_module()
+def test_no_device_stalls_the_loop_and_the_watchdog_never_fires(loopback, load_test_module):
+    bad = load_test_module("tests/host/execute/test_bounded_loop.py", "bounded_loop_servers")
     servers = cams = None
     session = None
     try:

@@ -13,7 +13,6 @@ tests are `make test-vda5050-run`, not part of `make test` (whose time budget th
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -33,15 +32,6 @@ from pipeless.vda5050.broker import Mosquitto
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PIPELESS = str(Path(sys.executable).parent / "pipeless")
 RUN_LIMIT_S = 1500
-
-
-def _conformance_spy():
-    """The VDA 5050 suite's spy (every message validated against the official schemas)."""
-    path = REPO_ROOT / "tests" / "host" / "vda5050" / "conftest.py"
-    spec = importlib.util.spec_from_file_location("vda5050_conformance", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.ConformanceSpy
 
 
 def _port() -> int:
@@ -94,10 +84,11 @@ def _stop(*procs: subprocess.Popen) -> None:
 
 
 @pytest.mark.parametrize("direct", [set(), {"agv2", "agv3"}], ids=["vda5050", "mixed"])
-def test_small_recipe_through_vehicle_bridges(direct, tmp_path):
+def test_small_recipe_through_vehicle_bridges(direct, tmp_path, load_test_module):
     (tmp_path / "mosquitto").mkdir()
     with Mosquitto(tmp_path / "mosquitto", max_lifetime_s=RUN_LIMIT_S + 300) as broker:
-        spy = _conformance_spy()(broker.port)
+        # The VDA 5050 suite's spy: every message validated against the official schemas.
+        spy = load_test_module("tests/host/vda5050/conftest.py", "vda5050_conformance").ConformanceSpy(broker.port)
         try:
             result, records, truth = _run(tmp_path, broker, direct)
             figures = truth_figures(records, truth, load_plant(tmp_path / "master.yaml"))
