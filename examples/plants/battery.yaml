@@ -1,4 +1,5 @@
-# Battery-exchange scenario (2015 report, chapter 6): the default plant with one working AGV whose
+# Battery-exchange scenario (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group
+# project report, TU Dortmund, April 2015, chapter 6): the default plant with one working AGV whose
 # battery starts just above the exchange threshold, and one charged spare at charger1.
 # After its first layer agv1 reports (telemetry) less than 30 % at storage with no vessel
 # aboard; `pipeless run` pauses the plant, sends agv1 to the free charger2 and lets agv4
@@ -10,7 +11,7 @@ name: tu-dortmund-2018-battery
 floor: {x_min: -1600, x_max: 1600, y_min: -2000, y_max: 2000}
 
 limits:
-  speed_mm_s: 200          # faster spills the vessel (2015 report §3.6)
+  speed_mm_s: 200          # faster spills the vessel (Garza et al. 2015, §3.6)
   accel_mm_s2: 200
   turn_rate_deg_s: 90
   footprint_mm: 330        # Create diameter

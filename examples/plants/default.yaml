@@ -9,7 +9,8 @@ name: tu-dortmund-2018
 floor: {x_min: -1600, x_max: 1600, y_min: -2000, y_max: 2000}
 
 limits:
-  speed_mm_s: 200          # faster spills the vessel (2015 report §3.6)
+  speed_mm_s: 200          # faster spills the vessel (Garza et al., Advanced AGV Drive Control in a
+                           # Pipeless Plant, group project report, TU Dortmund, April 2015, §3.6)
   accel_mm_s2: 200
   turn_rate_deg_s: 90
   footprint_mm: 330        # Create diameter

@@ -28,7 +28,8 @@ extern "C" {
 #define PL_WHEEL_STEP_CREATE2 28.5f
 /* The servo settles this far below a (nonzero) command: its steady-state P error. The
  * encoders see it, so the odometry model must too, or the Create 1 fusion over-reads at
- * low speed. The simulator's servo_deficit_mm_s (0: Tables 3-4 of the 2015 report show
+ * low speed. The simulator's servo_deficit_mm_s (0: Tables 3-4 of Garza et al., Advanced AGV Drive
+ * Control in a Pipeless Plant, group project report, TU Dortmund, April 2015, show
  * no low-speed loss). */
 #define PL_WHEEL_DEFICIT_MM_S 0.0f
 /* Traction slip (the encoders do not see it) starts at this wheel speed; its size is the

@@ -1,4 +1,5 @@
-"""Battery exchange (2015 report, chapter 6), triggered by telemetry.
+"""Battery exchange (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group project
+report, TU Dortmund, April 2015, chapter 6), triggered by telemetry.
 
 When an AGV has put its vessel back into storage (so it carries none and no station works on
 it) and its telemetry reports less than the plant's `exchange_below_pct`, the executor

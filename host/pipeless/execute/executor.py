@@ -13,7 +13,8 @@ been stepped, before the simulator advances). It
     undock  firmware UNDOCK back to the lane mouth (dock_sequence.py);
     op      the station operation (StationRun on the station driver) starts when DOCKED
             has arrived and ends when the PLC reports the last step done;
-* runs battery exchanges (2015 report, ch. 6) when telemetry shows an AGV below the threshold at
+* runs battery exchanges (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group
+  project report, TU Dortmund, April 2015, ch. 6) when telemetry shows an AGV below the threshold at
   storage with no vessel aboard: plant-wide pause, the low AGV goes to a free charger and
   the charged spare takes over its role;
 * notices dead links: the firmware watchdog stops that AGV; the others keep going until

@@ -1,5 +1,6 @@
 """Motion primitives of a differential-drive AGV: straight lines and turns in place, each
-driven from rest to rest with a trapezoidal (ramp) profile (2015 report §3.6): accelerate at a
+driven from rest to rest with a trapezoidal (ramp) profile (Garza et al., Advanced AGV Drive Control
+in a Pipeless Plant, group project report, TU Dortmund, April 2015, §3.6): accelerate at a
 constant rate, cruise at the limit, decelerate at the same rate.
 
 Rotations take real time here (the 2015 router assumed zero and paused the plant).

@@ -2,7 +2,8 @@
 
 An exchange happens where an AGV is below `exchange_below_pct` at the end of a job (at
 storage, vessel put back) and its row of the schedule (its *role*) still has work:
-* **swap** (2015 report, chapter 6) — when an unused spare AGV with charge is available:
+* **swap** (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group project report, TU
+  Dortmund, April 2015, chapter 6) — when an unused spare AGV with charge is available:
   the spare leaves its place (typically docked at a charger), drives to storage and takes
   over the role's remaining jobs; the low AGV drives to a free charger and stays docked
   there, charging. The role loses no time beyond the storage hand-over;

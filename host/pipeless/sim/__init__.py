@@ -45,8 +45,9 @@ Model summary (details in the modules):
     slip, OU slip noise, 2.5 ms kinematics (one exact arc step
     while the wheels are steady), 15 ms sensor tick with a random phase per robot,
     battery drain/charge.
-  * params.py     every physical number; the odometry ones are fitted to the 2015 report's
-    Tables 1-4 (odometry_bench.py says how; odometry_fit.py re-runs the fit).
+  * params.py     every physical number; the odometry ones are fitted to Tables 1-4 of Garza et al.,
+                  Advanced AGV Drive Control in a Pipeless Plant, group project report, TU
+                  Dortmund, April 2015 (odometry_bench.py says how; odometry_fit.py re-runs the fit).
   * speed.py      `python -m pipeless.sim.speed`: sim seconds per wall/CPU second, radio use.
   * world.py      tape under the cliff sensors -> signals 0..4095 (floor ~2200, tape ~250,
     CLIFF_THRESHOLD 600 separates them), end stops and other robots press the bumper and

@@ -2,7 +2,8 @@
 
 Every number here is a plain default that `SimPlant` copies per robot (with per-robot
 random draws where a field says so). The odometry/dynamics values marked "fitted" are
-fitted jointly to Tables 1-4 of the 2015 report (host-stop moves and turns, open-loop 10 s
+fitted jointly to Tables 1-4 of Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group
+project report, TU Dortmund, April 2015 (host-stop moves and turns, open-loop 10 s
 ramp and rectangular drives), with the 2015 measurement chain modelled apart
 (odometry_bench.Chain2015); `pipeless.sim.odometry_bench` says which rows bound each
 value, `python -m pipeless.sim.odometry_fit` re-runs the fit and its cross-validation.

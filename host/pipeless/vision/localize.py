@@ -1,6 +1,7 @@
 """The LED localizer: frame → robot id, position (mm) and heading (rad) in the plant frame.
 
-Pipeline (2015 report §5.2, made faster and stricter):
+Pipeline (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group project report, TU
+Dortmund, April 2015, §5.2, made faster and stricter):
 
 1. Segment: the marker LEDs are red, so a pixel is a candidate where R − G exceeds a
    threshold. That rejects white glare (bolts, tape, saturated acrylic) whatever the
@@ -329,7 +330,7 @@ class Localizer:
             lx, ly = c * qx + s * qy, -s * qx + c * qy
             if math.hypot(lx, ly) > 230:
                 continue  # belongs to something else in the cluster
-            # Which side of the heading (2015 report §5.2.4: sign of the cross product p3 × p12).
+            # Which side of the heading (Garza et al. 2015, §5.2.4: sign of the cross product p3 × p12).
             side = "left" if hx * (py_ - my) - hy * (px_ - mx) > 0 else "right"
             slot = markers.EXTRA_POS[side]
             if math.hypot(lx - slot[0], ly - slot[1]) < self.slot_tol and side not in extras:

@@ -1,11 +1,12 @@
-"""The LED marker PCBs on the robots (2015 report, figure 21) as geometry in the robot frame.
+"""The LED marker PCBs on the robots (Garza et al., Advanced AGV Drive Control in a Pipeless Plant,
+group project report, TU Dortmund, April 2015, figure 21) as geometry in the robot frame.
 
 Every PCB carries the same main triangle: an isosceles triangle whose apex points along the
 robot's heading (the apex is the vertex opposite the short base). Identity comes from the
 extra LEDs: robot I has none, robot II one on the left of the heading, robot III one on the
 right, robot IV both. II and III have the same LED count; the sign of the cross product of the
 heading vector with the vector from the base midpoint to the extra LED tells them apart
-(positive: left, robot II; negative: right, robot III), as in the 2015 report's §5.2.4.
+(positive: left, robot II; negative: right, robot III), as in §5.2.4 of that report.
 
 Robot frame: origin at the robot centre, x forward (heading), y to the left, mm. Every pair of
 LEDs on one PCB is ≥ 95 mm apart so blobs never merge, and no three LEDs other than the main

@@ -1,4 +1,5 @@
-"""The classic (2015) strategy's parts without the simulator: profile pieces, the 2015 report's gains
+"""The classic (2015) strategy's parts without the simulator: profile pieces, the gains of Garza et
+al., Advanced AGV Drive Control in a Pipeless Plant, group project report, TU Dortmund, April 2015
 and thresholds, the plant-wide pause, time slots and feed-forward."""
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Planned battery exchanges (2015 report, chapter 6): a charged spare swaps in
+"""Planned battery exchanges (Garza et al., Advanced AGV Drive Control in a Pipeless Plant, group
+project report, TU Dortmund, April 2015, chapter 6): a charged spare swaps in
 for a low AGV at storage and takes over its remaining jobs; with no spare, the low AGV
 makes a trip to a charger. Both are deterministic and keep the schedule's rules."""
 
