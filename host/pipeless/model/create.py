@@ -21,6 +21,11 @@ HANDOVER_POS_TOL_MM = 10.0
 HANDOVER_HEADING_TOL_DEG = 1.0
 HANDOVER_HEADING_TOL_RAD = math.radians(HANDOVER_HEADING_TOL_DEG)
 
+# The robot ids the ceiling camera can tell apart: each robot's LED marker PCB carries the
+# same triangle plus none, one or both of two extra LEDs (vision/markers.py draws them), so
+# four patterns. A plant with another robot_id could be planned but never localized.
+MARKED_ROBOT_IDS = (1, 2, 3, 4)
+
 # Firmware docking attempts at one station before a run gives up on it (a failed attempt
 # is backed out along the lane and approached again).
 MAX_DOCK_ATTEMPTS = 3

@@ -6,6 +6,7 @@ keys and their meaning are documented in examples/plants/default.yaml.
 
 from __future__ import annotations
 
+from .create import MARKED_ROBOT_IDS
 from .link_uri import UriSyntaxError, parse_uri
 from .yamlcheck import (Problems, check_keys, is_number, need_list, need_mapping, need_number,
                         need_text, type_name)
@@ -226,7 +227,11 @@ def _agvs(pr, agvs, floor, stations: dict[str, str]) -> None:
                 pr.add(path + ("name",), f"AGV name {name!r} is used twice; names must be unique")
             names.add(name)
         if "robot_id" in a and need_number(pr, a["robot_id"], path + ("robot_id",), "robot_id", minimum=0, maximum=255, integer=True):
-            if a["robot_id"] in ids:
+            if a["robot_id"] not in MARKED_ROBOT_IDS:
+                pr.add(path + ("robot_id",), f"robot_id {a['robot_id']} has no LED marker: the camera tells robots "
+                       f"{', '.join(map(str, MARKED_ROBOT_IDS))} apart by the extra LEDs on their marker PCBs, "
+                       "so a plant runs at most four robots, each with one of these ids")
+            elif a["robot_id"] in ids:
                 pr.add(path + ("robot_id",), f"robot_id {a['robot_id']} is used twice")
             ids.add(a["robot_id"])
         if "model" in a and a["model"] not in ("create1", "create2"):

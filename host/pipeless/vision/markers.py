@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.create import MARKED_ROBOT_IDS
+
 APEX = (90.0, 0.0)
 BASE_LEFT = (-50.0, 60.0)
 BASE_RIGHT = (-50.0, -60.0)
@@ -38,6 +40,7 @@ TRIANGLE_SIDES = tuple(float(v) for v in np.sort([
 # robot id → which extra LEDs its PCB carries.
 EXTRAS = {1: (), 2: ("left",), 3: ("right",), 4: ("left", "right")}
 EXTRA_POS = {"left": EXTRA_LEFT, "right": EXTRA_RIGHT}
+assert tuple(sorted(EXTRAS)) == MARKED_ROBOT_IDS, "the plant check accepts exactly the ids drawn here"
 
 
 def pattern_points(robot_id: int) -> np.ndarray:

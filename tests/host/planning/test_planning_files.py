@@ -130,6 +130,9 @@ PLANT_CASES = [
     ("negative limit", {"speed_mm_s: 200 ": "speed_mm_s: -5 "}, "-5 ", ("must be > 0",)),
     ("unknown limit", {"accel_mm_s2: 200": "acceleration: 200"}, "acceleration", ("unknown key 'acceleration'",)),
     ("duplicate robot id", {"robot_id: 2,": "robot_id: 1,"}, "1, model: create1, uri: \"sim://agv2", ("robot_id 1 is used twice",)),
+    # The camera could never tell it from the others: said at load, not when a run builds its localizer.
+    ("robot id without a marker", {"robot_id: 3,": "robot_id: 5,"}, "5, model: create1, uri: \"sim://agv3",
+     ("robot_id 5 has no LED marker", "1, 2, 3, 4")),
     ("start_docked unknown", {"start_docked: charger1": "start_docked: charger9"}, "charger9", ("names no station",)),
     ("floor inverted", {"x_min: -1600, x_max: 1600": "x_min: 1600, x_max: -1600"}, "-1600, y_min", ("must be greater than x_min",)),
     ("bad uri", {'uri: "sim://agv3"': 'uri: "agv3"'}, '"agv3"', ("not a transport URI", "sim://NAME")),
