@@ -26,7 +26,7 @@ def random_recipe(rng: random.Random, pieces: tuple[int, int], layers: tuple[int
 
 
 def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, seed: int, trials: int = 1,
-              progress=None, started=None) -> dict:
+              progress=None, started=None, only: set[int] | None = None) -> dict:
     """The benchmark (used by `pipeless bench plan` and by tests).
 
     Plans go through plan.make_plan, i.e. on the same planning view of the plant that
@@ -37,27 +37,33 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
     attempt of the instance counted, not only the last one's. CPU time, because wall time on a
     shared machine measures the neighbours; the wall time is router_wall_ms_max_group.
     started(i, row) is called as instance i (0-based) begins, with its size; progress(i, row)
-    when it is done, with its figures."""
+    when it is done, with its figures. `only` (instance numbers from 1): plan just these; the
+    others are still drawn from the generator, so instance k is the same recipe and AGV count
+    as in the whole set. Every row names its instance number."""
     rng = random.Random(seed)
     colours = sorted({c for s in plant.of_type("filling") for c in s.colours})
     rows = []
     for i in range(instances):
         rec = random_recipe(rng, pieces, layers, colours)
         n_agvs = rng.randint(*agvs)
+        if only is not None and i + 1 not in only:
+            continue
         if started:
             started(i, {"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs})
         t0 = time.perf_counter()
         try:
             plan = make_plan(rec, plant, time_limit_s=time_limit_s, agvs=n_agvs, view=True)
         except ScheduleError as exc:
-            rows.append({"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs, "error": str(exc)})
+            rows.append({"instance": i + 1, "pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs,
+                         "error": str(exc)})
             if progress:
                 progress(i, rows[-1])
             continue
         total = time.perf_counter() - t0
         res = check(plan.routes, plant, trials=trials, seed=seed + i)
         s = plan.schedule
-        rows.append({"pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs, "makespan": s.makespan,
+        rows.append({"instance": i + 1, "pieces": len(rec.pieces), "layers": rec.n_layers, "agvs": n_agvs,
+                     "makespan": s.makespan,
                      "lower_bound": s.lower_bound, "gap_pct": round(100 * s.gap, 3), "proven_optimal": s.proven_optimal,
                      "solve_s": round(s.solve_s, 3), "plan_s": round(total, 2),
                      "router_ms_max_group": round(max(x["router_cpu_ms_max_group"] for x in plan.routes.attempts), 1),
@@ -87,5 +93,5 @@ def run_bench(plant, instances: int, pieces, layers, agvs, time_limit_s: float, 
             "instances_with_violations": sum(1 for r in rows_ok if r["violations"]),
             "route_failures": sum(r["route_failures"] for r in rows_ok),
             "settings": {"pieces": list(pieces), "layers": list(layers), "agvs": list(agvs),
-                         "time_limit_s": time_limit_s, "seed": seed},
+                         "time_limit_s": time_limit_s, "seed": seed, "only": sorted(only) if only is not None else None},
             "rows": rows}

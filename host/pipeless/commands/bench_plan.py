@@ -23,6 +23,17 @@ def _range(text: str, lo: int, hi: int, what: str) -> tuple[int, int]:
     return a, b
 
 
+def _instance_numbers(text: str, instances: int) -> set[int]:
+    """--only: instance numbers from 1 to --instances, separated by commas."""
+    try:
+        nums = {int(p) for p in text.split(",")}
+    except ValueError:
+        bad_input(f"--only must be instance numbers separated by commas, got {text!r}")
+    if not nums or not all(1 <= k <= instances for k in nums):
+        bad_input(f"--only must name instances from 1 to {instances} (--instances), got {text!r}")
+    return nums
+
+
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
@@ -35,9 +46,12 @@ def _plural(n: int, word: str) -> str:
 @click.option("--time-limit", type=TIME_LIMIT, default=5.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--seed", type=int, default=1, show_default=True,
               help="Random seed of the generated recipes and AGV counts (same seed, same instances).")
+@click.option("--only", default=None, metavar="N[,N...]",
+              help="Plan only these instances (numbered from 1, as in the progress lines); the set is the "
+                   "same as without it, so instance N is the same recipe and AGV count.")
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None, help=PLANT_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
-def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as_json):
+def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_path, as_json):
     """Random recipes → schedule (CP-SAT) → routes → independent check.
 
     Exits 1 when the checker finds a violation, a transit could not be routed or an
@@ -54,6 +68,7 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
     a = _range(agvs or f"1-{n_movable}", 1, n_movable, "agvs")
     if instances < 1:
         bad_input("--instances must be at least 1")
+    chosen = _instance_numbers(only, instances) if only is not None else None
     t0 = time.perf_counter()
 
     def started(i: int, r: dict) -> None:
@@ -69,15 +84,17 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, plant_path, as
                     f"{r['violations']} violations, min separation {separation_mm(r['min_sep_mm'])}, planned in {r['plan_s']:.1f} s")
         click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {what}", err=True)
 
-    click.echo(f"bench plan: {instances} random recipes, scheduler budget {time_limit:g} s each", err=True)
-    out = run_bench(plant, instances, p, l, a, time_limit, seed, progress=progress, started=started)
+    which = f"{len(chosen)} of {instances}" if chosen is not None else f"{instances}"
+    click.echo(f"bench plan: {which} random recipes, scheduler budget {time_limit:g} s each", err=True)
+    out = run_bench(plant, instances, p, l, a, time_limit, seed, progress=progress, started=started, only=chosen)
     failed = out["checker_violations"] or out["route_failures"] or out["unsolved"]
     if as_json:
         emit_json(out)
         raise SystemExit(1 if failed else 0)
     click.echo(f"{'#':>3} {'pcs':>3} {'lay':>3} {'agv':>3} {'makespan':>9} {'gap%':>6} {'opt':>3} {'solve s':>7} "
                f"{'group ms':>8} {'viol':>4} {'min sep':>7}")
-    for i, r in enumerate(out["rows"]):
+    for r in out["rows"]:
+        i = r["instance"] - 1
         if "error" in r:
             click.echo(f"{i + 1:>3} {r['pieces']:>3} {r['layers']:>3} {r['agvs']:>3}  unsolved: {r['error']}")
             continue

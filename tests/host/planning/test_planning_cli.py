@@ -176,3 +176,19 @@ def test_an_agv_fixed_in_a_lane_the_recipe_needs_is_bad_input(tmp_path):
         r = _run(cmd, SMALL, "--plant", str(f), "--time-limit", "2")
         assert r.exit_code == 2, (cmd, r.stderr)
         assert f"{f}:" in r.stderr and "agv4 starts docked at 'mixer'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bench_plan_only_runs_the_chosen_instances_of_the_same_set():
+    whole = _run("bench", "plan", "--instances", "3", "--pieces", "1", "--layers", "1", "--time-limit", "1", "--json")
+    assert whole.exit_code == 0, whole.stderr
+    part = _run("bench", "plan", "--instances", "3", "--pieces", "1", "--layers", "1", "--time-limit", "1",
+                "--only", "3,2", "--json")
+    assert part.exit_code == 0, part.stderr
+    rows, chosen = json.loads(whole.stdout)["rows"], json.loads(part.stdout)
+    assert [r["instance"] for r in chosen["rows"]] == [2, 3] and chosen["instances"] == 2
+    for r in chosen["rows"]:
+        same = rows[r["instance"] - 1]
+        assert (r["agvs"], r["layers"], r["makespan"]) == (same["agvs"], same["layers"], same["makespan"])
+    for bad in ("0", "4", "2,x", ""):
+        r = _run("bench", "plan", "--instances", "3", "--only", bad)
+        assert r.exit_code == 2 and "--only" in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr)
