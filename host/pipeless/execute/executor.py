@@ -39,7 +39,7 @@ from ..control import FollowerConfig, MoveFollower, TimedPath
 from ..model.create import MAX_DOCK_ATTEMPTS
 from ..model.pose import Pose
 from ..model.plant import Plant
-from ..planning.roadmap import NoPath, Roadmap
+from ..planning.roadmap import NoPath, Roadmap, pre_approach
 from ..planning.view import MOUTH_MM, planning_plant
 from ..stations import StationDriver, StationRun, build_steps
 from ..stations.base import OpStatus
@@ -52,6 +52,7 @@ from .exchange import Exchange, pick_exchange, timed_path_to, timed_path_to_pose
 from .handover import Handover, measure_handover
 from .journal import Journal
 from .metrics import RunMetrics
+from .protective_stop import blocking_agv
 from .resources import TruthSource
 from .run_control import RunControl
 from .storage import StorageSlots
@@ -80,6 +81,7 @@ class Agent:
     waiting_for: str = ""             # why the next action has not started (display)
     held: bool = False                # a move is held at a dependency
     blocked_by: str | None = None     # role whose progress the current action waits for
+    protective_by: str | None = None  # the AGV its protective stop holds it for
     vessel: str | None = None         # piece whose vessel is aboard
 
     def __post_init__(self) -> None:
@@ -218,6 +220,8 @@ class Executor:
                                    ref_seq=ev.ref_seq)
                 if ev.name == "MODE_CHANGE":
                     self._on_mode_change(phys, now)
+                elif ev.name == "BUMP":
+                    self._on_contact(phys, now)
             phys.service(now)
         self._check_links(now)
         if now + 1e-9 >= self._next_ctrl:
@@ -242,6 +246,18 @@ class Executor:
         if hold != self.operator_hold:
             self.operator_hold = hold
             self.journal.write("event", now, code="OPERATOR_PAUSE" if hold else "OPERATOR_RESUME")
+
+    def _on_contact(self, phys: AgvRuntime, now: float) -> None:
+        """The firmware ended a motion on its bumper outside a dock lane (docking ends on the
+        bumper as DOCKED, never as BUMP): the AGV touched something no plan knows of, a
+        person or an object, or another AGV. Driving on would push it; every AGV stops and
+        the run ends until someone has looked (a resume plans from where they stand)."""
+        pose = phys.pose(now)
+        where = f" at ({pose[0]:.0f}, {pose[1]:.0f})" if pose is not None else ""
+        role = next((a.role for a in self.agents.values() if a.phys is phys), phys.name)
+        self.journal.write("event", now, agv=phys.name, code="UNEXPECTED_CONTACT", role=role)
+        self.fail(now, f"{phys.name} ({role}) touched something{where} (its bumper, outside a dock "
+                       f"lane): every AGV was stopped. {self._resume_hint()}")
 
     def _on_mode_change(self, phys: AgvRuntime, now: float) -> None:
         """The Create dropped out of Safe mode (the firmware takes it back at once): a
@@ -343,8 +359,25 @@ class Executor:
                 continue
             cur = o.current
             if cur is not None and cur.state == "running" and cur.exclusive \
-                    and cur.kind in ("move", "dock", "undock"):
+                    and cur.kind in ("move", "dock", "undock") and getattr(cur, "_goal_wait", None) is None:
                 return o
+        return None
+
+    def _goal_occupant(self, agent: Agent, a: Action, now: float) -> str | None:
+        """Another AGV standing within the plan's separation of where a move alone ends (the
+        approach pose and the straight in to it, or the park pose): the roadmap's path
+        around standing AGVs cannot avoid its own goal."""
+        if a.station in self.plant.stations:
+            st = self.plant.stations[a.station]
+            ends = [pre_approach(st), (st.approach.x, st.approach.y)]
+        else:
+            ends = [(a.path.end[0], a.path.end[1])]
+        need = self.plant.limits.footprint_mm + self.plant.limits.safety_margin_mm
+        for rt in self.agvs.values():
+            if rt is agent.phys or (p := rt.pose(now)) is None:
+                continue
+            if any(math.hypot(p[0] - x, p[1] - y) < need for x, y in ends):
+                return rt.name
         return None
 
     def _station_free_for(self, agent: Agent, a: Action) -> tuple[str, str] | None:
@@ -573,6 +606,17 @@ class Executor:
             return
         if a.exclusive:
             if not getattr(a, "_alone", False):
+                # An AGV standing where the move must end (it may be waiting there for the
+                # plan to go on) has to leave first: the others keep to the plan meanwhile.
+                a._goal_wait = self._goal_occupant(agent, a, now)
+                if a._goal_wait is not None:
+                    phys.halt(now)
+                    agent.held = True
+                    agent.waiting_for = f"{a._goal_wait} to leave the end of this move (it runs alone)"
+                    # A wait like any other: a ring of such waits is broken by a move alone.
+                    agent.blocked_by = next((o.role for o in self.agents.values()
+                                             if o.phys.name == a._goal_wait), None)
+                    return
                 # Wait for the others to stand still, then take a path of its own around them.
                 if self._moving_others(agent):
                     phys.halt(now)
@@ -611,6 +655,8 @@ class Executor:
                 entry_ok = False
         agent.held = hold_s is not None or not entry_ok
         left, right = f.step(now, pose, hold_s=hold_s, hold_tau=hold_tau, entry_ok=entry_ok)
+        if self._protective_stop(agent, now, pose, left, right):
+            return
         phys.drive(now, left, right)
         if f.done:
             phys.halt(now)
@@ -619,6 +665,29 @@ class Executor:
                                    station=a.station, error_mm=round(f.final_error[0], 1),
                                    error_deg=round(math.degrees(f.final_error[1]), 2))
             self.finish_action(agent, a, now)
+
+    def _protective_stop(self, agent: Agent, now: float, pose: Pose, left: float, right: float) -> bool:
+        """Hold an AGV whose next command would close on another AGV faster than it can
+        brake (protective_stop.py); journaled once per episode. True while it holds."""
+        phys = agent.phys
+        others = {}
+        for rt in self.agvs.values():
+            if rt is not phys and (p := rt.pose(now)) is not None:
+                others[rt.name] = (p, (rt.limiter.left + rt.limiter.right) / 2.0)
+        blocker = blocking_agv(pose, left, right, others, self.plant.limits.footprint_mm,
+                               self.plant.limits.accel_mm_s2)
+        if blocker is None:
+            agent.protective_by = None
+            return False
+        if agent.protective_by != blocker:
+            near = others[blocker][0]
+            self.journal.write("event", now, agv=phys.name, code="PROTECTIVE_STOP", role=agent.role,
+                               near=blocker, dist_mm=round(math.hypot(near[0] - pose[0], near[1] - pose[1]), 1))
+        agent.protective_by = blocker
+        phys.halt(now)
+        agent.held = True
+        agent.waiting_for = f"{blocker} too close ahead (protective stop)"
+        return True
 
     def _go_alone(self, agent: Agent, a: Action, now: float, pose: Pose) -> bool:
         """Replace a move's planned path by one from where the AGV stands, around the standing

@@ -89,6 +89,8 @@ class EventCode(str, enum.Enum):
     MOVE_ALONE = "MOVE_ALONE"
     WAIT_CYCLE_BROKEN = "WAIT_CYCLE_BROKEN"
     COLLISION = "COLLISION"
+    PROTECTIVE_STOP = "PROTECTIVE_STOP"  # a motion would have closed on another AGV: held
+    UNEXPECTED_CONTACT = "UNEXPECTED_CONTACT"  # a bumper outside a dock lane: every AGV stopped
     PLANT_PAUSE = "PLANT_PAUSE"
     # host: stations, links, the loop
     STATION_FAILED = "STATION_FAILED"
