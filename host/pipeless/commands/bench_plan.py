@@ -80,6 +80,8 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_pa
             what = f"unsolved: {r['error']}"
         else:
             quality = "optimal" if r["proven_optimal"] else f"gap {r['gap_pct']:.1f} %"
+            if r["solver_capped"]:
+                quality += " (the solver's wall-clock cap ended its search: the machine is busy)"
             what = (f"makespan {r['makespan']:.0f} s, {quality}, "
                     f"{r['violations']} violations, min separation {separation_mm(r['min_sep_mm'])}, planned in {r['plan_s']:.1f} s")
         click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {what}", err=True)
@@ -106,5 +108,8 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_pa
                f"({out['router_wall_ms_max']:.0f} ms wall), dependency graph ≤ {out['depgraph_ms_max']:.0f} ms, "
                f"checker violations {out['checker_violations']}, unsolved {out['unsolved']}, min separation {separation_mm(out['min_sep_mm'] if out['min_sep_mm'] is not None else math.inf)} "
                f"(need {out['required_sep_mm']:.0f})")
+    if out["solver_capped"]:
+        click.echo(f"{_plural(out['solver_capped'], 'search')} stopped at the solver's wall-clock cap before its "
+                   "deterministic budget (the machine is busy): their gaps depend on the load")
     if failed:
         raise SystemExit(1)

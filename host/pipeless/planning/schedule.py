@@ -91,6 +91,8 @@ class Schedule:
     agvs: list[str]
     battery: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    # CP-SAT's wall-clock cap ended a search before its deterministic budget (a busy machine).
+    solver_capped: bool = False
 
     def of_agv(self, agv: str) -> list[Task]:
         return sorted((t for t in self.tasks if t.agv == agv), key=lambda t: (t.start, t.end))
@@ -173,8 +175,10 @@ IMPROVE_MIN_JOBS = 10
 # layer is ready (hardened) within this many seconds: longer would block storage.
 STAY_WAIT_MAX_S = 30.0
 
-# Outer wall-clock cap, as a multiple of the deterministic budget (see _model).
+# Outer wall-clock cap: this multiple of the deterministic budget plus this many seconds (see
+# _CpModel.solve). On a busy machine it can end the search first (Schedule.solver_capped).
 WALL_CAP_FACTOR = 4.0
+WALL_CAP_EXTRA_S = 5.0
 
 
 def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
@@ -195,10 +199,13 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     store_ids = {j.idx: f"{j.piece}.L{j.layer}.store" for j in jobs}
     t0 = time.perf_counter()
     hint = None
+    capped = []
     for _round in range(4):
         # Each round gets the same deterministic budget (ARCHITECTURE rule 4: the result
         # must not depend on how fast the machine is); wall time is only a safety cap.
         sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed, own_bound)
+        if sol.capped:
+            capped.append(sol.dtime)
         sched = _extract(sol, jobs, plant, names, tm, exchanges)
         new = plan_exchanges(sched, plant, sol.order, store_ids, names, exchanges)
         if not new:
@@ -206,7 +213,23 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
         exchanges += new
         hint = sol
     sched.solve_s = time.perf_counter() - t0
+    if capped and not sched.proven_optimal:
+        sched.solver_capped = True
+        sched.warnings.append(capped_warning(time_limit_s, min(capped)))
     return sched
+
+
+def wall_cap_s(time_limit_s: float) -> float:
+    """The solver's outer wall-clock cap for a deterministic budget of `time_limit_s`."""
+    return WALL_CAP_FACTOR * float(time_limit_s) + WALL_CAP_EXTRA_S
+
+
+def capped_warning(time_limit_s: float, dtime: float) -> str:
+    """What a schedule says when CP-SAT's wall-clock cap ended its search before its
+    deterministic budget: the result then depends on how busy the machine was."""
+    return (f"the solver stopped at its wall-clock cap ({wall_cap_s(time_limit_s):.0f} s) after "
+            f"{dtime:.2f} of its {time_limit_s:g} deterministic seconds (the machine is busy): on an idle "
+            "machine the same recipe may get a shorter schedule or a higher bound")
 
 
 @dataclass
@@ -217,6 +240,8 @@ class _Sol:
     values: dict
     order: dict  # agv -> [job idx]
     raw: list = field(default_factory=list)  # every model variable, for a full hint
+    dtime: float = 0.0  # CP-SAT's deterministic time spent
+    capped: bool = False  # stopped by the wall-clock cap before its deterministic budget
 
 
 def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed=0, own_bound=True) -> _Sol:
@@ -236,6 +261,7 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, 
     if greedy is not None:
         greedy.bound = full.bound  # the full model's bound is valid for any schedule
         greedy.status = "FEASIBLE"
+        greedy.dtime, greedy.capped = full.dtime, full.capped
         return greedy
     raise ScheduleError(f"no schedule found within {time_limit_s:.1f} s (solver status {full.status}); "
                         "give more --time-limit")
@@ -864,20 +890,23 @@ class _CpModel:
         # the same recipe, plant and seed give the same schedule in every process.  The
         # wall-clock limit is only an outer safety cap that a normal solve never reaches.
         solver.parameters.max_deterministic_time = float(time_limit_s)
-        solver.parameters.max_time_in_seconds = WALL_CAP_FACTOR * float(time_limit_s) + 5.0
+        solver.parameters.max_time_in_seconds = wall_cap_s(time_limit_s)
         solver.parameters.num_workers = workers
         solver.parameters.interleave_search = True
         solver.parameters.log_search_progress = log
         solver.parameters.random_seed = seed
         solver.parameters.fix_variables_to_their_hinted_value = fix_hint
         st = _solve_interruptibly(solver, self.m)
+        dtime = solver.ResponseProto().deterministic_time
+        # Below its budget and not proven: the wall-clock cap (or an interruption) ended it.
+        capped = st != cp_model.OPTIMAL and st != cp_model.INFEASIBLE and dtime < 0.98 * time_limit_s
         bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
         if own_bound is not None:
             # Proven whatever the solver got to (on a loaded machine its wall-clock cap can stop
             # it before it has a bound of its own).
             bound = max(bound, own_bound)
         if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            return _Sol(solver.StatusName(st), 0, bound, {}, {})
+            return _Sol(solver.StatusName(st), 0, bound, {}, {}, dtime=dtime, capped=capped)
         vals = {}
         for (j, key), (a, l) in self.V.items():
             vals[(j, key)] = (solver.Value(a), solver.Value(l))
@@ -889,7 +918,7 @@ class _CpModel:
         names, x = self.names, self.x
         agv_of = {j.idx: next(a for a in names if solver.Value(x[(j.idx, a)])) for j in self.jobs}
         seqs = {a: sorted((j for j, b in agv_of.items() if b == a), key=lambda j: vals[(j, "P")][0]) for a in names}
-        sol = _Sol(solver.StatusName(st), solver.Value(self.makespan), bound, vals, seqs)
+        sol = _Sol(solver.StatusName(st), solver.Value(self.makespan), bound, vals, seqs, dtime=dtime, capped=capped)
         sol.raw = list(solver.ResponseProto().solution)
         return sol
 

@@ -134,3 +134,24 @@ def test_bad_agv_selection_is_an_error(plant):
     rec = Recipe("r", [Piece("p", (Layer({"red": 10.0}),))])
     with pytest.raises(ScheduleError):
         schedule(rec, plant, agvs=9)
+
+
+def test_a_search_ended_by_the_wall_clock_cap_says_so(monkeypatch):
+    """On a busy machine CP-SAT's wall-clock cap can end the search before its deterministic
+    budget; the schedule then says so (the gap depends on the load), and a search that used
+    its budget or proved its optimum says nothing."""
+    import pipeless.planning.schedule as S
+
+    plant = load_plant()
+    pieces = [["black", "black", "black"], ["black"], ["yellow", "yellow"], ["black", "red"],
+              ["black", "red", "red", "yellow"]]
+    rec = Recipe("busy", [Piece(f"p{k}", tuple(Layer({c: 60.0}) for c in cs)) for k, cs in enumerate(pieces)])
+    layers = rec.pieces[0].layers
+    monkeypatch.setattr(S, "WALL_CAP_FACTOR", 0.0)
+    monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 0.5)
+    capped = S.schedule(rec, plant, time_limit_s=60, agvs=4)
+    assert capped.solver_capped and not capped.proven_optimal
+    assert any("wall-clock cap (0 s)" in w and "of its 60 deterministic seconds" in w for w in capped.warnings)
+    monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 60.0)
+    small = S.schedule(Recipe("one", [Piece("p", layers[:1])]), plant, time_limit_s=5, agvs=1)
+    assert small.proven_optimal and not small.solver_capped and not small.warnings
