@@ -79,6 +79,17 @@ def _abandon_interrupted(journal: Journal, fresh: bool) -> None:
         journal.close()
 
 
+def _interrupted_in_set_up(rig, journal: Journal, fresh: bool) -> None:
+    """Ctrl-C between opening the plant and the run loop: STOP to every AGV, the session and
+    the devices closed, the journal as `_abandon_interrupted` leaves it."""
+    try:
+        _stop_now(rig.session)
+        rig.session._hooks.clear()   # closing ticks the session: no executor step after this
+        rig.close()
+    finally:
+        _abandon_interrupted(journal, fresh)
+
+
 def _default_journal(recipe: Path) -> Path:
     """build/runs/RECIPE-TIME.jsonl under the current directory (the package may be
     installed anywhere, so the journal goes where the user runs it)."""
@@ -177,36 +188,43 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     ex_cfg = ExecConfig(exchange_below_pct=plant.exchange_below_pct)
     rig = _open_resources(plant_run, fs, journal, state, seed=seed, firmware=firmware, vision=vision,
                           camera_rate_hz=camera_rate_hz, realtime=realtime)
-    guard = None if plant.is_simulated else _guard_devices(rig, overrun_s)
-    rig.driver = DurableStations(rig.driver, journal)
-    session, agvs, vision_loop = rig.session, rig.agvs, rig.vision_loop
+    # From here to the run loop a Ctrl-C ends the run as one while planning does: nothing has
+    # moved yet, so the robots are stopped and closed, a fresh run's journal deleted and a
+    # resumed run's kept as it was (it can still be resumed).
+    try:
+        guard = None if plant.is_simulated else _guard_devices(rig, overrun_s)
+        rig.driver = DurableStations(rig.driver, journal)
+        session, agvs, vision_loop = rig.session, rig.agvs, rig.vision_loop
 
-    ex_box: list = []
-    feed_camera = _camera_feed(vision_loop, agvs, ex_box)
+        ex_box: list = []
+        feed_camera = _camera_feed(vision_loop, agvs, ex_box)
 
-    # Resume: the vessels that were on AGVs go back into storage as the plan's first moves
-    # (planning/start_state.py); a mixed one finishes its layer there, so the recipe is
-    # planned without it, while done_layers counts it only once it is down.
-    carried, skip_steps = _carried(state, plant, done_layers) if state else ({}, {})
-    finishing = {(c.piece, c.layer) for c in carried.values() if c.completes_layer}
-    if finishing:
-        todo, offsets = remaining_recipe(recipe, done_layers | finishing)
+        # Resume: the vessels that were on AGVs go back into storage as the plan's first moves
+        # (planning/start_state.py); a mixed one finishes its layer there, so the recipe is
+        # planned without it, while done_layers counts it only once it is down.
+        carried, skip_steps = _carried(state, plant, done_layers) if state else ({}, {})
+        finishing = {(c.piece, c.layer) for c in carried.values() if c.completes_layer}
+        if finishing:
+            todo, offsets = remaining_recipe(recipe, done_layers | finishing)
 
-    plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
-                                  journal, session, state is not None, carried, curves=_curves(strategy, plant))
-    sched = plan.schedule
-    ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
-                        dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
-                             recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
-                             on_progress=None if on_progress is None else
-                             (lambda p: on_progress({**p, "planned_s": sched.makespan})), control=control))
-    ex_box.append(ex)
+        plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
+                                      journal, session, state is not None, carried, curves=_curves(strategy, plant))
+        sched = plan.schedule
+        ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
+                            dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
+                                 recipe_layers=all_layers, positions=driver_positions(plant.stations_driver),
+                                 on_progress=None if on_progress is None else
+                                 (lambda p: on_progress({**p, "planned_s": sched.makespan})), control=control))
+        ex_box.append(ex)
 
-    held = [0.0]  # plant time under the operator's pause (not counted against the limit)
-    session.add_hook(_run_hook(rig, ex, journal, fs, feed_camera, observers, guard, held))
-    for obs in observers:
-        obs.on_start(RunView(plant=plant_run, plan=plan, executor=ex, agvs=agvs, vision=vision_loop,
-                             journal_path=journal.path, control=control))
+        held = [0.0]  # plant time under the operator's pause (not counted against the limit)
+        session.add_hook(_run_hook(rig, ex, journal, fs, feed_camera, observers, guard, held))
+        for obs in observers:
+            obs.on_start(RunView(plant=plant_run, plan=plan, executor=ex, agvs=agvs, vision=vision_loop,
+                                 journal_path=journal.path, control=control))
+    except KeyboardInterrupt:
+        _interrupted_in_set_up(rig, journal, fresh=state is None)
+        raise RunError("interrupted before the run started; no AGV was moved", exit_code=130) from None
     limit = max_plant_s if max_plant_s is not None else max(600.0, 4.0 * sched.makespan + 300.0)
     interrupted, plant_s, loop_wall, link = _drive(rig, ex, journal, limit, stop_after_plant_s, control, held,
                                                    guard)
