@@ -63,7 +63,12 @@ def _draw_gantt(ax, res, hist) -> None:
                 ax.barh(i - 0.2, t["end"] - t["start"], left=t["start"], height=0.35, color=kinds[t["op"]],
                         edgecolor="red" if failed else "black", linewidth=1.5 if failed else 0.3,
                         hatch="xx" if failed else None)
-    ax.set_yticks(range(len(roles)), [f"{r}  plan\n{r}  actual" for r in roles], fontsize=8)
+    # One tick per bar, at the bar: a label pair on one tick crowds it when there are few roles.
+    ticks = [(i + dy, f"{r}  {what}") for i, r in enumerate(roles) for dy, what in ((0.2, "plan"), (-0.2, "actual"))]
+    ax.set_yticks([y for y, _ in ticks], [label for _, label in ticks], fontsize=8)
+    ax.tick_params(axis="y", length=0)
+    for i in range(1, len(roles)):  # rows of different roles apart
+        ax.axhline(i - 0.5, color="0.85", lw=0.6)
     ax.set_xlabel("plant time [s]")
     ax.set_title("Station tasks per AGV role: planned (light, upper bar) vs actual (solid, lower bar)", fontsize=10)
     # The legend names what is drawn: a battery exchange or a failed task only when there is one.
@@ -198,13 +203,21 @@ def _save(fig, path: Path, dpi: int = 110) -> None:
     plt.close(fig)
 
 
+def _gantt_roles(res, hist) -> set[str]:
+    return {t["agv"] for t in res.series.get("planned", []) if t.get("agv")} | {t["role"] for t in _actual_tasks(res, hist)}
+
+
+def gantt_figure(res, hist):
+    """The planned vs actual Gantt on its own figure, as tall as its roles need."""
+    fig, ax = plt.subplots(figsize=(12, 1.6 + 0.8 * max(1, len(_gantt_roles(res, hist)))))
+    _draw_gantt(ax, res, hist)
+    return fig
+
+
 def _figures(res, plant, out: Path, hist) -> None:
     style = _agv_style(list((hist.trajectories if hist else {}) or res.series.get("trajectories", {}))
                        + [h["agv"] for h in _handover_rows(res, hist)])
-    roles = {t["agv"] for t in res.series.get("planned", []) if t.get("agv")} | {t["role"] for t in _actual_tasks(res, hist)}
-    fig, ax = plt.subplots(figsize=(12, 1.2 + 0.8 * max(1, len(roles))))
-    _draw_gantt(ax, res, hist)
-    _save(fig, out / "gantt.png")
+    _save(gantt_figure(res, hist), out / "gantt.png")
     fig, ax = plt.subplots(figsize=(7.5, 8.5))
     _draw_trajectories(ax, res, plant, hist, style)
     _save(fig, out / "trajectories.png")
@@ -219,7 +232,7 @@ def _figures(res, plant, out: Path, hist) -> None:
         fig, ax = plt.subplots(figsize=(10, 1.6 + 0.45 * len(res.time_budget.get("agvs", {}))))
         draw_budget(ax, res.time_budget, res.limit_s)
         _save(fig, out / "budget.png")
-    _overview(out, res, plant, hist, style, len(roles), n)
+    _overview(out, res, plant, hist, style, len(_gantt_roles(res, hist)), n)
 
 
 def _headline(res) -> str:

@@ -112,3 +112,29 @@ def test_report_words_and_legends_name_only_what_happened(tmp_path, monkeypatch)
     assert "2187 frames, 0 dropped, 8748 tag detections; localizing 9.2 ms per frame (mean); frame latency 80 ms" in text
     assert "localize_ms_mean" not in text and "9.16549" not in text
     assert "<td>0.09</td>" in text and "<td>3.1</td>" in text and "3.14159" not in text
+
+
+def test_gantt_labels_have_one_tick_each_and_never_overlap_for_1_to_6_agvs():
+    import matplotlib.pyplot as plt
+
+    from pipeless.report import gantt_figure
+
+    for n in range(1, 7):
+        roles = [f"a{i + 1}" for i in range(n)]
+        res = _result()
+        res.series = {"tasks": [{"role": r, "op": "fill", "start": 10.0, "end": 40.0} for r in roles],
+                      "planned": [{"kind": "fill", "agv": r, "start": 8.0, "end": 36.0} for r in roles],
+                      "t_offset": 0.0}
+        fig = gantt_figure(res, None)
+        ax = fig.axes[0]
+        fig.canvas.draw()
+        labels = [t for t in ax.get_yticklabels() if t.get_text()]
+        assert sorted(t.get_text() for t in labels) == sorted(f"{r}  {w}" for r in roles for w in ("plan", "actual"))
+        boxes = sorted((t.get_window_extent() for t in labels), key=lambda b: b.y0)
+        for lower, upper in zip(boxes, boxes[1:]):
+            assert lower.y1 <= upper.y0, f"{n} AGVs: tick labels overlap"
+        # each label sits at its own bar: plan above actual within a role's row
+        ys = {t.get_text(): t.get_position()[1] for t in labels}
+        for i, r in enumerate(roles):
+            assert ys[f"{r}  plan"] > ys[f"{r}  actual"] and abs(ys[f"{r}  plan"] - ys[f"{r}  actual"]) < 1
+        plt.close(fig)
