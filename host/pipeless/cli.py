@@ -37,6 +37,12 @@ _COMMAND_MODULES = [
 
 # Where every error the stage packages raise lands in the exit-code rule, by class name (the
 # first match along the exception's class hierarchy wins), so commands need not catch them.
+#
+# Listening is not reaching: an address this host will not listen on (a port someone else
+# holds, an address it does not have, a privileged port) is bad input, 2, because the user's
+# flag or file chose it (--bind, --dashboard, the link URIs `sim serve --plant` serves) and
+# another value fixes it. 3 is for a device, broker or server elsewhere that did not answer
+# or refused the connection.
 EXIT_CODE_OF_ERROR = {
     # bad input or configuration
     "PlantError": EXIT_BAD_INPUT, "RecipeError": EXIT_BAD_INPUT, "YamlSyntaxError": EXIT_BAD_INPUT,

@@ -19,7 +19,8 @@ from ..session import ops
 from ..agv.errors import CommandError, HandshakeError, KeyMismatchError, VersionError
 from ..link import LinkError, UriError
 from ..model.keyfile import read_key_file
-from .common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_UNREACHABLE, PLANT_HELP, emit_json, fail
+from .common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_UNREACHABLE, PLANT_HELP, emit_json, fail,
+                     output_file)
 
 
 def _run_or_exit(label: str, fn: Callable[[], None]) -> None:
@@ -65,8 +66,6 @@ def _agv_command(fn: Callable) -> Callable:
             fn(uri, sim, **kw)
         _run_or_exit(uri, go)
     return inner
-
-
 
 
 def _n(v: float) -> str:
@@ -280,10 +279,8 @@ def telemetry_cmd(uri: str, sim: dict, as_json: bool, count: int) -> None:
                 live.append(stack.enter_context(Live(table(), console=Console(width=max(Console().width, 120)),
                                                      refresh_per_second=8)))
             live[0].update(table())
-        try:
-            r = ops.stream_telemetry(uri, count, show, realtime=True, **sim)
-        except KeyboardInterrupt:
-            return
+        # Ctrl-C (the way --count 0 ends) leaves the table as it was and exits 130 by the rule.
+        r = ops.stream_telemetry(uri, count, show, realtime=True, **sim)
     click.echo()
     _print_link(r)
 
@@ -351,6 +348,9 @@ def key_cmd(key_file: str, new: bool, robot_id: int, model: str, out: str | None
     from ..protocol.eeprom import eeprom_image, intel_hex
     from ..protocol.signing import wall_timestamp
 
+    if new:
+        output_file(key_file, "--key-file")
+    output_file(out, "--out")
     try:
         if new:
             write_key_file(key_file, new_key(), comment=f"pipeless signing key of robot {robot_id}")

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from .bench import bench
-from .common import bad_input, emit_json
+from .common import bad_input, emit_json, output_dir
 
 
 def _times(text: str) -> list[float]:
@@ -38,6 +38,7 @@ def bench_resume(recipe, times, independent, time_limit, workdir, as_json):
     from ..execute import resume_sweep
 
     ts = _times(times)
+    output_dir(workdir, "--workdir")
     wd = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix="pipeless-resume-"))
     wd.mkdir(parents=True, exist_ok=True)
 

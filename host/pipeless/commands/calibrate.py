@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from .common import bad_input, emit_json
+from .common import bad_input, emit_json, output_file
 
 DEFAULT_OUT = "calibration/camera.yaml"
 
@@ -102,6 +102,9 @@ def calibrate_cmd(images, board, square, model, max_heldout, out, report_png, in
     from ..vision.camera import CameraModel, CameraModelError
     from ..vision.floor import floor_pose_from_board, floor_pose_from_points, parse_board_pose
 
+    if out != DEFAULT_OUT:  # the default's directory is created, as pipeless chose it
+        output_file(out, "--out")
+    output_file(report_png, "--report")
     try:
         bsize = parse_board(board)
         files = _expand(images)

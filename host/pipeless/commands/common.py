@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from typing import Any, NoReturn
 
 import click
@@ -72,6 +73,36 @@ def fail(message: str, code: int) -> NoReturn:
 def bad_input(message: str) -> NoReturn:
     """Stop the command: the user's input or configuration is wrong (exit 2)."""
     raise CommandFailed(message, EXIT_BAD_INPUT)
+
+
+# The one rule for what a command writes where the user says (--out, --html, --journal,
+# --truth, --report …): a file goes into a directory that exists, and a directory the command
+# fills is created only inside one that exists — a mistyped path is told, never created.
+# Places pipeless chooses itself (build/runs/, calibration/) are created as needed.
+def output_file(path: str | None, flag: str) -> Path | None:
+    """The file `flag` names, checked by the rule above before any work (None passes)."""
+    if path is None:
+        return None
+    p = Path(path)
+    parent = p.absolute().parent
+    if not parent.is_dir():
+        bad_input(f"{flag} {path}: the directory {parent} does not exist")
+    if p.is_dir():
+        bad_input(f"{flag} {path}: is a directory, expected a file name")
+    return p
+
+
+def output_dir(path: str | None, flag: str) -> Path | None:
+    """The directory `flag` names for the command to fill (created later if missing)."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        bad_input(f"{flag} {path}: exists and is not a directory")
+    parent = p.absolute().parent
+    if not p.exists() and not parent.is_dir():
+        bad_input(f"{flag} {path}: the directory {parent} does not exist")
+    return p
 
 
 TIME_LIMIT = click.FloatRange(min=0, min_open=True)

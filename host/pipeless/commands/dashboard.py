@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from .common import bad_input
+from .common import bad_input, output_file
 
 
 @click.command("dashboard")
@@ -20,6 +20,7 @@ def dashboard_cmd(path, bind, html_out) -> None:
     any moment of the run. Serves until Ctrl-C."""
     from ..dashboard import BindError, ReplayError, load_replay, parse_bind, serve_replay, write_replay_page
 
+    output_file(html_out, "--html")
     try:
         if html_out:
             out = write_replay_page(load_replay(path), html_out)
@@ -31,9 +32,7 @@ def dashboard_cmd(path, bind, html_out) -> None:
         bad_input(str(exc))
     click.echo(f"replay of {path}: {server.url}  (Ctrl-C ends)", err=True)
     try:
-        server.wait()
-    except KeyboardInterrupt:
-        pass
+        server.wait()   # Ctrl-C ends it: exit 130 by the rule
     finally:
         server.close(linger_s=0.0)
 

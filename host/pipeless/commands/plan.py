@@ -10,7 +10,7 @@ import click
 
 from ..planning.view import HANDOVER_MIN_S, MOUTH_MM
 from .common import (AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, fail,
-                     parse_agvs, separation_mm)
+                     output_dir, output_file, parse_agvs, separation_mm)
 
 
 # Why `plan`/`run` and `schedule` give different makespans for one recipe (planning/view.py).
@@ -92,8 +92,8 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
 
     rec, plant = load_inputs(recipe, plant_path)
     chosen = parse_agvs(agvs, plant)
-    if out and not Path(out).absolute().parent.is_dir():
-        bad_input(f"--out {out}: the directory {Path(out).absolute().parent} does not exist")
+    output_file(out, "--out")
+    output_dir(report_dir, "--report")
     # Plain lines (a bar shows nothing off a terminal and leaves its label before the next message).
     t0 = time.perf_counter()
     click.echo(f"planning: scheduling (budget {time_limit:g} s) and routing every AGV …", err=True)

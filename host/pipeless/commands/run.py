@@ -12,7 +12,8 @@ import sys
 
 import click
 
-from .common import AGVS_HELP, EXIT_FAILED, EXIT_INTERRUPTED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, parse_agvs
+from .common import (AGVS_HELP, EXIT_FAILED, EXIT_INTERRUPTED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input,
+                     emit_json, output_dir, output_file, parse_agvs)
 
 
 class _Progress:
@@ -128,6 +129,8 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
     if recipe is None and resume is None:
         bad_input("give a RECIPE, or --resume JOURNAL")
     parse_faults(faults)  # a bad --faults is reported before anything else is loaded
+    output_dir(report_dir, "--report")
+    output_file(journal_path, "--journal")
     loaded_plant = None
     if recipe is not None:
         from .plan import load_inputs

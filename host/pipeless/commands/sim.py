@@ -7,7 +7,8 @@ import sys
 
 import click
 
-from .common import DEFAULT_PLANT_WORDS, EXIT_BAD_INPUT, EXIT_UNREACHABLE, emit_json, fail
+from .common import (DEFAULT_PLANT_WORDS, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_UNREACHABLE, emit_json, fail,
+                     output_file)
 
 
 @click.group("sim")
@@ -55,20 +56,32 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
     camera.calibration. Prints one line "ready" on stdout once everything listens; then
     `pipeless run RECIPE --plant HW.yaml` drives it like the real plant.
     """
-    from ..link import LinkError, UriError
-    from ..model.plant import PlantError
+    output_file(truth_path, "--truth")
+    # SIGTERM (a service manager's stop) ends serving cleanly, exit 0; Ctrl-C ends it the same
+    # way but exits 130, as every command does when interrupted.
+    stopping = {"flag": False, "interrupted": False}
 
-    stopping = {"flag": False}
-
-    def _stop(*_):
+    def _stop(signum, _frame):
         stopping["flag"] = True
+        stopping["interrupted"] |= signum == signal.SIGINT
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    _serve(use_pty, agv, plant, seed, firmware, motor_speed, duration, truth_path, truth_period,
+           as_json, lambda: stopping["flag"])
+    if stopping["interrupted"]:
+        click.echo("interrupted", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+
+
+def _serve(use_pty, agv, plant, seed, firmware, motor_speed, duration, truth_path, truth_period,
+           as_json, should_stop) -> None:
+    from ..link import LinkError, UriError
+    from ..model.plant import PlantError
 
     if not use_pty:
         _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth_period, as_json,
-                     lambda: stopping["flag"])
+                     should_stop)
         return
     from ..session import serve_sim_pty
 
@@ -80,8 +93,7 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
 
     try:
         summary = serve_sim_pty(agv, plant=plant, seed=seed, firmware=firmware,
-                                duration=duration, on_ready=ready,
-                                should_stop=lambda: stopping["flag"])
+                                duration=duration, on_ready=ready, should_stop=should_stop)
     except (LinkError, PlantError, ValueError, OSError) as exc:
         unreachable = isinstance(exc, (LinkError, OSError)) and not isinstance(exc, UriError)
         fail(str(exc), EXIT_UNREACHABLE if unreachable else EXIT_BAD_INPUT)

@@ -47,9 +47,9 @@ from . import make_sim
 
 
 class ServeError(RuntimeError):
-    """A resource of the plant file cannot be served (names it and why). exit_code: 2 when the
-    plant file asks for what sim serve cannot serve, 3 when this host refuses it (a port in
-    use, an address it does not have)."""
+    """A resource of the plant file cannot be served (names it and why). Exit 2 by the rule in
+    cli.py also when this host will not listen where the file says (a port someone else holds,
+    an address it does not have): the file names the address, and editing it is the fix."""
 
     def __init__(self, message: str, exit_code: int = 2) -> None:
         super().__init__(message)
@@ -69,7 +69,7 @@ class _TcpBridge:
             self.listener.bind((host, port))
         except OSError as exc:
             self.listener.close()
-            raise ServeError(f"AGV {name}: cannot listen on {host}:{port}: {exc.strerror or exc}", 3) from None
+            raise ServeError(f"AGV {name}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
         self.listener.listen(1)
         self.listener.setblocking(False)
         self.conn: socket.socket | None = None
@@ -136,7 +136,7 @@ class _UdpBridge:
             self.sock.bind((host, port))
         except OSError as exc:
             self.sock.close()
-            raise ServeError(f"AGV {name}: cannot bind UDP {host}:{port}: {exc.strerror or exc}", 3) from None
+            raise ServeError(f"AGV {name}: cannot bind UDP {host}:{port}: {exc.strerror or exc}") from None
         self.sock.setblocking(False)
         self.peer: tuple | None = None
         self.bytes_in = self.bytes_out = self.dropped = self.clients = 0
@@ -395,7 +395,7 @@ def _start_plc(drv, motor_speed: float) -> "PlcSimServer | None":
         plc.start()
     except OSError as exc:
         raise ServeError(f"PLC: cannot listen on {drv.get('host')}:{drv.get('port')}: "
-                         f"{exc.strerror or exc}", 3) from None
+                         f"{exc.strerror or exc}") from None
     except StationError as exc:
         raise ServeError(f"PLC: {exc}") from None
     return plc

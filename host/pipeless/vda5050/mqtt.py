@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import json
 import queue
+import socket
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,14 +90,26 @@ class MqttEndpoint:
 
     # ------------------------------------------------------------------ lifecycle
     def start(self, timeout: float = 5.0) -> None:
-        """Connect and start the network thread; VdaError if the broker does not answer."""
+        """Connect and start the network thread; BrokerUnreachable at once when the connection
+        is refused (nothing listens there) or cannot be made, and after `timeout` seconds in all
+        when a broker takes the connection but does not answer."""
+        deadline = time.monotonic() + timeout
+        # The TCP connection is made here rather than in paho's thread, which would retry a
+        # refused one quietly until the timeout; later outages are still its to reconnect.
+        self._client.connect_timeout = timeout
         try:
-            self._client.connect_async(self.broker.host, self.broker.port, keepalive=KEEPALIVE_S)
+            self._client.connect(self.broker.host, self.broker.port, keepalive=KEEPALIVE_S)
+        except ConnectionRefusedError:
+            raise BrokerUnreachable(f"{self.broker}: connection refused (no MQTT broker listens on "
+                                    f"{self.broker.host}:{self.broker.port})") from None
+        except (TimeoutError, socket.timeout):
+            raise BrokerUnreachable(f"{self.broker}: no MQTT broker answered within {timeout:g} s") from None
         except (OSError, ValueError) as exc:
             raise BrokerUnreachable(f"{self.broker}: cannot connect: {exc}") from None
         self._client.loop_start()
-        if not self._connected.wait(timeout):
+        if not self._connected.wait(max(0.0, deadline - time.monotonic())):
             self._client.loop_stop()
+            self._client.disconnect()
             raise BrokerUnreachable(f"{self.broker}: no MQTT broker answered within {timeout:g} s")
 
     def close(self, final: tuple[str, dict[str, Any], bool] | None = None) -> None:

@@ -136,8 +136,8 @@ def test_no_fake_robots_under_dev():
 
 
 def test_sim_serve_exit_codes_tell_a_wrong_plant_file_from_a_busy_port(tmp_path):
-    """A plant file sim serve cannot serve is bad input (2); a port this host will not give it
-    is a resource it cannot reach (3)."""
+    """A plant file sim serve cannot serve is bad input (2), and so is a port someone else holds
+    (the file chose it, as --bind does for the dashboard): each says which."""
     from click.testing import CliRunner
 
     from pipeless.cli import main
@@ -152,4 +152,5 @@ def test_sim_serve_exit_codes_tell_a_wrong_plant_file_from_a_busy_port(tmp_path)
         busy.listen(1)
         port = busy.getsockname()[1]
         r = serve(_plant(tmp_path, f"serial://socket://127.0.0.1:{port}"))
-    assert r.exit_code == 3 and f"cannot listen on 127.0.0.1:{port}" in r.stderr, (r.exit_code, r.stderr)
+    assert r.exit_code == 2 and f"cannot listen on 127.0.0.1:{port}: Address already in use" in r.stderr, \
+        (r.exit_code, r.stderr)
