@@ -290,6 +290,8 @@ class ClassicExecutor(Executor):
             return
         if m.state in ("correct_start", "correct_end"):
             left, right = m.ctrl.step(now, pose)
+            if self.protective_stop(agent, now, pose, left, right):
+                return
             phys.drive(now, left, right)
             if m.ctrl.done:
                 phys.halt(now)
@@ -342,7 +344,10 @@ class ClassicExecutor(Executor):
         v = 0.0
         if piece is not None and piece.kind == "T":
             v = a.path.sample(math.floor(m.tau / FF_STEP_S) * FF_STEP_S).v
-        phys.drive(now, *phys.limiter.command(v, 0.0, dt))
+        left, right = phys.limiter.command(v, 0.0, dt)
+        if self.protective_stop(agent, now, pose, left, right):
+            return   # the profile's clock runs on; the final correction takes it to the goal
+        phys.drive(now, left, right)
 
 
 __all__ = ["ClassicExecutor", "ClassicMove", "ProfilePiece", "motion_end", "profile_pieces",

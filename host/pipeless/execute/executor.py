@@ -131,7 +131,8 @@ class Executor:
         run_move(agent, action, now)        drive a running move one tick
         handover_pose(station)              where a move hands over to firmware docking
         dock_max_mm(station)                the firmware docking's distance limit
-    and may call finish_action(agent, action, now), unmet(action) and fail(now, message).
+    and may call finish_action(agent, action, now), unmet(action), fail(now, message) and
+    protective_stop(agent, now, pose, left, right) before it commands wheels.
     """
 
     def __init__(self, plant: Plant, actions: dict[str, list[Action]], agvs: dict[str, AgvRuntime],
@@ -655,7 +656,7 @@ class Executor:
                 entry_ok = False
         agent.held = hold_s is not None or not entry_ok
         left, right = f.step(now, pose, hold_s=hold_s, hold_tau=hold_tau, entry_ok=entry_ok)
-        if self._protective_stop(agent, now, pose, left, right):
+        if self.protective_stop(agent, now, pose, left, right):
             return
         phys.drive(now, left, right)
         if f.done:
@@ -666,7 +667,7 @@ class Executor:
                                    error_deg=round(math.degrees(f.final_error[1]), 2))
             self.finish_action(agent, a, now)
 
-    def _protective_stop(self, agent: Agent, now: float, pose: Pose, left: float, right: float) -> bool:
+    def protective_stop(self, agent: Agent, now: float, pose: Pose, left: float, right: float) -> bool:
         """Hold an AGV whose next command would close on another AGV faster than it can
         brake (protective_stop.py); journaled once per episode. True while it holds."""
         phys = agent.phys
