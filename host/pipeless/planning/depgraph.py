@@ -13,9 +13,13 @@ each one long hold. Block pairs whose bounding boxes stay out of reach are skipp
 pairs in reach whose holds are ordered in plan time get one edge for the whole block (the
 later AGV waits before its block until the earlier has passed all of its block: stricter
 than the point rule, and still satisfied by the plan's own timing, so no deadlock); only
-block pairs whose holds overlap in time are compared point by point. Measured on an 8-piece
-× 4-layer plan of 4 AGVs (~10⁴ points per chain): 110 ms of CPU with blocks of 16 points,
-60 ms with 32 (slightly more, stricter gates: 526 instead of 449).
+block pairs whose holds overlap in time are compared point by point. The block size trades
+CPU against how early a gate holds: a block is BLOCK route steps of path (at 200 mm/s up to
+~20 mm each), and the later AGV waits before its whole block until the earlier one has left
+its whole block. Measured on an 8-piece × 4-layer plan of 4 AGVs (~10⁴ points per chain):
+110 ms of CPU with blocks of 16 points, 60 ms with 32 (526 instead of 449 gates). Executed
+(`pipeless run`, seed 0): with blocks of 32 the demo took 707.8 s and bench-trio 362.25 s,
+with 16 671.25 s and 339.65 s (8: 671.3 s, 336.2 s, at twice the CPU of 16).
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-BLOCK = 32
+BLOCK = 16
 CHUNK = 1500  # block pairs per numpy pass (bounds memory: CHUNK × BLOCK² elements)
 
 
