@@ -199,13 +199,12 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     store_ids = {j.idx: f"{j.piece}.L{j.layer}.store" for j in jobs}
     t0 = time.perf_counter()
     hint = None
-    capped = []
+    capped = False
     for _round in range(4):
         # Each round gets the same deterministic budget (ARCHITECTURE rule 4: the result
         # must not depend on how fast the machine is); wall time is only a safety cap.
         sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed, own_bound)
-        if sol.capped:
-            capped.append(sol.dtime)
+        capped = capped or sol.capped
         sched = _extract(sol, jobs, plant, names, tm, exchanges)
         new = plan_exchanges(sched, plant, sol.order, store_ids, names, exchanges)
         if not new:
@@ -215,7 +214,7 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     sched.solve_s = time.perf_counter() - t0
     if capped and not sched.proven_optimal:
         sched.solver_capped = True
-        sched.warnings.append(capped_warning(time_limit_s, min(capped)))
+        sched.warnings.append(capped_warning(time_limit_s))
     return sched
 
 
@@ -224,12 +223,19 @@ def wall_cap_s(time_limit_s: float) -> float:
     return WALL_CAP_FACTOR * float(time_limit_s) + WALL_CAP_EXTRA_S
 
 
-def capped_warning(time_limit_s: float, dtime: float) -> str:
+def _near_cap(time_limit_s: float) -> float:
+    """A search that ran this long was ended by the wall-clock cap (CP-SAT checks the clock
+    between steps, so it stops somewhat before the cap)."""
+    cap = wall_cap_s(time_limit_s)
+    return cap - max(0.1 * cap, 0.2)
+
+
+def capped_warning(time_limit_s: float) -> str:
     """What a schedule says when CP-SAT's wall-clock cap ended its search before its
     deterministic budget: the result then depends on how busy the machine was."""
-    return (f"the solver stopped at its wall-clock cap ({wall_cap_s(time_limit_s):.0f} s) after "
-            f"{dtime:.2f} of its {time_limit_s:g} deterministic seconds (the machine is busy): on an idle "
-            "machine the same recipe may get a shorter schedule or a higher bound")
+    return (f"the solver stopped at its wall-clock cap ({wall_cap_s(time_limit_s):.0f} s) before its deterministic "
+            f"budget of {time_limit_s:g} s (the machine is busy): on an idle machine the same recipe may get a "
+            "shorter schedule or a higher bound")
 
 
 @dataclass
@@ -240,7 +246,6 @@ class _Sol:
     values: dict
     order: dict  # agv -> [job idx]
     raw: list = field(default_factory=list)  # every model variable, for a full hint
-    dtime: float = 0.0  # CP-SAT's deterministic time spent
     capped: bool = False  # stopped by the wall-clock cap before its deterministic budget
 
 
@@ -261,7 +266,7 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, 
     if greedy is not None:
         greedy.bound = full.bound  # the full model's bound is valid for any schedule
         greedy.status = "FEASIBLE"
-        greedy.dtime, greedy.capped = full.dtime, full.capped
+        greedy.capped = full.capped
         return greedy
     raise ScheduleError(f"no schedule found within {time_limit_s:.1f} s (solver status {full.status}); "
                         "give more --time-limit")
@@ -897,16 +902,16 @@ class _CpModel:
         solver.parameters.random_seed = seed
         solver.parameters.fix_variables_to_their_hinted_value = fix_hint
         st = _solve_interruptibly(solver, self.m)
-        dtime = solver.ResponseProto().deterministic_time
-        # Below its budget and not proven: the wall-clock cap (or an interruption) ended it.
-        capped = st != cp_model.OPTIMAL and st != cp_model.INFEASIBLE and dtime < 0.98 * time_limit_s
+        # Not proven and (nearly: CP-SAT stops a little early) as long as the cap: the wall clock
+        # ended it, not the deterministic budget.
+        capped = st not in (cp_model.OPTIMAL, cp_model.INFEASIBLE) and solver.WallTime() >= _near_cap(time_limit_s)
         bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
         if own_bound is not None:
             # Proven whatever the solver got to (on a loaded machine its wall-clock cap can stop
             # it before it has a bound of its own).
             bound = max(bound, own_bound)
         if st not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            return _Sol(solver.StatusName(st), 0, bound, {}, {}, dtime=dtime, capped=capped)
+            return _Sol(solver.StatusName(st), 0, bound, {}, {}, capped=capped)
         vals = {}
         for (j, key), (a, l) in self.V.items():
             vals[(j, key)] = (solver.Value(a), solver.Value(l))
@@ -918,7 +923,7 @@ class _CpModel:
         names, x = self.names, self.x
         agv_of = {j.idx: next(a for a in names if solver.Value(x[(j.idx, a)])) for j in self.jobs}
         seqs = {a: sorted((j for j, b in agv_of.items() if b == a), key=lambda j: vals[(j, "P")][0]) for a in names}
-        sol = _Sol(solver.StatusName(st), solver.Value(self.makespan), bound, vals, seqs, dtime=dtime, capped=capped)
+        sol = _Sol(solver.StatusName(st), solver.Value(self.makespan), bound, vals, seqs, capped=capped)
         sol.raw = list(solver.ResponseProto().solution)
         return sol
 

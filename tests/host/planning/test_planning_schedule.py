@@ -148,10 +148,13 @@ def test_a_search_ended_by_the_wall_clock_cap_says_so(monkeypatch):
     rec = Recipe("busy", [Piece(f"p{k}", tuple(Layer({c: 60.0}) for c in cs)) for k, cs in enumerate(pieces)])
     layers = rec.pieces[0].layers
     monkeypatch.setattr(S, "WALL_CAP_FACTOR", 0.0)
-    monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 0.5)
+    monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 1.0)
     capped = S.schedule(rec, plant, time_limit_s=60, agvs=4)
     assert capped.solver_capped and not capped.proven_optimal
-    assert any("wall-clock cap (0 s)" in w and "of its 60 deterministic seconds" in w for w in capped.warnings)
+    assert any("wall-clock cap (1 s) before its deterministic budget of 60 s" in w for w in capped.warnings)
     monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 60.0)
+    # Ended by its (small) deterministic budget, not proven: not capped.
+    short = S.schedule(rec, plant, time_limit_s=0.02, agvs=4)
+    assert not short.proven_optimal and not short.solver_capped and not short.warnings
     small = S.schedule(Recipe("one", [Piece("p", layers[:1])]), plant, time_limit_s=5, agvs=1)
     assert small.proven_optimal and not small.solver_capped and not small.warnings
