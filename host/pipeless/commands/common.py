@@ -111,6 +111,16 @@ TIME_LIMIT = click.FloatRange(min=0, min_open=True)
 TIME_LIMIT_HELP = ("Scheduler budget in CP-SAT deterministic seconds (reproducible plans). Wall time "
                    "depends on the CPU and adds the warm start; the solver stops at 4x + 5 s of wall "
                    "time at the latest.")
+# schedule and plan, where the user waits for the result: a limit the user gives bounds the
+# wall time. Without one the default is the deterministic budget `run` plans with, so that the
+# plan shown is the plan run executes (CP-SAT's deterministic second costs several of wall time
+# on a small machine: a wall bound of the same figure would end the search far earlier).
+DEFAULT_SCHEDULE_BUDGET_S = 10.0
+WALL_TIME_LIMIT_HELP = (f"Seconds of wall time the scheduling may take, warm start and every solver round "
+                        f"included; CP-SAT searches up to as many of its deterministic seconds within "
+                        f"them, and the output says when the wall time ended the search first. Default: "
+                        f"{DEFAULT_SCHEDULE_BUDGET_S:g} deterministic seconds, as `pipeless run` plans (the "
+                        f"same plan on every machine; at most 4x + 5 s of wall time per solver round).")
 
 
 # The default plant is package data: say where it is installed, so that a user outside the

@@ -9,8 +9,9 @@ from pathlib import Path
 import click
 
 from ..planning.view import HANDOVER_MIN_S, MOUTH_MM
-from .common import (AGVS_HELP, EXIT_FAILED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input, emit_json, fail,
-                     output_dir, output_file, parse_agvs, separation_mm)
+from .common import (AGVS_HELP, DEFAULT_SCHEDULE_BUDGET_S, EXIT_FAILED, PLANT_HELP, TIME_LIMIT,
+                     WALL_TIME_LIMIT_HELP, bad_input, emit_json, fail, output_dir, output_file, parse_agvs,
+                     separation_mm)
 
 
 # Why `plan`/`run` and `schedule` give different makespans for one recipe (planning/view.py).
@@ -47,7 +48,7 @@ def schedule_summary(sched) -> dict:
 @click.argument("recipe", type=click.Path(dir_okay=False))
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
               help=PLANT_HELP)
-@click.option("--time-limit", type=TIME_LIMIT, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
+@click.option("--time-limit", type=TIME_LIMIT, default=None, help=WALL_TIME_LIMIT_HELP)
 @click.option("--agvs", default=None, help=AGVS_HELP)
 @click.option("--json", "as_json", is_flag=True, help="Print the schedule as JSON.")
 def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
@@ -55,7 +56,8 @@ def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
     from ..planning.schedule import schedule
 
     rec, plant = load_inputs(recipe, plant_path)
-    sched = schedule(rec, plant, time_limit_s=time_limit, agvs=parse_agvs(agvs, plant))
+    sched = schedule(rec, plant, time_limit_s=time_limit or DEFAULT_SCHEDULE_BUDGET_S, agvs=parse_agvs(agvs, plant),
+                     wall_limit_s=time_limit)
     if as_json:
         d = schedule_summary(sched)
         d["tasks"] = sched.to_dict()["tasks"]
@@ -78,7 +80,7 @@ def schedule_cmd(recipe, plant_path, time_limit, agvs, as_json):
 @click.argument("recipe", type=click.Path(dir_okay=False))
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None,
               help=PLANT_HELP)
-@click.option("--time-limit", type=TIME_LIMIT, default=10.0, show_default=True, help=TIME_LIMIT_HELP)
+@click.option("--time-limit", type=TIME_LIMIT, default=None, help=WALL_TIME_LIMIT_HELP)
 @click.option("--agvs", default=None, help=AGVS_HELP)
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Write the plan (schedule + routes) as JSON here.")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False), default=None,
@@ -96,14 +98,19 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
     output_dir(report_dir, "--report")
     # Plain lines (a bar shows nothing off a terminal and leaves its label before the next message).
     t0 = time.perf_counter()
-    click.echo(f"planning: scheduling (budget {time_limit:g} s) and routing every AGV …", err=True)
+    budget = f"at most {time_limit:g} s" if time_limit else f"budget {DEFAULT_SCHEDULE_BUDGET_S:g} deterministic s"
+    click.echo(f"planning: scheduling ({budget}) and routing every AGV …", err=True)
     # The view `pipeless run` executes (lane mouths, tape guards), so the plan shown
     # is the plan run.
-    plan = make_plan(rec, plant, time_limit_s=time_limit, agvs=chosen, view=True)
+    plan = make_plan(rec, plant, time_limit_s=time_limit or DEFAULT_SCHEDULE_BUDGET_S, agvs=chosen, view=True,
+                     wall_limit_s=time_limit)
     click.echo(f"planning: checking the routes independently ({time.perf_counter() - t0:.0f} s so far) …", err=True)
     result = check(plan.routes, planning_view(plant))
     files = {}
     if out:
+        from ..planning.plan import plan_inputs
+
+        plan.inputs = plan_inputs(rec, plant, chosen)   # what `pipeless run --plan` checks it against
         Path(out).write_text(plan.to_json())
         files["plan"] = out
     if report_dir:

@@ -110,10 +110,13 @@ def _duration(s: float) -> str:
 @click.option("--dashboard", "dashboard", default=None, metavar="[HOST:]PORT",
               help="Serve the live dashboard here (default host 127.0.0.1; port 0: any free port). "
                    "Its controls need the token printed at start.")
+@click.option("--plan", "plan_path", type=click.Path(dir_okay=False), default=None,
+              help="Execute this plan (written by `pipeless plan RECIPE --out FILE`) instead of planning; "
+                   "it must have been made for this recipe and plant file as they are now.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress display.")
 def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_path, force, overrun_ms,
-            firmware, time_limit, agvs, realtime, dashboard, as_json, quiet) -> None:
+            firmware, time_limit, agvs, realtime, dashboard, plan_path, as_json, quiet) -> None:
     """Run RECIPE on the plant: plan, then execute it event by event with every AGV's
     firmware, the camera and the stations in the loop. Without --plant the default
     simulated plant is used.
@@ -147,7 +150,7 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
                          journal_path=journal_path, time_limit_s=time_limit, on_progress=progress,
                          use_agvs=use_agvs, realtime=realtime, control=control,
                          observers=[dash.observer] if dash else (), force=force,
-                         overrun_s=overrun_ms / 1000.0)
+                         overrun_s=overrun_ms / 1000.0, plan_path=plan_path)
     finally:
         progress.close()
         if dash is not None:

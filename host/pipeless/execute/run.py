@@ -26,7 +26,7 @@ from typing import Callable, Sequence
 from ..model.plant import Plant, PlantError, Pose
 from ..planning.reach import load_plant
 from ..planning.limit import physical_limit
-from ..planning.plan import make_plan
+from ..planning.plan import Plan, PlanFileError, make_plan, read_plan_file
 from ..planning.recipe import Layer, Piece, Recipe, RecipeError, load_recipe
 from ..planning.schedule import ScheduleError, StayerBlocksStation, select_agvs
 from ..planning.start_state import Carried
@@ -139,14 +139,16 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                max_plant_s: float | None = None, stop_after_plant_s: float | None = None,
                camera_rate_hz: float = CAMERA_RATE_HZ, use_agvs=None, realtime: bool = False,
                control: RunControl | None = None, observers: Sequence[RunObserver] = (),
-               force: bool = False, overrun_s: float = DEFAULT_OVERRUN_S) -> RunResult:
+               force: bool = False, overrun_s: float = DEFAULT_OVERRUN_S,
+               plan_path: str | Path | None = None) -> RunResult:
     """Run a recipe end to end; see the module docstring. Raises RunError for setup problems
     (also when the journal path holds an unfinished run and not `force`).
     control: a RunControl through which others may stop the run (like Ctrl-C).
     use_agvs: which AGVs get work, as planning.schedule.select_agvs takes it (None: every
     non-spare one); a resumed run keeps the interrupted run's choice. `realtime` paces a
     simulated plant to the wall clock (hardware always runs on it); `control` takes the
-    operator's pause/resume/stop; `observers` see every tick."""
+    operator's pause/resume/stop; `observers` see every tick. `plan_path`: execute this plan
+    file (`pipeless plan --out`) instead of planning, if it was made for this recipe and plant."""
     control = control or RunControl()
     wall0 = time.perf_counter()
     state = _load_resume(resume)
@@ -158,6 +160,7 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
     if strategy not in ("event", "classic"):
         raise RunError(f"--strategy {strategy!r}: use event or classic")
     _check_agv_options(plant, fs, use_agvs)
+    given_plan, use_agvs = _read_plan(plan_path, recipe, plant, strategy, state, use_agvs)
     if plant.is_simulated and vision:
         try:  # the camera file the plant names, before anything is planned or written
             sim_camera_model(plant)
@@ -208,7 +211,8 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
             todo, offsets = remaining_recipe(recipe, done_layers | finishing)
 
         plan, actions = _plan_actions(todo, plant_run, plant.hardening_s, time_limit_s, use_agvs, offsets,
-                                      journal, session, state is not None, carried, curves=_curves(strategy, plant))
+                                      journal, session, state is not None, carried, curves=_curves(strategy, plant),
+                                      given=given_plan)
         sched = plan.schedule
         ex = _make_executor(strategy, plant, actions, rig, journal, ex_cfg, state, skip_steps,
                             dict(truth=rig.truth, vessels=vessels, slots=slots, layers_done=done_layers,
@@ -285,11 +289,13 @@ def _curves(strategy: str, plant: Plant) -> bool:
 
 def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit_s: float, use_agvs,
                   offsets: dict[str, int], journal: Journal, session, resumed: bool, carried: dict,
-                  curves: bool = True):
-    """Plan what is left to do from where the AGVs stand, journal the plan, and turn it into
-    per-role actions; a failure ends the set-up (RunError, exit 1) with the session closed."""
+                  curves: bool = True, given: Plan | None = None):
+    """Plan what is left to do from where the AGVs stand (or take the `given` plan), journal
+    the plan, and turn it into per-role actions; a failure ends the set-up (RunError, exit 1)
+    with the session closed."""
     try:
-        plan = _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed, carried=carried, curves=curves)
+        plan = given if given is not None else _plan(todo, plant_run, time_limit_s, use_agvs, from_state=resumed,
+                                                     carried=carried, curves=curves)
     except KeyboardInterrupt:  # Ctrl-C while planning: nothing moved, a fresh run leaves nothing
         _abandon_interrupted(journal, not resumed)
         session.close()
@@ -309,6 +315,25 @@ def _plan_actions(todo: Recipe, plant_run: Plant, hardening_s: float, time_limit
         session.close()
         raise RunError(f"plan not executable: {exc}", exit_code=1) from None
     return plan, actions
+
+
+def _read_plan(plan_path, recipe: Recipe, plant: Plant, strategy: str, state, use_agvs):
+    """The plan file of `--plan` checked against this run (None without one), and the AGVs
+    that get work: the plan's own choice, which --agvs may only repeat."""
+    if plan_path is None:
+        return None, use_agvs
+    if state is not None:
+        raise RunError(f"--plan {plan_path}: a resumed run plans from where the robots stand; give "
+                       "--resume without --plan", exit_code=2)
+    try:
+        plan = read_plan_file(plan_path, recipe, plant, curves=_curves(strategy, plant))
+    except PlanFileError as exc:
+        raise RunError(str(exc), exit_code=2) from None
+    planned = plan.inputs.get("agvs")
+    if use_agvs is not None and use_agvs != planned:
+        raise RunError(f"--agvs {use_agvs}: the plan {plan_path} was made for --agvs {planned}; give the same "
+                       "or none", exit_code=2)
+    return plan, planned
 
 
 def _load_resume(resume) -> ResumeState | None:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 from ..model.plant import Plant
 from .recipe import Recipe
@@ -22,10 +24,16 @@ class Plan:
     plant_name: str
     schedule: Schedule
     routes: Routes
+    # What the plan was made from (plan_inputs), so that a plan file read back can be checked
+    # against the recipe and plant it is to run on.
+    inputs: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"format": PLAN_FORMAT, "recipe": self.recipe_name, "plant": self.plant_name,
-                "schedule": self.schedule.to_dict(), "routes": self.routes.to_dict()}
+        d = {"format": PLAN_FORMAT, "recipe": self.recipe_name, "plant": self.plant_name,
+             "schedule": self.schedule.to_dict(), "routes": self.routes.to_dict()}
+        if self.inputs:
+            d["inputs"] = self.inputs
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), separators=(",", ":"))
@@ -34,11 +42,57 @@ class Plan:
     def from_dict(cls, d: dict) -> "Plan":
         if d.get("format") != PLAN_FORMAT:
             raise ValueError(f"unsupported plan format {d.get('format')!r} (expected {PLAN_FORMAT})")
-        return cls(d["recipe"], d["plant"], Schedule.from_dict(d["schedule"]), Routes.from_dict(d["routes"]))
+        return cls(d["recipe"], d["plant"], Schedule.from_dict(d["schedule"]), Routes.from_dict(d["routes"]),
+                   dict(d.get("inputs") or {}))
 
     @classmethod
     def from_json(cls, text: str) -> "Plan":
         return cls.from_dict(json.loads(text))
+
+
+class PlanFileError(ValueError):
+    """A plan file that cannot be run here (names the file and what does not match)."""
+
+
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def plan_inputs(recipe: Recipe, plant: Plant, agvs, curves: bool = True) -> dict:
+    """The inputs a plan depends on: both files' SHA-256 (so an edited file makes the plan
+    stale), the AGV choice and whether corners may be arcs."""
+    return {"recipe_sha256": _sha256(recipe.source), "plant_sha256": _sha256(plant.source),
+            "recipe_file": str(Path(recipe.source).absolute()), "plant_file": str(Path(plant.source).absolute()),
+            "agvs": agvs, "curves": curves}
+
+
+def read_plan_file(path, recipe: Recipe, plant: Plant, curves: bool = True) -> Plan:
+    """The plan in `path` (written by `pipeless plan --out`) if it was made for exactly this
+    recipe and plant file and may be driven as `curves` says; PlanFileError otherwise."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise PlanFileError(f"{path}: cannot read the plan: {exc.strerror or exc}") from None
+    try:
+        plan = Plan.from_json(text)
+    except (ValueError, KeyError, TypeError) as exc:
+        what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise PlanFileError(f"{path}: not a plan written by `pipeless plan --out` ({what})") from None
+    got = plan.inputs
+    if not got.get("recipe_sha256") or not got.get("plant_sha256"):
+        raise PlanFileError(f"{path}: the plan does not say which recipe and plant it was made for; "
+                            "write it again with `pipeless plan RECIPE --out FILE`")
+    for kind, obj in (("recipe", recipe), ("plant", plant)):
+        if got[f"{kind}_sha256"] != _sha256(obj.source):
+            raise PlanFileError(f"{path}: made for the {kind} file {got.get(f'{kind}_file')} as it was then, not "
+                                f"for {obj.source} as it is now; plan again with `pipeless plan`")
+    if got.get("curves", True) and not curves:
+        raise PlanFileError(f"{path}: the plan drives corners on arcs, which this run cannot (the classic "
+                            "strategy or a VDA 5050 vehicle turns in place); plan again for it")
+    if any(t.kind == "exchange" for t in plan.schedule.tasks):
+        raise PlanFileError(f"{path}: the plan has battery exchanges; a run decides them from telemetry, so "
+                            "run the recipe without --plan")
+    return plan
 
 
 def _nothing_left(start) -> Schedule:
@@ -55,7 +109,7 @@ def _starts_in_a_work_lane(plant: Plant) -> bool:
 
 def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4,
               view: bool = False, from_state: bool = False, carried: dict | None = None,
-              curves: bool = True) -> Plan:
+              curves: bool = True, wall_limit_s: float | None = None) -> Plan:
     """Schedule the recipe, then route the schedule.
 
     view=True plans on the planning view of the plant (view.planning_view: lane mouths,
@@ -75,7 +129,9 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
 
     curves=False: every corner is turned in place (the 2015 strategy drives
     rotate–translate–rotate and cannot follow an arc); else the router may drive corners on
-    arcs (curves.py)."""
+    arcs (curves.py).
+
+    wall_limit_s: the wall time each scheduling may take (schedule.schedule)."""
     p = planning_view(plant) if view else plant
     # An AGV that starts docked where the recipe works (a spare put away in the mixer's lane)
     # is where a stopped run leaves one: plan from that state, its get-out move first.
@@ -89,12 +145,13 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
         # Every attempt reuses the roadmap and the paths the previous ones found.
         if from_state:
             start = start_from_state(p, carried)
-            sched = start.combine(schedule(recipe, start.home, time_limit_s=time_limit_s, agvs=agvs, seed=attempt)
+            sched = start.combine(schedule(recipe, start.home, time_limit_s=time_limit_s, agvs=agvs, seed=attempt,
+                                           wall_limit_s=wall_limit_s)
                                   if recipe.pieces else _nothing_left(start))
             tm = TravelModel(start.route, reuse=tm)
             routes = route(sched, start.route, tm)
         else:
-            sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs, seed=attempt)
+            sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs, seed=attempt, wall_limit_s=wall_limit_s)
             tm = TravelModel(p, reuse=tm)
             routes = route(sched, p, tm)
         attempts.append({"failures": len(routes.failures), "router_ms_max_group": round(routes.router_ms_max_group, 2),

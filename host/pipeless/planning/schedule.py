@@ -179,15 +179,24 @@ STAY_WAIT_MAX_S = 30.0
 # _CpModel.solve). On a busy machine it can end the search first (Schedule.solver_capped).
 WALL_CAP_FACTOR = 4.0
 WALL_CAP_EXTRA_S = 5.0
+# With a wall-clock limit (the user's --time-limit): the share of it the warm start's
+# improvement loop may use, and the least wall time a solver round is given once the limit
+# has passed (enough to take its hint: every exchange round must still produce a schedule).
+WARM_START_SHARE = 0.25
+MIN_SOLVE_WALL_S = 0.05
 
 
 def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
              workers: int = 2, log: bool = False, seed: int = 0, own_bound: bool = True,
-             travel: TravelModel | None = None) -> Schedule:
+             travel: TravelModel | None = None, wall_limit_s: float | None = None) -> Schedule:
     """Solve the recipe on the plant; see the module docstring for the model.
     `own_bound=False` leaves out the analytic lower bound (schedule_bound), which the tests
     use to check that bound against optima proven without it. `travel`: the transit
-    windows to schedule with (default: the plant's own TravelModel)."""
+    windows to schedule with (default: the plant's own TravelModel). `wall_limit_s`: the
+    wall time the whole call may take, warm starts and every round included (a user's
+    --time-limit; each solver round still stops at its deterministic budget first when the
+    machine keeps up, so the result stays reproducible)."""
+    started = time.perf_counter()
     recipe.check_colours(plant)
     names = select_agvs(plant, agvs)
     tm = travel if travel is not None else TravelModel(plant)
@@ -198,12 +207,14 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     exchanges: list[Exchange] = []
     store_ids = {j.idx: f"{j.piece}.L{j.layer}.store" for j in jobs}
     t0 = time.perf_counter()
+    deadline = None if wall_limit_s is None else _Deadline(started, float(wall_limit_s))
     hint = None
     capped = False
     for _round in range(4):
         # Each round gets the same deterministic budget (ARCHITECTURE rule 4: the result
         # must not depend on how fast the machine is); wall time is only a safety cap.
-        sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed, own_bound)
+        sol = _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed, own_bound,
+                     deadline)
         capped = capped or sol.capped
         sched = _extract(sol, jobs, plant, names, tm, exchanges)
         new = plan_exchanges(sched, plant, sol.order, store_ids, names, exchanges)
@@ -214,8 +225,22 @@ def schedule(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None
     sched.solve_s = time.perf_counter() - t0
     if capped and not sched.proven_optimal:
         sched.solver_capped = True
-        sched.warnings.append(capped_warning(time_limit_s))
+        sched.warnings.append(capped_warning(time_limit_s, wall_limit_s))
     return sched
+
+
+@dataclass(frozen=True)
+class _Deadline:
+    """The wall-clock end of one schedule() call (perf_counter seconds)."""
+    t0: float
+    wall_s: float
+
+    def warm_start_over(self) -> bool:
+        return time.perf_counter() > self.t0 + WARM_START_SHARE * self.wall_s
+
+    def solver_wall_s(self, time_limit_s: float) -> float:
+        left = self.t0 + self.wall_s - time.perf_counter()
+        return max(MIN_SOLVE_WALL_S, min(wall_cap_s(time_limit_s), left))
 
 
 def wall_cap_s(time_limit_s: float) -> float:
@@ -223,17 +248,18 @@ def wall_cap_s(time_limit_s: float) -> float:
     return WALL_CAP_FACTOR * float(time_limit_s) + WALL_CAP_EXTRA_S
 
 
-def _near_cap(time_limit_s: float) -> float:
-    """A search that ran this long was ended by the wall-clock cap (CP-SAT checks the clock
-    between steps, so it stops somewhat before the cap)."""
-    cap = wall_cap_s(time_limit_s)
-    return cap - max(0.1 * cap, 0.2)
+def _near_cap(cap_s: float) -> float:
+    """A search that ran this long was ended by its wall-clock cap `cap_s` (CP-SAT checks the
+    clock between steps, so it stops somewhat before the cap)."""
+    return cap_s - max(0.1 * cap_s, 0.2)
 
 
-def capped_warning(time_limit_s: float) -> str:
+def capped_warning(time_limit_s: float, wall_limit_s: float | None = None) -> str:
     """What a schedule says when CP-SAT's wall-clock cap ended its search before its
     deterministic budget: the result then depends on how busy the machine was."""
-    return (f"the solver stopped at its wall-clock cap ({wall_cap_s(time_limit_s):.0f} s) before its deterministic "
+    cap = wall_cap_s(time_limit_s) if wall_limit_s is None else min(wall_cap_s(time_limit_s), wall_limit_s)
+    cap_text = f"{cap:.0f}" if cap >= 10 else f"{cap:.2g}"
+    return (f"the solver stopped at its wall-clock cap ({cap_text} s) before its deterministic "
             f"budget of {time_limit_s:g} s (the machine is busy): on an idle machine the same recipe may get a "
             "shorter schedule or a higher bound")
 
@@ -249,7 +275,8 @@ class _Sol:
     capped: bool = False  # stopped by the wall-clock cap before its deterministic budget
 
 
-def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed=0, own_bound=True) -> _Sol:
+def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, seed=0, own_bound=True,
+           deadline: _Deadline | None = None) -> _Sol:
     """Warm start: complete feasible schedules by list scheduling — dynamic dispatching
     under several priority rules, and the fixed assignment and order of _dispatch (or of
     the previous round) — the best of which is given to CP-SAT as its hint and kept if the
@@ -257,10 +284,12 @@ def _solve(jobs, plant, names, tm, time_limit_s, exchanges, hint, workers, log, 
     cap = plant.of_type("storage")[0].capacity or len(jobs)
     seq = hint.order if hint else _dispatch(jobs, names, cap)
     starts = [_greedy(jobs, plant, names, tm, seq, exchanges, cap)]
-    starts.append(_improve(jobs, plant, names, tm, exchanges, cap, _improve_rounds(time_limit_s, len(jobs)), seed))
+    starts.append(_improve(jobs, plant, names, tm, exchanges, cap, _improve_rounds(time_limit_s, len(jobs)), seed,
+                           deadline))
     starts = [g for g in starts if g is not None]
     greedy = min(starts, key=lambda g: g.makespan) if starts else None
-    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log, seed, own_bound)
+    full = _model(jobs, plant, names, tm, time_limit_s, exchanges, None, greedy, workers, log, seed, own_bound,
+                  deadline=deadline)
     if full.values and (greedy is None or full.makespan <= greedy.makespan):
         return full
     if greedy is not None:
@@ -369,7 +398,8 @@ def _improve_rounds(time_limit_s: float, n_jobs: int) -> int:
     return int(min(IMPROVE_ROUNDS_PER_S * time_limit_s, IMPROVE_WORK / max(1, n_jobs) ** 2, IMPROVE_ROUNDS_MAX))
 
 
-def _improve(jobs, plant, names, tm, exchanges, cap, rounds: int, seed: int) -> "_Sol | None":
+def _improve(jobs, plant, names, tm, exchanges, cap, rounds: int, seed: int,
+             deadline: _Deadline | None = None) -> "_Sol | None":
     """The best list schedule over the priority rules, then a simple improvement loop:
     nudge every job's rank by a random amount around the best nudges so far and keep the
     schedule when it is shorter (a seeded generator, so the result is reproducible)."""
@@ -384,6 +414,8 @@ def _improve(jobs, plant, names, tm, exchanges, cap, rounds: int, seed: int) -> 
     rng = random.Random(seed)
     nudge = {j.idx: 0.0 for j in jobs}
     for _ in range(rounds):
+        if deadline is not None and deadline.warm_start_over():
+            break  # the user's wall time: the solver's share must not go to the warm start
         trial = {j: n + rng.uniform(-IMPROVE_NUDGE_S, IMPROVE_NUDGE_S) / SDT for j, n in nudge.items()}
         g = _list_schedule(jobs, plant, names, tm, exchanges, cap, rule[0], rule[1], trial)
         if g is not None and g.makespan <= best.makespan:  # equal: drift along plateaus
@@ -609,7 +641,7 @@ class _ListScheduler:
 
 
 def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, workers, log, seed=0,
-           use_own_bound: bool = True, fix_hint: bool = False) -> _Sol:
+           use_own_bound: bool = True, fix_hint: bool = False, deadline: _Deadline | None = None) -> _Sol:
     """The CP-SAT model (module docstring). `fix_hint` fixes every hinted variable to the
     hint (tests use it to check that a warm start is a feasible schedule of this model)."""
     cm = _CpModel(jobs, plant, names, tm, exchanges)
@@ -621,7 +653,7 @@ def _model(jobs, plant, names, tm, time_limit_s, exchanges, fix, full_hint, work
     if fix is not None:
         cm.fix_assignment(fix)
     cm.add_hint(full_hint)
-    return cm.solve(time_limit_s, workers, log, seed, fix_hint, own_bound if use_own_bound else None)
+    return cm.solve(time_limit_s, workers, log, seed, fix_hint, own_bound if use_own_bound else None, deadline)
 
 
 class _CpModel:
@@ -886,7 +918,7 @@ class _CpModel:
                     m.AddHint(self.stay_arc[(a, i, k)], hv[("stay_in", k)])
         m.AddHint(self.makespan, full_hint.makespan)
 
-    def solve(self, time_limit_s, workers, log, seed, fix_hint, own_bound) -> _Sol:
+    def solve(self, time_limit_s, workers, log, seed, fix_hint, own_bound, deadline=None) -> _Sol:
         """Solve and read the solution back; `own_bound` (when given) raises the reported
         bound."""
         solver = cp_model.CpSolver()
@@ -895,7 +927,8 @@ class _CpModel:
         # the same recipe, plant and seed give the same schedule in every process.  The
         # wall-clock limit is only an outer safety cap that a normal solve never reaches.
         solver.parameters.max_deterministic_time = float(time_limit_s)
-        solver.parameters.max_time_in_seconds = wall_cap_s(time_limit_s)
+        solver.parameters.max_time_in_seconds = (wall_cap_s(time_limit_s) if deadline is None
+                                                 else deadline.solver_wall_s(time_limit_s))
         solver.parameters.num_workers = workers
         solver.parameters.interleave_search = True
         solver.parameters.log_search_progress = log
@@ -904,7 +937,8 @@ class _CpModel:
         st = _solve_interruptibly(solver, self.m)
         # Not proven and (nearly: CP-SAT stops a little early) as long as the cap: the wall clock
         # ended it, not the deterministic budget.
-        capped = st not in (cp_model.OPTIMAL, cp_model.INFEASIBLE) and solver.WallTime() >= _near_cap(time_limit_s)
+        capped = (st not in (cp_model.OPTIMAL, cp_model.INFEASIBLE)
+                  and solver.WallTime() >= _near_cap(solver.parameters.max_time_in_seconds))
         bound = int(math.floor(solver.BestObjectiveBound() + 1e-6))
         if own_bound is not None:
             # Proven whatever the solver got to (on a loaded machine its wall-clock cap can stop

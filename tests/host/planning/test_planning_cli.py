@@ -192,3 +192,32 @@ def test_bench_plan_only_runs_the_chosen_instances_of_the_same_set():
     for bad in ("0", "4", "2,x", ""):
         r = _run("bench", "plan", "--instances", "3", "--only", bad)
         assert r.exit_code == 2 and "--only" in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr)
+
+
+def test_the_time_limit_bounds_the_wall_time_a_user_waits_for_the_schedule():
+    """`schedule --time-limit T` takes at most T of wall time for the scheduling, the warm
+    start and every round included (measured in the process, without the interpreter's
+    start-up); and the bound holds where only it can end the search: a deterministic budget
+    far beyond it."""
+    import time
+
+    from pipeless.planning.recipe import load_recipe
+    from pipeless.planning.schedule import schedule
+    from pipeless.model.plant import load_plant
+
+    six = str(ROOT / "examples/recipes/six-by-three.yaml")
+    recipe, plant = load_recipe(six), load_plant()
+    t0 = time.perf_counter()
+    sched = schedule(recipe, plant, time_limit_s=120.0, wall_limit_s=1.5)
+    # (the solver notices its wall limit between steps: a busy machine makes those long)
+    assert time.perf_counter() - t0 < 1.5 + 1.0 and sched.tasks
+    assert sched.solver_capped and any("wall-clock cap (1.5 s)" in w for w in sched.warnings), sched.warnings
+    t0 = time.perf_counter()
+    r = _run("schedule", six, "--time-limit", "1.5", "--json")
+    took = time.perf_counter() - t0
+    assert r.exit_code == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["tasks"] and d["makespan"] > 0
+    # The schedule's own clock and the whole command (loading, checking, printing) on top.
+    assert d["solve_s"] <= 1.5 + 1.0, d["solve_s"]
+    assert took < 1.5 + 4.0, took
