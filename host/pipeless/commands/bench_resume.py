@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from .bench import bench
-from .common import bad_input, emit_json, output_dir
+from .common import TIME_LIMIT, bad_input, emit_json, output_dir
 
 
 def _times(text: str) -> list[float]:
@@ -28,7 +28,8 @@ def _times(text: str) -> list[float]:
 @click.option("--independent", is_flag=True,
               help="A fresh run for every time, interrupted there and resumed (default: one run "
                    "interrupted at every time in turn, the times counted across its resumes).")
-@click.option("--time-limit", type=float, default=2.0, show_default=True, help="Scheduler budget of each plan.")
+@click.option("--time-limit", type=TIME_LIMIT, default=2.0, show_default=True, help="Scheduler budget of each plan "
+              "(CP-SAT deterministic seconds).")
 @click.option("--workdir", type=click.Path(file_okay=False), default=None, help="Keep the journals here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
 def bench_resume(recipe, times, independent, time_limit, workdir, as_json):

@@ -253,6 +253,8 @@ def test_bad_flags_are_rejected_before_anything_runs(tmp_path):
         (["agv", "move", "sim://agv1", "--distance", "far"], "far"),
         (["bench", "plan", "--instances", "0"], "instances"),
         (["bench", "plan", "--pieces", "99"], "pieces"),
+        (["bench", "resume", RECIPE, "--time-limit", "-1"], "time-limit"),
+        (["bench", "resume", RECIPE, "--time-limit", "0"], "time-limit"),
         (["bench", "run", "--recipe", tmp_path / "missing.yaml"], "missing.yaml"),
         (["sim", "serve"], "--pty"),
         (["stop", "--timeout", "0"], "timeout"),
