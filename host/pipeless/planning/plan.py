@@ -74,8 +74,11 @@ def read_plan_file(path, recipe: Recipe, plant: Plant, curves: bool = True) -> P
     except OSError as exc:
         raise PlanFileError(f"{path}: cannot read the plan: {exc.strerror or exc}") from None
     try:
-        plan = Plan.from_json(text)
-    except (ValueError, KeyError, TypeError) as exc:
+        doc = json.loads(text)
+        if not isinstance(doc, dict):
+            raise ValueError(f"a JSON {type(doc).__name__}, expected an object")
+        plan = Plan.from_dict(doc)
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
         raise PlanFileError(f"{path}: not a plan written by `pipeless plan --out` ({what})") from None
     got = plan.inputs

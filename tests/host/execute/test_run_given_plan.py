@@ -58,6 +58,10 @@ def test_a_stale_foreign_or_damaged_plan_is_bad_input(plan_file, tmp_path):
     junk = tmp_path / "junk.json"
     junk.write_text('{"format": 1, "recipe": "x"}')
     cases.append(([SMALL, "--plan", junk], [str(junk), "not a plan written by `pipeless plan --out`"]))
+    listed = tmp_path / "list.json"
+    listed.write_text("[1, 2]")
+    cases.append(([SMALL, "--plan", listed], [str(listed), "expected an object"]))
+    cases.append(([SMALL, "--plan", tmp_path / "missing.json"], ["missing.json", "cannot read the plan"]))
     old = tmp_path / "old.json"
     d = json.loads(plan_file.read_text())
     d.pop("inputs")
