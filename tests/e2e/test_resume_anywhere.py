@@ -2,8 +2,8 @@
 its own process), is interrupted with SIGINT — a user's Ctrl-C — at eight plant times
 spread over the run, one interrupt after the other, each time resumed with `pipeless run
 --resume R/journal.jsonl`. Every resume plans from where the AGVs really stand (docked, part
-way down a lane, on the floor, carrying a vessel): the vessels on AGVs go back into storage
-as planned, routed and checked moves, and the run completes with every layer done exactly
+way down a lane, on the floor, carrying a vessel): a carrier goes on with its layer and puts
+the vessel down in storage, all planned, routed and checked moves, and the run completes with every layer done exactly
 once and no two AGVs ever touching. The longer sweep is `pipeless bench resume`."""
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ from pipeless.execute.resume_sweep import journal_outcome
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "examples/recipes/demo.yaml"
 PIPELESS = [str(Path(sys.executable).parent / "pipeless")]
-# Absolute plant seconds, counted across the resumes. Each resumed segment first puts the
-# carried vessels back and gets every AGV home (a minute or two of plant time), then goes
-# on with the recipe, so 130 s apart every segment does some of both; the first interrupt
-# comes as the first mixed vessel is on its way back to storage (its put-back finishes
-# that layer).
-TIMES = [190.0, 345.0, 475.0, 605.0, 735.0, 865.0, 995.0, 1125.0]
+# Absolute plant seconds, counted across the resumes. Each resumed segment first gets every
+# AGV out of the way — a carrier going on with its layer (the fills left, the mixer) and
+# putting its vessel down — and every AGV home (under a minute of plant time), then goes on
+# with the recipe, so 100 s apart every segment does some of both; the run, interrupted
+# eight times, ends after ~1000 s, so the interrupts spread over all of it.
+TIMES = [150.0, 250.0, 350.0, 450.0, 550.0, 650.0, 750.0, 850.0]
 SEGMENT_WALL_S = 900  # one segment's wall-time limit on a loaded machine
 
 
@@ -96,9 +96,10 @@ def test_demo_interrupted_eight_times_with_sigint_completes_every_layer_once(tmp
 
 def test_one_agv_without_a_park_pose_stopped_while_carrying_resumes(tmp_path):
     """avr-test.yaml's only AGV has no park pose and there is no charger: stopped (a power
-    cut) on its way into fill_rb's lane with the vessel aboard, the resume backs it out,
-    puts the vessel back into storage, takes it to its start pose in the plant file and
-    then does the layer from storage."""
+    cut) on its way into fill_rb's lane with the vessel aboard, the resume goes on with the
+    layer — backs out, docks at fill_rb again, fills, mixes, puts the vessel down in storage
+    — and then takes the AGV to its start pose in the plant file. The vessel is never put
+    back into storage unfinished."""
     from pipeless.execute.run import run_recipe
 
     journal = tmp_path / "j.jsonl"
@@ -107,9 +108,12 @@ def test_one_agv_without_a_park_pose_stopped_while_carrying_resumes(tmp_path):
     assert first.status == "interrupted"
     recs = [json.loads(x) for x in journal.read_text().splitlines()]
     assert [r["at"] for r in recs if r["type"] == "vessel"][-1] == "agv:agv1"
+    n0 = len(recs)
     res = run_recipe(None, resume=journal, time_limit_s=1)
     assert res.completed and res.collisions == 0, res.message
-    recs = [json.loads(x) for x in journal.read_text().splitlines()]
-    assert any(r["type"] == "vessel" and r.get("recovered_from") == "agv1" for r in recs)
+    recs = [json.loads(x) for x in journal.read_text().splitlines()][n0:]
+    assert not any(r["type"] == "vessel" and r.get("recovered_from") for r in recs)
+    ends = [r["task"] for r in recs if r["type"] == "task_end" and r.get("op")]
+    assert ends == ["agv1.get_out_fill_fill_rb", "agv1.get_out_mix", "agv1.get_out_store"], ends
     o = journal_outcome(journal)
     assert o["layers_once"] == o["layers"] == 1 and o["collision_events"] == 0, o

@@ -50,8 +50,10 @@ class RunResult:
     # hardware runs: per device, calls and the slowest call of the loop (execute/loop_guard.py)
     devices: dict[str, dict] = field(default_factory=dict)
     worst_tick_ms: float | None = None
-    # The physical limit (planning/limit.py) of a fresh run's recipe, and makespan / limit
-    # for a completed one; `limit` says whether it is a proven optimum or a bound.
+    # The physical limit (planning/limit.py) of the run's recipe, and makespan / limit for a
+    # completed one; `limit` says whether it is a proven optimum, a bound, or (kind
+    # "from_state") the limit of what a resumed run had left from where its AGVs stood, to
+    # which the resumed part's time (makespan less the time it resumed at) is compared.
     limit_s: float | None = None
     limit_ratio: float | None = None
     limit: dict = field(default_factory=dict)
@@ -79,9 +81,12 @@ class RunResult:
              f"{self.planned_makespan_s:.1f} s)"),
         ]
         if self.limit_s is not None:
-            what = "proven optimum" if self.limit.get("kind") == "optimum" else "CP-SAT bound"
+            what = {"optimum": "proven optimum", "from_state": "from where the AGVs stood: get-out, then the recipe"}.get(
+                self.limit.get("kind"), "CP-SAT bound")
             lines.append(f"  physical limit {self.limit_s:.1f} s ({what} at the fastest physical drive)"
-                         + (f": makespan {self.limit_ratio:.2f}× the limit" if self.limit_ratio is not None else ""))
+                         + ("" if self.limit_ratio is None else
+                            f": the resumed part took {self.limit_ratio:.2f}× the limit" if self.resumed else
+                            f": makespan {self.limit_ratio:.2f}× the limit"))
         lines += [
             f"  min separation {_figure(self.min_sep_mm, '.0f', ' mm')}"
             + (" (one AGV moved: no pair to measure)" if _undefined(self.min_sep_mm) else "")

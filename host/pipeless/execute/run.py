@@ -28,7 +28,7 @@ from ..planning.reach import load_plant
 from ..planning.limit import physical_limit
 from ..planning.plan import Plan, PlanFileError, make_plan, read_plan_file
 from ..planning.recipe import Layer, Piece, Recipe, RecipeError, load_recipe
-from ..planning.schedule import ScheduleError, StayerBlocksStation, select_agvs
+from ..planning.schedule import ScheduleError, StayerBlocksStation, layer_fills, select_agvs
 from ..planning.start_state import Carried
 from ..planning.view import planning_plant
 from ..stations import driver_positions
@@ -202,11 +202,12 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
         ex_box: list = []
         feed_camera = _camera_feed(vision_loop, agvs, ex_box)
 
-        # Resume: the vessels that were on AGVs go back into storage as the plan's first moves
-        # (planning/start_state.py); a mixed one finishes its layer there, so the recipe is
-        # planned without it, while done_layers counts it only once it is down.
-        carried, skip_steps = _carried(state, plant, done_layers) if state else ({}, {})
-        finishing = {(c.piece, c.layer) for c in carried.values() if c.completes_layer}
+        # Resume: a vessel that was on an AGV goes on with its layer (the fills not done, the
+        # mixer) and into storage as the plan's first moves (planning/start_state.py), which
+        # finishes its layer, so the recipe is planned without it, while done_layers counts
+        # it only once it is down.
+        carried, skip_steps = _carried(state, plant, done_layers, recipe) if state else ({}, {})
+        finishing = {(c.piece, c.layer) for c in carried.values() if c.finishes_layer}
         if finishing:
             todo, offsets = remaining_recipe(recipe, done_layers | finishing)
 
@@ -241,6 +242,10 @@ def run_recipe(recipe_path: str | Path | None, plant_path: str | Path | None = N
                   loop_wall=loop_wall)
     if state is None and not interrupted:
         _add_after_run_figures(res, ex, journal, recipe, plant_run, time_limit_s, use_agvs, plant_s)
+    elif not interrupted:
+        # The limit of what this run had left to do, from where the AGVs stood.
+        _add_limit(res, todo, planning_plant(plant_run), time_limit_s, use_agvs, from_state=True, carried=carried,
+                   since_s=state.t)
     if guard is not None:
         res.devices = guard.meter.figures()
         res.worst_tick_ms = round(1000 * guard.worst_tick_s, 2)
@@ -433,15 +438,21 @@ def _run_hook(rig: RunResources, ex: Executor, journal: Journal, fs: FaultSpec, 
     return hook
 
 
-def _add_limit(res: RunResult, recipe: Recipe, view: Plant, time_limit_s: float, agvs) -> None:
-    """The run's physical limit (planning/limit.py) and, for a completed run, makespan / limit."""
+def _add_limit(res: RunResult, recipe: Recipe, view: Plant, time_limit_s: float, agvs, from_state: bool = False,
+               carried: dict | None = None, since_s: float = 0.0) -> None:
+    """The run's physical limit (planning/limit.py) and, for a completed run, makespan / limit.
+    A resumed run (from_state, `carried` as it was planned) is measured from `since_s`, where
+    it resumed: the limit is that of the work it had left."""
     try:
-        lim = physical_limit(recipe, view, time_limit_s=time_limit_s, agvs=agvs)
-    except ScheduleError:
-        return  # the plan itself was found, so only a too short time limit gets here
+        lim = physical_limit(recipe, view, time_limit_s=time_limit_s, agvs=agvs, from_state=from_state,
+                             carried=carried)
+    except ScheduleError as exc:
+        # The plan itself was found, so only a too short time limit gets here.
+        res.limit = {"limit_s": None, "why_none": f"the limit's schedule was not found: {exc}"}
+        return
     res.limit_s, res.limit = lim.limit_s, lim.to_dict()
     if res.completed and lim.limit_s > 0:
-        res.limit_ratio = round(res.makespan_s / lim.limit_s, 4)
+        res.limit_ratio = round((res.makespan_s - since_s) / lim.limit_s, 4)
 
 
 def _check_agv_options(plant: Plant, fs: FaultSpec, agvs) -> None:
@@ -634,10 +645,11 @@ def _open_hardware(plant: Plant, fs: FaultSpec, journal: Journal, vision: bool, 
     return hw
 
 
-def _carried(state: ResumeState, plant: Plant, done_layers: set) -> tuple[dict, dict]:
-    """From the journal: agv -> Carried for every vessel that was on an AGV, and per layer
-    under way the fills done before the interruption (skipped when the new plan reaches
-    them, so no paint is poured twice)."""
+def _carried(state: ResumeState, plant: Plant, done_layers: set, recipe: Recipe) -> tuple[dict, dict]:
+    """From the journal: agv -> Carried for every vessel that was on an AGV (its layer goes
+    on from the fills not done yet: planning/start_state.py), and per other layer under way
+    the fills done before the interruption (skipped when the new plan reaches them, so no
+    paint is poured twice)."""
     names = {a.name for a in plant.agvs}
     layers = {}
     for key in sorted(state.in_progress):
@@ -652,12 +664,20 @@ def _carried(state: ResumeState, plant: Plant, done_layers: set) -> tuple[dict, 
         if layer is None:  # picked up, no step journaled yet: its first layer not done
             layer = next((i for i in range(10**6) if (piece, i) not in done_layers))
         prog = state.in_progress.get((piece, layer))
-        mixed = prog is not None and any(op == "mix" for op, _st in prog.steps_done)
-        carried[at[4:]] = Carried(piece, layer, mixed)
-    finishing = {(c.piece, c.layer) for c in carried.values() if c.completes_layer}
+        done = prog.steps_done if prog is not None else set()
+        mixed = any(op == "mix" for op, _st in done)
+        fills = layer_fills(plant, _layer_colours(recipe, piece, layer), f"piece {piece!r} layer {layer + 1}")
+        left = tuple((st, op_s, ml) for st, op_s, ml in fills if ("fill", st) not in done)
+        carried[at[4:]] = Carried(piece, layer, mixed, None if mixed else left)
+    finishing = {(c.piece, c.layer) for c in carried.values() if c.finishes_layer}
     skip = {key: {(op, st) for op, st in prog.steps_done if op == "fill"}
             for key, prog in state.in_progress.items() if key not in done_layers and key not in finishing}
     return carried, skip
+
+
+def _layer_colours(recipe: Recipe, piece: str, layer: int) -> dict[str, float]:
+    p = next(p for p in recipe.pieces if p.name == piece)
+    return dict(p.layers[layer].colours)
 
 
 def _renumber_layers(plan, offsets: dict[str, int]) -> None:

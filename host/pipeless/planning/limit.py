@@ -21,7 +21,8 @@ operation and hardening times, the same planning view of lane mouths and tape gu
   exactly as long as the two times would make it.
 Each of these is rounded *down* to the scheduler's whole seconds, so the result stays a
 lower bound. CP-SAT either proves the optimum of that problem within the time limit
-(kind "optimum") or the limit is its best bound (kind "bound", weaker). Battery exchanges
+(kind "optimum") or the limit is its best bound (kind "bound", weaker). A run planned from
+the plant's state (resumed, or AGVs in lanes) has kind "from_state" (physical_limit). Battery exchanges
 are left out (they only add time); so are routing conflicts between AGVs.
 """
 
@@ -37,6 +38,7 @@ from .motion import Ramp
 from .recipe import Recipe
 from .roadmap import place_pose
 from .schedule import schedule
+from .start_state import start_from_state, starts_in_a_work_lane
 from .travel import DT, TravelModel, param, transit_pieces
 
 _PER = int(round(SCHEDULE_DT / DT))
@@ -136,18 +138,43 @@ class Limit:
     dock_s: float      # docking, mouth to end stop
     undock_s: float    # undocking, end stop to mouth
     solve_s: float
+    get_out_s: float = 0.0  # kind "from_state": the get-out part before the recipe starts
+    recipe_proven: bool = True  # kind "from_state": the recipe's part is a proven optimum (else its bound)
 
     def to_dict(self) -> dict:
-        return {"limit_s": self.limit_s, "kind": self.kind, "best_s": self.best_s,
-                "clear_s": self.clear_s, "dock_s": self.dock_s, "undock_s": self.undock_s, "solve_s": round(self.solve_s, 2)}
+        d = {"limit_s": self.limit_s, "kind": self.kind, "best_s": self.best_s,
+             "clear_s": self.clear_s, "dock_s": self.dock_s, "undock_s": self.undock_s, "solve_s": round(self.solve_s, 2)}
+        if self.kind == "from_state":
+            d.update(get_out_s=self.get_out_s, recipe_proven=self.recipe_proven)
+        return d
 
 
-def physical_limit(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None) -> Limit:
-    """The limit of the recipe on `plant` (pass the plant the run plans on, its planning view)."""
+def physical_limit(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None,
+                   from_state: bool = False, carried: dict | None = None) -> Limit:
+    """The limit of the recipe on `plant` (pass the plant the run plans on, its planning view).
+
+    from_state (a resumed run, or AGVs that start in lanes the recipe works in): the plan
+    gets the AGVs out of the way first (start_state.py; `carried`: the vessels whose layers
+    go on), then does the recipe from their homes. The limit of that is the same sequence
+    at the limit's times — the get-out moves, their layers' remaining steps and docking at
+    the fastest drive, none of them staggered — and the recipe's limit from the homes after
+    it (kind "from_state"; `get_out_s` says how long the first part is). It bounds plans
+    that finish the get-out before the recipe starts, as `pipeless run` plans; one that
+    overlapped the two could be faster."""
     p = limit_plant(plant)
-    sched = schedule(recipe, p, time_limit_s=time_limit_s, agvs=agvs, travel=FastestTravel(p))
-    proven = sched.proven_optimal
-    return Limit(limit_s=float(sched.makespan if proven else sched.lower_bound),
-                 kind="optimum" if proven else "bound", best_s=float(sched.makespan),
+    get_out_s, home = 0.0, p
+    from_state = from_state or starts_in_a_work_lane(p)
+    if from_state:
+        start = start_from_state(p, carried, travel=FastestTravel, stagger_s=0.0)
+        get_out_s, home = start.offset_s, start.home
+    if recipe.pieces:
+        sched = schedule(recipe, home, time_limit_s=time_limit_s, agvs=agvs, travel=FastestTravel(home))
+        proven, best, bound, solve_s = sched.proven_optimal, sched.makespan, sched.lower_bound, sched.solve_s
+    else:
+        proven, best, bound, solve_s = True, 0.0, 0.0, 0.0
+    kind = "from_state" if from_state else "optimum" if proven else "bound"
+    return Limit(limit_s=float(get_out_s + (best if proven else bound)),
+                 kind=kind, best_s=float(get_out_s + best),
                  clear_s=p.planning["clear_s"], dock_s=float(_floor_s(fastest_dock_s(plant, "dock"))),
-                 undock_s=float(_floor_s(fastest_dock_s(plant, "undock"))), solve_s=sched.solve_s)
+                 undock_s=float(_floor_s(fastest_dock_s(plant, "undock"))), solve_s=solve_s,
+                 get_out_s=get_out_s, recipe_proven=proven)

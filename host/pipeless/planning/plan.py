@@ -11,7 +11,7 @@ from ..model.plant import Plant
 from .recipe import Recipe
 from .route import Routes, route
 from .schedule import Schedule, schedule
-from .start_state import start_from_state
+from .start_state import start_from_state, starts_in_a_work_lane
 from .travel import TravelModel, param
 from .view import planning_view
 
@@ -105,11 +105,6 @@ def _nothing_left(start) -> Schedule:
                     solve_s=0.0, agvs=sorted({t.agv for t in start.tasks}))
 
 
-def _starts_in_a_work_lane(plant: Plant) -> bool:
-    return any(a.start_docked and a.movable and plant.stations[a.start_docked].type != "charging"
-               for a in plant.agvs)
-
-
 def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=None, retries: int = 4,
               view: bool = False, from_state: bool = False, carried: dict | None = None,
               curves: bool = True, wall_limit_s: float | None = None) -> Plan:
@@ -138,7 +133,7 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     p = planning_view(plant) if view else plant
     # An AGV that starts docked where the recipe works (a spare put away in the mixer's lane)
     # is where a stopped run leaves one: plan from that state, its get-out move first.
-    from_state = from_state or _starts_in_a_work_lane(p)
+    from_state = from_state or starts_in_a_work_lane(p)
     if not curves:
         p = replace(p, planning={**p.planning, "curves": False})
     notes = []

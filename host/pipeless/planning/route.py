@@ -65,6 +65,7 @@ from .travel import DT, TravelModel, ticks, transit_pieces
 STOP_MM = 250.0
 MAX_EXPANSIONS = 400  # SIPP states per search before giving up
 STAND_S = 3.0  # an AGV standing this long in a transit window is routed around
+STAND_MARGIN_MM = 45.0  # paths keep this much more than the separation from a standing AGV
 
 
 @dataclass
@@ -602,7 +603,7 @@ def _render_nominals(transits, tracks, names, plant: Plant, tm: TravelModel, sep
         t0, c0 = time.perf_counter(), time.thread_time()
         me = tracks[a]
         s0 = (me.x[seg.k0], me.y[seg.k0])
-        blk = [(bx, by, sep + 45.0) for b, (bx, by) in origin[id(seg)].items() if b != a]
+        blk = [(bx, by, sep + STAND_MARGIN_MM) for b, (bx, by) in origin[id(seg)].items() if b != a]
         _render_nominal(me, seg, plant, tm, Pose(float(s0[0]), float(s0[1]), float(me.h[seg.k0])), blk)
         group_ms[gidx[id(seg)]] += (time.perf_counter() - t0) * 1000
         group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
@@ -795,7 +796,7 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
         out = []
         for n in range(len(others)):
             for (bx, by) in _standing(oxx[n], oy[n], ticks(STAND_S)):
-                out.append((bx, by, sep + 45.0))
+                out.append((bx, by, sep + STAND_MARGIN_MM))
         return out
     blockers = standing(ox)
     # Once the nominal guesses are ignored, so are the places where those guesses wait:
@@ -817,7 +818,7 @@ def _plan_transit(a, seg, tracks, tentative, plant, tm, sep, modes) -> bool:
             for n in range(len(others)):
                 for k in range(0, k1 - k0 + 1, 10):
                     if np.isfinite(ox_firm[n, k]):
-                        blk.append((float(ox[n, k]), float(oy[n, k]), sep + 45.0))
+                        blk.append((float(ox[n, k]), float(oy[n, k]), sep + STAND_MARGIN_MM))
         else:
             blk = {"stand": blockers, "stand_firm": blockers_firm}.get(kind, ())
         # With only firm obstacles, also try the paths through the side points of a busy
@@ -948,7 +949,9 @@ def _assemble(timelines, tracks, plant, names, K) -> tuple[Routes, dict[str, lis
             legs.append(Leg(len(legs), kind, seg.task, seg.station if kind != "move" else seg.b, w.tolist()))
             arrs.append(w)
         p0 = plant.start_pose(plant.agv(a))
-        agvs[a] = AgvRoute(a, [p0.x, p0.y, p0.theta], legs)
+        # Rounded as the waypoints are: an AGV that stands anywhere (a resume) does not
+        # "jump" the rounding onto its first waypoint.
+        agvs[a] = AgvRoute(a, [round(p0.x, 2), round(p0.y, 2), round(p0.theta, 5)], legs)
         arrays[a] = arrs
     routes = Routes(agvs, DT, lim.footprint_mm + lim.safety_margin_mm, lim.footprint_mm, round((K - 1) * DT, 3), 0.0, [])
     return routes, arrays

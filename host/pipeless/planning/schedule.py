@@ -140,21 +140,28 @@ def select_agvs(plant: Plant, agvs) -> list[str]:
     return names
 
 
-def _jobs(recipe: Recipe, plant: Plant) -> list[_Job]:
+def layer_fills(plant: Plant, colours: dict[str, float], what: str = "a layer") -> list[tuple[str, float, float]]:
+    """A layer's fills: per filling station its (name, operation seconds, ml), in the order
+    the layer's colours first name the stations."""
     fillers = plant.of_type("filling")
+    per_station: dict[str, float] = {}
+    for colour, ml in colours.items():
+        st = next((s for s in fillers if colour in s.colours), None)
+        if st is None:
+            raise ScheduleError(f"colour {colour!r} of {what} is offered by no filling station")
+        per_station[st.name] = per_station.get(st.name, 0.0) + ml
+    fills = []
+    for name, ml in per_station.items():
+        t = plant.stations[name].times
+        fills.append((name, t.get("settle", 0.0) + t.get("per_100ml", 10.0) * ml / 100.0, ml))
+    return fills
+
+
+def _jobs(recipe: Recipe, plant: Plant) -> list[_Job]:
     jobs = []
     for piece in recipe.pieces:
         for li, layer in enumerate(piece.layers):
-            per_station: dict[str, float] = {}
-            for colour, ml in layer.colours.items():
-                st = next((s for s in fillers if colour in s.colours), None)
-                if st is None:
-                    raise ScheduleError(f"colour {colour!r} of piece {piece.name!r} layer {li + 1} is offered by no filling station")
-                per_station[st.name] = per_station.get(st.name, 0.0) + ml
-            fills = []
-            for name, ml in per_station.items():
-                t = plant.stations[name].times
-                fills.append((name, t.get("settle", 0.0) + t.get("per_100ml", 10.0) * ml / 100.0, ml))
+            fills = layer_fills(plant, layer.colours, f"piece {piece.name!r} layer {li + 1}")
             jobs.append(_Job(len(jobs), piece.name, li, fills))
     return jobs
 

@@ -109,3 +109,27 @@ def test_docking_bounds_follow_the_firmware_and_the_undock_at_the_speed_limit():
     assert st["storage"].times["pickup_docked"] == view.stations["storage"].times["pickup_docked"]
     assert st["mixer"].times["mix"] == view.stations["mixer"].times["mix"] + 3
     assert st["fill_by"].times["settle"] == view.stations["fill_by"].times.get("settle", 0) + 3
+
+
+def test_the_limit_from_the_plants_state_bounds_that_plan():
+    """A resume (or a spare put away in a lane the recipe needs) has a limit too: the same
+    get-out sequence and remaining steps of the layer under way at the fastest drive, then
+    the recipe from the homes; it lies between the get-out part and the plan."""
+    from dataclasses import replace
+
+    from pipeless.model.plant import Pose
+    from pipeless.planning.start_state import Carried
+
+    plant = load_plant()
+    mx = plant.stations["mixer"].approach.offset(-700)
+    plant = replace(plant, agvs=[replace(a, start=Pose(mx.x, mx.y, mx.theta)) if a.name == "agv1" else
+                                 replace(a, start_docked="fill_rb") if a.name == "agv2" else a for a in plant.agvs])
+    recipe = load_recipe(RECIPES / "small.yaml", plant)
+    view = planning_plant(plant)
+    carried = {"agv1": Carried("other", 0, False, ())}  # filled, on its way to the mixer
+    lim = physical_limit(recipe, view, time_limit_s=3.0, from_state=True, carried=carried)
+    plan = make_plan(recipe, view, time_limit_s=3.0, from_state=True, carried=carried)
+    assert lim.kind == "from_state" and lim.to_dict()["get_out_s"] == lim.get_out_s
+    assert lim.get_out_s > 0 and lim.get_out_s + 2 * plant.hardening_s < lim.limit_s <= plan.schedule.makespan
+    # A plant whose spare is docked where the recipe works is planned from its state: so is its limit.
+    assert physical_limit(recipe, view, time_limit_s=3.0).kind == "from_state"

@@ -13,7 +13,7 @@ from pipeless.model.plant import Pose, load_plant
 from pipeless.planning.recipe import load_recipe
 from pipeless.planning.roadmap import Roadmap
 from pipeless.planning.start_state import lane_depth, start_from_state
-from pipeless.planning.view import planning_plant
+from pipeless.planning.view import planning_plant, planning_view
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -134,3 +134,107 @@ def test_nothing_left_but_putting_the_last_vessel_back():
     plan = make_plan(empty, view, time_limit_s=1, from_state=True, carried={"agv3": Carried("chip", 1, True)})
     assert [t.id for t in plan.schedule.tasks if t.kind == "store"] == ["agv3.get_out_store"]
     assert not plan.routes.failures and check(plan.routes, view).ok
+
+
+def _one_layer_left(plant, piece: str, layers: int):
+    """The recipe small.yaml leaves when the first `layers` layers of `piece` are finished."""
+    from pipeless.planning.recipe import Piece, Recipe
+    rec = load_recipe(ROOT / "examples/recipes/small.yaml", plant)
+    return Recipe(rec.name, [Piece(p.name, p.layers[layers:]) for p in rec.pieces if p.layers[layers:]], rec.source, {})
+
+
+def test_a_layer_under_way_goes_on_from_where_the_carrier_stands():
+    """agv1 stands half-way down the mixer lane with chip's first layer filled, not mixed;
+    agv3 stands beside fill_by's tape with a vessel still to be filled at fill_by. Neither
+    vessel goes back to storage unfinished: agv1 backs out, docks at the mixer again and
+    mixes; agv3 fills at fill_by and mixes once agv1 has left the mixer; each then puts its
+    vessel down, which finishes the layer (no pick-up of it again), routed and checked."""
+    from pipeless.planning.start_state import Carried
+
+    plant = _scattered(load_plant())
+    view = planning_plant(plant)
+    fb = view.stations["fill_by"].times
+    fill_s = fb.get("settle", 0.0) + fb["per_100ml"] * 0.5
+    carried = {"agv1": Carried("chip", 0, False, ()), "agv3": Carried("chip2", 0, False, (("fill_by", fill_s, 50.0),))}
+    start = start_from_state(view, carried)
+    ops = {a: [(t.kind, t.station) for t in sorted(start.tasks, key=lambda t: t.start)
+               if t.agv == a and t.kind != "travel"] for a in ("agv1", "agv3")}
+    assert ops["agv1"] == [("mix", "mixer"), ("store", "storage")]
+    assert ops["agv3"] == [("fill", "fill_by"), ("mix", "mixer"), ("store", "storage")]
+    by_id = {t.id: t for t in start.tasks}
+    assert by_id["agv3.get_out_mix"].start >= by_id["agv1.get_out_mix"].end  # the mixer, one after the other
+    assert by_id["agv3.get_out_fill_fill_by"].detail["ml"] == 50.0
+    assert all(by_id[f"{a}.get_out_store"].detail["completes_layer"] for a in ("agv1", "agv3"))
+    rec = _one_layer_left(plant, "chip", 1)  # the continued layers are left out of the recipe
+    plan = make_plan(rec, view, time_limit_s=2, from_state=True, carried=carried)
+    assert not plan.routes.failures
+    res = check(plan.routes, view)
+    assert res.ok, res.violations[:3]
+    # One pick-up: chip's second layer (numbered from 0 in the plan of what is left).
+    assert [(t.piece, t.layer) for t in plan.schedule.tasks if t.kind == "pickup"] == [("chip", 0)]
+
+
+def test_a_carrier_docked_where_its_layer_goes_on_works_there_without_docking_again():
+    """Stopped docked at the mixer before the mix ended: the mix is done where it stands."""
+    from pipeless.execute.actions import build_actions
+    from pipeless.planning.start_state import Carried
+
+    plant = load_plant()
+    plant = replace(plant, agvs=[replace(a, start_docked="mixer") if a.name == "agv2" else a for a in plant.agvs])
+    view = planning_plant(plant)
+    carried = {"agv2": Carried("chip", 0, False, ())}
+    start = start_from_state(view, carried)
+    mine = [t for t in start.tasks if t.agv == "agv2"]
+    assert [t.id for t in mine[:3]] == ["agv2.get_out_mix", "agv2.get_out_to_storage", "agv2.get_out_store"]
+    assert mine[0].detail["dock_s"] == 0 and mine[0].detail["docked_at_start"]
+    plan = make_plan(_one_layer_left(plant, "chip", 1), view, time_limit_s=2, from_state=True, carried=carried)
+    assert not plan.routes.failures and check(plan.routes, view).ok
+    acts = build_actions(plan, plant.hardening_s)["agv2"]
+    assert [a.kind for a in acts[:3]] == ["op", "undock", "move"] and acts[0].op == "mix"
+
+
+def test_a_resume_continues_the_layer_of_a_filled_vessel_from_its_journal():
+    """From the journal's state: a vessel picked up and filled at fill_rb, not mixed, goes on
+    with no fill left (the mixer next); one picked up only keeps its fill; a mixed one only
+    goes down into storage. None of them is put back to be done again."""
+    from pipeless.execute.journal import LayerProgress, ResumeState
+    from pipeless.execute.run import _carried
+    from pipeless.planning.recipe import Layer, Piece, Recipe
+
+    plant = load_plant()
+    recipe = Recipe("r", [Piece("a", (Layer({"red": 50.0}),)), Piece("b", (Layer({"red": 30.0, "yellow": 20.0}),)),
+                          Piece("c", (Layer({"blue": 40.0}),))], None, {})
+    st = ResumeState(run=None, vessels={"a": {"at": "agv:agv1"}, "b": {"at": "agv:agv2"}, "c": {"at": "agv:agv3"}},
+                     in_progress={("a", 0): LayerProgress(steps_done={("pickup", "storage"), ("fill", "fill_rb")}),
+                                  ("b", 0): LayerProgress(steps_done={("pickup", "storage"), ("fill", "fill_rb")}),
+                                  ("c", 0): LayerProgress(steps_done={("fill", "fill_rb"), ("mix", "mixer")})})
+    carried, skip = _carried(st, plant, set(), recipe)
+    assert carried["agv1"].fills_left == () and carried["agv1"].continues
+    assert [f[0] for f in carried["agv2"].fills_left] == ["fill_by"] and carried["agv2"].fills_left[0][2] == 20.0
+    assert carried["agv3"].completes_layer and not carried["agv3"].continues
+    assert all(c.finishes_layer for c in carried.values()) and skip == {}
+
+
+def test_an_agv_waiting_in_front_of_the_lane_a_spare_backs_out_of_steps_aside():
+    """battery.yaml with its spare put away docked at fill_by: agv1 waits at its start pose,
+    just beyond the separation from fill_by's lane mouth, so no way out of that mouth passes
+    it. agv1 first moves aside (to a free place clear of every station mouth, its home from
+    then on), the spare gets out to a charger, and the recipe — its battery swap with that
+    spare included — plans, routes and checks."""
+    plant = load_plant(ROOT / "examples/plants/battery.yaml")
+    plant = replace(plant, agvs=[replace(a, start_docked="fill_by") if a.spare else a for a in plant.agvs])
+    view = planning_plant(plant)
+    start = start_from_state(view)
+    aside = start.route.agv("agv1").park
+    assert aside is not None and start.home.agv("agv1").start == aside
+    need = view.limits.footprint_mm + view.limits.safety_margin_mm + 45.0
+    assert all(math.hypot(aside.x - st.approach.x, aside.y - st.approach.y) >= need for st in view.stations.values())
+    first = min(start.tasks, key=lambda t: t.start)
+    assert first.agv == "agv1" and first.detail["to"] == "park:agv1"
+    rec = load_recipe(ROOT / "examples/recipes/battery-exchange.yaml", plant)
+    with_battery = planning_view(plant)  # the plant's charge, so the swap is planned
+    plan = make_plan(rec, with_battery, time_limit_s=2)
+    assert [t.agv for t in plan.schedule.tasks if t.kind == "exchange"] == ["agv1"]
+    assert not plan.routes.failures, plan.routes.failures
+    res = check(plan.routes, with_battery)
+    assert res.ok, res.violations[:3]
