@@ -15,4 +15,5 @@ bench-vision: venv
 
 # Calibration figures on the real GoPro set (not in the repository; see tests/host/vision/data).
 calibrate-gopro: venv
+	mkdir -p $(BUILD)
 	$(PIPELESS) calibrate $(GOPRO_SET)/*.JPG --board 15x9 --square 26 --out $(BUILD)/gopro-hero3.yaml

@@ -110,7 +110,9 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
     if out:
         from ..planning.plan import plan_inputs
 
-        plan.inputs = plan_inputs(rec, plant, chosen)   # what `pipeless run --plan` checks it against
+        # What `pipeless run --plan` checks it against; a plan the checker rejected is kept for
+        # study but run refuses it.
+        plan.inputs = plan_inputs(rec, plant, chosen, checked_ok=result.ok and not plan.routes.failures)
         Path(out).write_text(plan.to_json())
         files["plan"] = out
     if report_dir:
@@ -145,6 +147,8 @@ def plan_cmd(recipe, plant_path, time_limit, agvs, out, report_dir, as_json):
             click.echo(f"violation: {v}")
         for k, v in files.items():
             click.echo(f"{k}: {v}")
+        if out and result.ok and not plan.routes.failures:
+            click.echo(f"run it: pipeless run {recipe}{f' --plant {plant_path}' if plant_path else ''} --plan {out}")
     if not result.ok:
         fail("the independent check rejected the plan (violations above)", EXIT_FAILED)
     if plan.routes.failures:

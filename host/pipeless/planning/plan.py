@@ -58,12 +58,13 @@ def _sha256(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def plan_inputs(recipe: Recipe, plant: Plant, agvs, curves: bool = True) -> dict:
+def plan_inputs(recipe: Recipe, plant: Plant, agvs, curves: bool = True, checked_ok: bool = False) -> dict:
     """The inputs a plan depends on: both files' SHA-256 (so an edited file makes the plan
-    stale), the AGV choice and whether corners may be arcs."""
+    stale), the AGV choice, whether corners may be arcs, and whether the independent check
+    (planning/check.py) passed it with every transit routed."""
     return {"recipe_sha256": _sha256(recipe.source), "plant_sha256": _sha256(plant.source),
             "recipe_file": str(Path(recipe.source).absolute()), "plant_file": str(Path(plant.source).absolute()),
-            "agvs": agvs, "curves": curves}
+            "agvs": agvs, "curves": curves, "checked_ok": checked_ok}
 
 
 def read_plan_file(path, recipe: Recipe, plant: Plant, curves: bool = True) -> Plan:
@@ -89,6 +90,9 @@ def read_plan_file(path, recipe: Recipe, plant: Plant, curves: bool = True) -> P
         if got[f"{kind}_sha256"] != _sha256(obj.source):
             raise PlanFileError(f"{path}: made for the {kind} file {got.get(f'{kind}_file')} as it was then, not "
                                 f"for {obj.source} as it is now; plan again with `pipeless plan`")
+    if got.get("checked_ok") is not True:
+        raise PlanFileError(f"{path}: the independent check rejected this plan (or a transit could not be "
+                            "routed); a run executes only a checked plan")
     if got.get("curves", True) and not curves:
         raise PlanFileError(f"{path}: the plan drives corners on arcs, which this run cannot (the classic "
                             "strategy or a VDA 5050 vehicle turns in place); plan again for it")

@@ -67,6 +67,11 @@ def test_a_stale_foreign_or_damaged_plan_is_bad_input(plan_file, tmp_path):
     d.pop("inputs")
     old.write_text(json.dumps(d))
     cases.append(([SMALL, "--plan", old], [str(old), "does not say which recipe and plant"]))
+    rejected = tmp_path / "rejected.json"
+    d = json.loads(plan_file.read_text())
+    d["inputs"]["checked_ok"] = False   # as `plan --out` writes a plan its checker rejected
+    rejected.write_text(json.dumps(d))
+    cases.append(([SMALL, "--plan", rejected], [str(rejected), "independent check rejected"]))
     for args, words in cases:
         j = tmp_path / "j.jsonl"
         r = _cli("run", *args, "--journal", j, "--quiet")
