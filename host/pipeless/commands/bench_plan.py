@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import click
 
@@ -42,7 +43,7 @@ def _plural(n: int, word: str) -> str:
 @click.option("--instances", type=int, default=12, show_default=True, help="How many random recipes.")
 @click.option("--pieces", default="1-8", show_default=True, help="Pieces per recipe, N or MIN-MAX.")
 @click.option("--layers", default="1-4", show_default=True, help="Layers per piece, N or MIN-MAX.")
-@click.option("--agvs", default=None, help="AGVs, N or MIN-MAX (default: 1 to the plant's AGVs that may be moved).")
+@click.option("--agvs", default=None, help="AGVs, N or MIN-MAX (default: 1 to the plant's AGVs that may be moved; 1-4 with --plants random).")
 @click.option("--time-limit", type=TIME_LIMIT, default=5.0, show_default=True, help=TIME_LIMIT_HELP)
 @click.option("--seed", type=int, default=1, show_default=True,
               help="Random seed of the generated recipes and AGV counts (same seed, same instances).")
@@ -50,12 +51,19 @@ def _plural(n: int, word: str) -> str:
               help="Plan only these instances (numbered from 1, as in the progress lines); the set is the "
                    "same as without it, so instance N is the same recipe and AGV count.")
 @click.option("--plant", "plant_path", type=click.Path(dir_okay=False), default=None, help=PLANT_HELP)
+@click.option("--plants", "plants", type=click.Choice(["plant", "random"]), default="plant", show_default=True,
+              help="plant: every instance on --plant; random: every instance on a random valid plant of its "
+                   "own (floor, stations, 0-3 obstacles, 1-4 AGVs; drawn from --seed and the instance number).")
+@click.option("--write-plants", "write_dir", type=click.Path(file_okay=False), default=None, metavar="DIR",
+              help="With --plants random: write each instance's plant-N.yaml and recipe-N.yaml into DIR, "
+                   "to reproduce it with pipeless plan.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
-def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_path, as_json):
+def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_path, plants, write_dir, as_json):
     """Random recipes → schedule (CP-SAT) → routes → independent check.
 
     Exits 1 when the checker finds a violation, a transit could not be routed or an
-    instance could not be scheduled."""
+    instance could not be scheduled. With --plants random each instance draws a plant of its
+    own; the progress lines and rows name it (and --write-plants keeps it)."""
     from ..model.plant import PlantError
     from ..planning.reach import load_plant
 
@@ -63,8 +71,12 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_pa
         plant = load_plant(plant_path)
     except PlantError as exc:
         bad_input(str(exc))
+    if write_dir is not None and plants != "random":
+        bad_input("--write-plants needs --plants random (the plant of every other instance is --plant)")
+    if plants == "random" and plant_path is not None:
+        bad_input("--plants random draws every instance's plant; leave out --plant")
     p, l = _range(pieces, 1, 40, "pieces"), _range(layers, 1, 10, "layers")
-    n_movable = sum(1 for x in plant.agvs if x.movable)
+    n_movable = 4 if plants == "random" else sum(1 for x in plant.agvs if x.movable)
     a = _range(agvs or f"1-{n_movable}", 1, n_movable, "agvs")
     if instances < 1:
         bad_input("--instances must be at least 1")
@@ -72,8 +84,9 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_pa
     t0 = time.perf_counter()
 
     def started(i: int, r: dict) -> None:
+        on = f" (plant {r['plant']}{', ' + r['plant_file'] if 'plant_file' in r else ''})" if "plant" in r else ""
         click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {_plural(r['pieces'], 'piece')} "
-                   f"({_plural(r['layers'], 'layer')} in all) on {_plural(r['agvs'], 'AGV')}: planning …", err=True)
+                   f"({_plural(r['layers'], 'layer')} in all) on {_plural(r['agvs'], 'AGV')}{on}: planning …", err=True)
 
     def progress(i: int, r: dict) -> None:
         if "error" in r:
@@ -84,11 +97,14 @@ def bench_plan(instances, pieces, layers, agvs, time_limit, seed, only, plant_pa
                 quality += " (the solver's wall-clock cap ended its search: the machine is busy)"
             what = (f"makespan {r['makespan']:.0f} s, {quality}, "
                     f"{r['violations']} violations, min separation {separation_mm(r['min_sep_mm'])}, planned in {r['plan_s']:.1f} s")
+            if r["route_failures"]:
+                what += f"; {_plural(r['route_failures'], 'route failure')}: {r['first_route_failure']}"
         click.echo(f"[{i + 1}/{instances} {time.perf_counter() - t0:5.0f} s] {what}", err=True)
 
     which = f"{len(chosen)} of {instances}" if chosen is not None else f"{instances}"
     click.echo(f"bench plan: {which} random recipes, scheduler budget {time_limit:g} s each", err=True)
-    out = run_bench(plant, instances, p, l, a, time_limit, seed, progress=progress, started=started, only=chosen)
+    out = run_bench(plant, instances, p, l, a, time_limit, seed, progress=progress, started=started, only=chosen,
+                    random_plants=plants == "random", write_dir=Path(write_dir) if write_dir else None)
     failed = out["checker_violations"] or out["route_failures"] or out["unsolved"]
     if as_json:
         emit_json(out)
