@@ -10,8 +10,11 @@
  *   - after a stop command the wheel still coasts pl_wheel_coast_mm(v): at the 30 mm/s
  *     final approach that is ~2.7 mm, more than the 0.5 % budget of a 500 mm move, so the
  *     stop is commanded that much early.
- * Values: the simulator's wheel servo (host/pipeless/sim/params.py); a real robot can be
- * measured the same way (a step response in the Create 2 encoder counts).
+ * Values: the simulator's wheel servo (host/pipeless/sim/params.py): its tau exactly, its
+ * fitted limits (195 / 1750 mm/s^2) only roughly. The coasts this model predicts come from
+ * slow final approaches, where braking is first order (tau * v) at either braking limit.
+ * A real robot can be measured the same way (a step response in the Create 2 encoder
+ * counts).
  */
 #ifndef PL_WHEEL_H
 #define PL_WHEEL_H

@@ -163,7 +163,7 @@ def fault_words(faults: dict) -> str:
 # What "the AGV stopped" means for a link death (the bar: it stops within 0.6 s).
 #
 # Both true wheel speeds at or below 10 mm/s. The wheel servo brakes first-order (tau
-# 0.09 s, sim/params.py and firmware pl_wheel.h) and below ~80 mm/s its braking is not rate
+# 0.09 s, sim/params.py and firmware pl_wheel.h) and below ~150 mm/s its braking is not rate
 # limited, so from v it travels tau * v more: at most 0.9 mm from 10 mm/s. Less than 1 mm
 # is a tenth of the dock hand-over tolerance, below what the camera resolves, and nothing
 # against the separation the planner keeps; "exactly 0" takes a further ~0.2 s of that

@@ -35,9 +35,10 @@ Two things are modelled apart. The 2015 measurement chain (Chain2015): the 200 m
 poll, the physical XBee (12 ms + 0..4 ms a frame) and one fixed delay the 2015 PC added
 before its stop went out (at most 0.1 s). It exists only in the host-stop runs (Tables
 1-2). The robot's physics (params.CreateParams, shared with every simulated run): the
-wheel servo (first order, tau 0.09 s, braking at up to 900 mm/s^2, no deficit, not fitted)
-and its speed-up limit (accel_up_mm_s2: the Create brings a step in the drive command up
-to speed at its own rate), the Create 1 encoder (0.267 mm a count, deltas truncated on
+wheel servo (first order, tau 0.09 s, no deficit, not fitted), its speed-up limit
+(accel_up_mm_s2: the Create brings a step in the drive command up to speed at its own
+rate) and its braking limit (accel_down_mm_s2: it stops much harder than it starts), the
+Create 1 encoder (0.267 mm a count, deltas truncated on
 every OI read), and what the encoders cannot see: ground travel per encoder mm
 (ground_scale, ground_scale_reverse backwards), steady traction slip above 80 mm/s
 (slip_k; the onset is the firmware's PL_WHEEL_SLIP_ONSET_MM_S) and the effective turning
@@ -47,7 +48,13 @@ tyres, so what the encoders count during a start is what the robot drove.
 Which rows bound what. The rectangles of Table 4 lose 2-6 % where the ramps of the same
 area (Table 3) lose 0.3-3 %: the difference is the speed-up limit, which a step from
 standstill meets in full and the ramp's 100 ms steps (2-40 mm/s) mostly not; the ramps'
-remaining loss at 150-190 mm/s (peak 200 mm/s for 5-9 s) is the steady slip. Tables 3-4
+remaining loss at 150-190 mm/s (peak 200 mm/s for 5-9 s) is the steady slip. The braking
+limit shows only where a stop comes at full speed: the rectangle's end (a ramp's last
+100 ms steps are small) and every host-stop move of Table 1. The rectangle at 190 mm/s
+can end ~60 mm short of the ramp only if its final stop gives back little (it coasts
+~24 mm at 900 mm/s^2, ~17 mm at 1750, where the first-order tau * v takes over), so
+Tables 3-4 at 150-190 bound it from below and Table 1's overshoot at 150-200 (less
+coast, less overshoot) from above. Tables 3-4
 at 50 mm/s (501 and 504 mm in 10 s, below the slip onset, a small step) fix ground_scale
 near 1. Table 1 is the 2015 host stopping on the odometry it summed: the overshoot is half
 a poll of travel on average, the radio and the braking (quadratic in speed once braking
@@ -509,7 +516,7 @@ def _row(samples: list[float], target: float) -> tuple[float, float]:
 
 # The robot-physics fields fitted to Tables 1-4 (printed by the bench).
 FITTED_PHYSICS = ("ground_scale", "ground_scale_reverse", "slip_k", "slip_onset_mm_s",
-                  "wheelbase_ratio", "accel_up_mm_s2")
+                  "wheelbase_ratio", "accel_up_mm_s2", "accel_down_mm_s2")
 
 
 def _bar(row: tuple, mean: float, seed_mean: float) -> dict:

@@ -37,14 +37,16 @@ CHAIN_FIELDS = ("stop_delay_s",)
 # (no ground error, no slip, the 258 mm wheelbase), the speed-up limit the firmware's wheel
 # model had before any fit (350 mm/s^2), and no extra delay in the 2015 PC. The bounds are
 # what is physically plausible: the PC's own share of the stop path at most 0.1 s (a GUI
-# loop and a serial write), a speed-up limit between a sluggish 120 mm/s^2 and the braking
-# 900 mm/s^2.
+# loop and a serial write), a speed-up limit between a sluggish 120 mm/s^2 and 900 mm/s^2,
+# a braking limit from 400 to 3000 mm/s^2 (0.3 g, less than the tyres hold on a lab
+# floor; nominal 900, the firmware's wheel model before any fit).
 PARAMS = {
     "ground_scale": (1.0, 0.95, 1.05, 0.004),
     "ground_scale_reverse": (1.0, 0.97, 1.05, 0.005),
     "slip_k": (0.0, 0.0, 2e-5, 1e-6),
     "wheelbase_ratio": (1.0, 0.85, 1.1, 0.01),
     "accel_up_mm_s2": (350.0, 120.0, 900.0, 25.0),
+    "accel_down_mm_s2": (900.0, 400.0, 3000.0, 150.0),
     "stop_delay_s": (0.0, 0.0, 0.1, 0.02),
 }
 # Weight of the pull toward nominal, per (parameter range), against residuals in bars.

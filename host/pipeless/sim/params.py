@@ -50,10 +50,15 @@ class CreateParams:
     # whose rate of change is limited, separately when speeding up and when braking. The
     # speed-up limit is the Create's own: a step in the drive command is not passed to the
     # motors as a step (fitted: it is what the rectangles of Table 4 lose against the ramps
-    # of Table 3; the firmware's pl_wheel.h models the servo with the same values).
+    # of Table 3). The braking limit is what the rectangle gets back at its full-speed stop
+    # and the host-stop moves of Table 1 coast (fitted: the ramps of Table 3 end slowly, so
+    # only the rectangles and Table 1 see it). The firmware's wheel model (pl_wheel.h) has
+    # the same tau and rounder limits (200 / 900 mm/s^2): it predicts a stop's coast from
+    # its moves' slow final approach, where braking is first order (tau * v) at either
+    # limit, and the Create 1 fusion clamps each prediction to within a unit of the reading.
     tau_s: float = 0.09                      # not fitted (firmware pl_wheel.h uses it)
-    accel_up_mm_s2: float = 200.0            # fitted
-    accel_down_mm_s2: float = 900.0          # not fitted (firmware pl_wheel.h uses it)
+    accel_up_mm_s2: float = 195.0            # fitted
+    accel_down_mm_s2: float = 1750.0         # fitted
     # Create 2 quantises commanded wheel speeds to steps of about 28.5 mm/s.
     speed_step_mm_s: float = 0.0
     # The servo settles this much below the commanded wheel speed (P-control error).
@@ -62,11 +67,11 @@ class CreateParams:
     # odometry_bench; the firmware corrects it with the ODOM_* calibration params):
     #  ground travel of a wheel = encoder travel * ground_scale (* ground_scale_reverse
     #      backwards) * (1 - slip_k * max(0, |v| - slip_onset_mm_s)^2)  (slip at speed)
-    ground_scale: float = 1.004              # fitted
-    ground_scale_reverse: float = 1.0        # fitted: extra factor while a wheel turns backwards
+    ground_scale: float = 1.0045             # fitted
+    ground_scale_reverse: float = 0.9994     # fitted: extra factor while a wheel turns backwards
     slip_onset_mm_s: float = 80.0            # chosen (firmware pl_wheel.h uses it)
-    slip_k: float = 1.8e-06                  # fitted, per (mm/s)^2
-    wheelbase_ratio: float = 0.96906         # fitted: real effective wheelbase / wheelbase_mm
+    slip_k: float = 1.67e-06                 # fitted, per (mm/s)^2
+    wheelbase_ratio: float = 0.96862         # fitted: real effective wheelbase / wheelbase_mm
     wheel_scale_sigma: float = 0.002         # per-wheel scale error, drawn once per robot
     slip_noise_sigma: float = 0.01           # relative OU slip noise on ground speed
     slip_noise_tau_s: float = 0.5

@@ -148,7 +148,7 @@ def test_defaults_reproduce_every_row_of_tables_1_to_4_within_one_and_a_half_bar
             misses.append((table, r["speed"], r[key], r["seed_" + key], round(bar, 1)))
         assert r["within_bar"] == (abs(r[key] - r["seed_" + key]) <= r["bar"])
     assert not misses, misses
-    assert sum(r["within_bar"] for r in rows) >= 15
+    assert sum(r["within_bar"] for r in rows) >= 17
 
 
 def test_defaults_keep_firmware_stop_within_half_a_percent_and_one_percent(bench_defaults):

@@ -97,7 +97,8 @@ def test_a_step_start_does_not_spin_the_tyres():
     run(body, oi, 0.3)
     p = body.p
     per_mm = body.x / (0.5 * (body.enc_l + body.enc_r))
-    assert p.ground_scale * (1 - p.slip_k * (200 - p.slip_onset_mm_s) ** 2) <= per_mm <= p.ground_scale
+    # (the upper bound allows the float rounding of the ratio itself)
+    assert p.ground_scale * (1 - p.slip_k * (200 - p.slip_onset_mm_s) ** 2) <= per_mm <= p.ground_scale * (1 + 1e-12)
 
 
 def test_query_list_order_signedness_and_big_endian():
