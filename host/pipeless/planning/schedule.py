@@ -813,6 +813,7 @@ class _CpModel:
         self.stay_arc = {}
         self.stay_lits_in = {j.idx: [] for j in jobs}
         self.stay_lits_out = {j.idx: [] for j in jobs}
+        self.stays, self.stay_arcs = {}, {}  # (i, k) -> the stay literal, and the AGVs' arcs i -> k
         self.x = x = {}
         for a in self.names:
             init, to_st, home = _home_legs(self.plant, a, self.storage, self.d, self.W, self.stagger)
@@ -845,14 +846,26 @@ class _CpModel:
                         if reach:
                             m.Add(aP >= reach).OnlyEnforceIf(lit)
                         continue
-                    s = m.NewBoolVar(f"stay{i}_{k}_{a}")
+                    s = self.stay(i, k)
                     self.stay_arc[(a, i, k)] = s
-                    m.AddImplication(s, lit)
-                    self.stay_lits_in[k].append(s)
-                    self.stay_lits_out[i].append(s)
-                    m.Add(aP == lD).OnlyEnforceIf(s)
+                    self.stay_arcs[(i, k)].append(lit)
                     m.Add(aP >= lD + home).OnlyEnforceIf([lit, s.Not()])
             m.AddCircuit(arcs)
+        for (i, k), lits in self.stay_arcs.items():
+            m.AddBoolOr(lits).OnlyEnforceIf(self.stays[(i, k)])  # a stay joins two jobs of one AGV
+
+    def stay(self, i: int, k: int):
+        """The literal 'the AGV that drops job i off stays docked and picks job k up': one per
+        pair of jobs, shared by the AGVs' circuits (one literal per AGV and pair made the model
+        a fifth to a third slower per deterministic second, to the same schedules)."""
+        if (i, k) not in self.stays:
+            s = self.m.NewBoolVar(f"stay{i}_{k}")
+            self.stays[(i, k)] = s
+            self.stay_arcs[(i, k)] = []
+            self.stay_lits_in[k].append(s)
+            self.stay_lits_out[i].append(s)
+            self.m.Add(self.V[(k, "P")][0] == self.V[(i, "D")][1]).OnlyEnforceIf(s)
+        return self.stays[(i, k)]
 
     def add_bounds(self, use_own_bound: bool) -> int:
         """A bound of our own (schedule_bound): the AGVs' busy time, their start-up through
