@@ -50,7 +50,8 @@ def _draw_gantt(ax, res, hist) -> None:
     off = res.series.get("t_offset", 0.0)
     planned = [t for t in res.series.get("planned", []) if t["kind"] in STATION_TASKS and t["agv"]]
     actual = _actual_tasks(res, hist)
-    roles = sorted({t["agv"] for t in planned} | {t["role"] for t in actual})
+    # The first role on top, as a list reads (row 0 is the bottom of the axis).
+    roles = sorted({t["agv"] for t in planned} | {t["role"] for t in actual}, reverse=True)
     kinds = {k: COLOURS[i % len(COLOURS)] for i, k in enumerate(STATION_TASKS)}
     for i, role in enumerate(roles):
         for t in planned:

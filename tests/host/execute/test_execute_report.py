@@ -137,4 +137,6 @@ def test_gantt_labels_have_one_tick_each_and_never_overlap_for_1_to_6_agvs():
         ys = {t.get_text(): t.get_position()[1] for t in labels}
         for i, r in enumerate(roles):
             assert ys[f"{r}  plan"] > ys[f"{r}  actual"] and abs(ys[f"{r}  plan"] - ys[f"{r}  actual"]) < 1
+            if i:  # a1 on top, then a2 …
+                assert ys[f"{roles[i - 1]}  actual"] > ys[f"{r}  plan"]
         plt.close(fig)
