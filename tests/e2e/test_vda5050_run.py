@@ -6,9 +6,11 @@ small.yaml` on a plant file naming those AGVs `vda5050://SERIAL@HOST:PORT`). In 
 fleet, two AGVs are the master's own over their serial links, seen by its own camera.
 Ground truth comes from the world's motion-capture file; the bars are a direct run's.
 
-The world runs in real time (the master, bridges and camera live on the wall clock), so one
-run takes as long as the recipe: ~630 s of makespan, about 12 minutes with its set-up. These
-tests are `make test-vda5050-run`, not part of `make test` (whose time budget they exceed).
+Here the world runs in real time (the master, bridges and camera live on the wall clock), so
+one run takes as long as the recipe: ~630 s of makespan, about 12 minutes with its set-up.
+These tests are `make test-vda5050-run`, not part of `make test` (whose time budget they
+exceed); `check_fleet` with scale > 1 runs the same check on a time-scaled world (every
+process on the world's clock file).
 """
 
 from __future__ import annotations
@@ -31,7 +33,12 @@ from pipeless.vda5050.broker import Mosquitto
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PIPELESS = str(Path(sys.executable).parent / "pipeless")
-RUN_LIMIT_S = 1500
+RUN_LIMIT_S = 1500   # wall seconds; a scaled world runs at 1× while the machine cannot keep up
+# The master's overrun guard, in plant time: on a time-scaled world a stall of the loop lets
+# the AGVs drive K times as far, so the default 100 ms would be 100/K ms of the wall clock,
+# which a machine shared by the other processes of this run (and a test suite) exceeds. The
+# guard itself is held to its 100 ms by its own tests; here it is set above a host's stall.
+OVERRUN_MS = 2000
 
 
 def _port() -> int:
@@ -85,25 +92,34 @@ def _stop(*procs: subprocess.Popen) -> None:
 
 @pytest.mark.parametrize("direct", [set(), {"agv2", "agv3"}], ids=["vda5050", "mixed"])
 def test_small_recipe_through_vehicle_bridges(direct, tmp_path, load_test_module):
+    check_fleet(direct, tmp_path, load_test_module)
+
+
+def check_fleet(direct: set[str], tmp_path: Path, load_test_module, scale: float = 1.0) -> dict:
+    """small.yaml through the bridges (the AGVs in `direct` the master's own), held to a direct
+    run's bars; the world up to `scale` times faster than the wall clock. Returns the figures."""
     (tmp_path / "mosquitto").mkdir()
     with Mosquitto(tmp_path / "mosquitto", max_lifetime_s=RUN_LIMIT_S + 300) as broker:
         # The VDA 5050 suite's spy: every message validated against the official schemas.
         spy = load_test_module("tests/host/vda5050/conftest.py", "vda5050_conformance").ConformanceSpy(broker.port)
         try:
-            result, records, truth = _run(tmp_path, broker, direct)
+            result, records, truth, world = _run(tmp_path, broker, direct, scale)
             figures = truth_figures(records, truth, load_plant(tmp_path / "master.yaml"))
             serials = sorted({m["serialNumber"] for m in spy.messages("state")})
-            rates = {s: {sub: round(len(spy.messages(sub, s)) / result["wall_s"], 2)
+            # per second of plant time (the journal's time line; wall_s is the wall clock's)
+            plant_s = max(r["t"] for r in records)
+            rates = {s: {sub: round(len(spy.messages(sub, s)) / plant_s, 2)
                          for sub in ("order", "instantActions", "state", "visualization")}
                      for s in serials}
             orders = spy.messages("order")
         finally:
             spy.close()
         assert not spy.bad, "non-conforming VDA 5050 messages:\n" + "\n".join(spy.bad[:20])
-    print(json.dumps({"fleet": "mixed" if direct else "vda5050",
-                      "makespan_s": result["makespan_s"],
-                      "planned_makespan_s": result["planned_makespan_s"],
-                      "wall_s": result["wall_s"], **figures, "messages_per_s": rates}))
+    figures = {"fleet": "mixed" if direct else "vda5050", "makespan_s": result["makespan_s"],
+               "planned_makespan_s": result["planned_makespan_s"], "wall_s": result["wall_s"],
+               "plant_s": round(plant_s, 1),
+               **figures, "messages_per_s": rates, "world_clock": world.get("clock")}
+    print(json.dumps(figures))
     assert result["status"] == "completed", result
     assert result["layers_done"] == result["layers_total"] == 2
     # the same bars as a direct run, against the world's ground truth
@@ -119,28 +135,33 @@ def test_small_recipe_through_vehicle_bridges(direct, tmp_path, load_test_module
         # the direct AGVs drove (their park legs), the bridged ones took the work
         moved = {r["agv"] for r in records if r["type"] == "task_end"}
         assert direct <= moved, moved
+    return figures
 
 
-def _run(tmp: Path, broker, direct: set[str]):
+def _run(tmp: Path, broker, direct: set[str], scale: float = 1.0):
     """Every process of the plant started, the master's run to its end, every process
     stopped (also when anything fails)."""
     world_plant, master_plant, stream, bridged = _plants(tmp, broker.port, direct)
     truth = tmp / "truth.jsonl"
-    world = _spawn("sim", "serve", "--plant", str(world_plant), "--truth", str(truth),
+    clock = tmp / "world.clock"
+    k = ("--clock", str(clock)) if scale != 1.0 else ()
+    world = _spawn("sim", "serve", "--plant", str(world_plant), "--truth", str(truth), "--json",
+                   *(("--time-scale", f"{scale:g}") + k if k else ()),
                    out=subprocess.PIPE, log=tmp / "world.log")
     procs = [world]
     try:
         assert world.stdout.readline().strip() == "ready", (tmp / "world.log").read_text()[-2000:]
         procs.append(_spawn("locate", stream, "--camera",
                             str(REPO_ROOT / "calibration" / "sim-camera.yaml"),
-                            "--publish", broker.url, log=tmp / "vision.log"))
+                            "--publish", broker.url, *k, log=tmp / "vision.log"))
         for name, uri in bridged.items():
             procs.append(_spawn("vda5050", "vehicle", uri, "--plant", str(world_plant),
                                 "--broker", broker.url, "--serial", f"c{name[-1]}",
-                                "--poses", broker.url, log=tmp / f"bridge-{name}.log"))
+                                "--poses", broker.url, *k, log=tmp / f"bridge-{name}.log"))
         journal = tmp / "journal.jsonl"
         master = _spawn("run", str(REPO_ROOT / "examples" / "recipes" / "small.yaml"),
-                        "--plant", str(master_plant), "--journal", str(journal), "--json",
+                        "--plant", str(master_plant), "--journal", str(journal), "--json", *k,
+                        *(("--overrun-ms", f"{OVERRUN_MS:g}") if k else ()),
                         out=subprocess.PIPE, log=tmp / "master.log")
         procs.append(master)
         try:
@@ -154,7 +175,8 @@ def _run(tmp: Path, broker, direct: set[str]):
     finally:
         _stop(*reversed(procs))
     records = [json.loads(line) for line in journal.read_text().splitlines()]
-    return result, records, truth
+    summary = world.stdout.read()
+    return result, records, truth, json.loads(summary) if summary.strip() else {}
 
 
 def truth_figures(records: list[dict], truth: Path, plant) -> dict:

@@ -191,3 +191,35 @@ class Progress:
         if tenth > self._shown and tenth > 0:
             self._shown = tenth
             click.echo(f"{self.label}: {self.done} of {self.total}" + (f" ({item})" if item else ""), err=True)
+
+
+CLOCK_HELP = ("Take plant time from the clock FILE of a time-scaled simulated world "
+              "(`pipeless sim serve --time-scale K --clock FILE`), which runs up to K times "
+              "faster than the wall clock; start every process of the run with the same FILE. "
+              "For loopback tests only: refused for any device not simulated or not on this "
+              "machine's loopback (a real AGV, camera, PLC or broker runs on the real clock).")
+
+
+def clock_option(fn):
+    return click.option("--clock", "clock_file", type=click.Path(dir_okay=False), default=None,
+                        metavar="FILE", help=CLOCK_HELP)(fn)
+
+
+def apply_clock(path: str | None, devices) -> None:
+    """Take this process's time from the world's clock file at `path` (nothing when None);
+    bad input (naming where it is configured) for any of `devices` — (where, URI) pairs —
+    that is neither simulated nor on loopback, or for a file that is not a clock."""
+    from ..model.clock import use_clock_file
+    from ..model.host_address import uri_on_loopback
+    from ..model.plant_clock import ClockFileError
+
+    if path is None:
+        return
+    for where, uri in devices:
+        if not uri_on_loopback(str(uri)):
+            bad_input(f"{where}: --clock {path} runs only against a simulated world on this "
+                      f"machine; {uri} may be a real device, which runs on the real clock")
+    try:
+        use_clock_file(path)
+    except ClockFileError as exc:
+        bad_input(f"--clock: {exc}")

@@ -6,7 +6,8 @@ import sys
 
 import click
 
-from .common import EXIT_BAD_INPUT, EXIT_UNREACHABLE, bad_input, emit_json, fail
+from .common import (EXIT_BAD_INPUT, EXIT_UNREACHABLE, apply_clock, bad_input, clock_option,
+                     emit_json, fail)
 
 
 @click.command("locate")
@@ -20,7 +21,8 @@ from .common import EXIT_BAD_INPUT, EXIT_UNREACHABLE, bad_input, emit_json, fail
 @click.option("--camera-name", default="ceiling", show_default=True,
               help="With --publish: the camera's name in the topics.")
 @click.option("--json", "as_json", is_flag=True, help="Print detections as JSON.")
-def locate_cmd(frames, camera_spec, ids, publish, camera_name, as_json):
+@clock_option
+def locate_cmd(frames, camera_spec, ids, publish, camera_name, as_json, clock_file):
     """Find the robots' LED markers in FRAME images (files, globs, directories or a video) and
     print each robot's id, position (mm) and heading (deg) in the plant frame.
 
@@ -30,6 +32,8 @@ def locate_cmd(frames, camera_spec, ids, publish, camera_name, as_json):
     from ..vision.localize import Localizer
 
     known = _robot_ids(ids)
+    apply_clock(clock_file, [("FRAMES", f) for f in frames]
+                     + ([("--publish", publish)] if publish else []))
     cam = CameraModel.default_sim() if camera_spec == "sim" else CameraModel.load(camera_spec)
     try:
         loc = Localizer(cam, known)
@@ -37,7 +41,7 @@ def locate_cmd(frames, camera_spec, ids, publish, camera_name, as_json):
         bad_input(f"--camera {camera_spec} / --ids {ids}: {exc}")
     publisher = _publisher(publish, camera_name) if publish else None
     try:
-        results = _locate_all(frames, loc, publisher, as_json)
+        results = _locate_all(frames, loc, publisher, as_json, cam)
     finally:
         if publisher is not None:
             publisher.close()
@@ -66,20 +70,48 @@ def _publisher(uri: str, camera_name: str):
     return pub
 
 
-def _locate_all(frames, loc, publisher, as_json: bool) -> list[dict]:
-    """Every frame's detections; without --json each frame is printed as it arrives, so a
-    live stream shows its robots live (with --json a terminal sees a count per frame)."""
+def _open_frames(spec: str, cam):
+    """(source, live): an MJPEG camera (http://) read by the project's own stream reader —
+    the newest frame each time, stamped with the camera's capture instant, so a reader that
+    falls behind skips frames instead of publishing old poses as new — or any other source."""
+    from ..vision.mjpeg import MjpegStreamSource
+    from ..vision.sources import SourceError, open_source
+
+    if spec.startswith("http://"):
+        try:
+            return MjpegStreamSource(spec, expect_size=(cam.width, cam.height)).open(), True
+        except SourceError as exc:
+            fail(str(exc), EXIT_UNREACHABLE)
+    return open_source(spec), False
+
+
+def _frames_of(src, live: bool, now):
+    """The source's frames in order; a live MJPEG stream is polled until the command is
+    stopped (Ctrl-C, SIGTERM)."""
     import time
 
-    from ..vision.sources import open_source
+    while True:
+        fr = src.read(now())
+        if fr is not None:
+            yield fr
+        elif not live:
+            return
+        else:
+            time.sleep(0.002)   # the stream's worker thread delivers the next frame
+
+
+def _locate_all(frames, loc, publisher, as_json: bool, cam) -> list[dict]:
+    """Every frame's detections; without --json each frame is printed as it arrives, so a
+    live stream shows its robots live (with --json a terminal sees a count per frame)."""
+    from ..model.clock import plant_epoch, plant_monotonic, plant_sleep
 
     results = []
-    t0, m0 = time.time(), time.monotonic()
+    t0, m0 = plant_epoch(), plant_monotonic()
     for spec in frames:
-        src = open_source(spec)
+        src, live = _open_frames(spec, cam)
         try:
             # live sources stamp frames with this time, files with their own
-            while (fr := src.read(time.monotonic() - m0)) is not None:
+            for fr in _frames_of(src, live, lambda: plant_monotonic() - m0):
                 try:
                     dets = loc.locate(fr.image, fr.t)
                 except ValueError as exc:
@@ -93,7 +125,7 @@ def _locate_all(frames, loc, publisher, as_json: bool) -> list[dict]:
                 if publisher is not None:
                     # frames stamped from the start of the source: publish at that pace
                     captured = t0 + fr.t
-                    time.sleep(max(0.0, captured - time.time()))
+                    plant_sleep(captured - plant_epoch())
                     for d in dets:
                         publisher.publish(d.robot_id, d.x_mm, d.y_mm, d.heading_rad,
                                           d.confidence, captured, fr.name)

@@ -12,8 +12,8 @@ import sys
 
 import click
 
-from .common import (AGVS_HELP, EXIT_FAILED, EXIT_INTERRUPTED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP, bad_input,
-                     emit_json, output_dir, output_file, parse_agvs)
+from .common import (AGVS_HELP, EXIT_FAILED, EXIT_INTERRUPTED, PLANT_HELP, TIME_LIMIT, TIME_LIMIT_HELP,
+                     apply_clock, bad_input, clock_option, emit_json, output_dir, output_file, parse_agvs)
 
 
 class _Progress:
@@ -115,8 +115,9 @@ def _duration(s: float) -> str:
                    "it must have been made for this recipe and plant file as they are now.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress display.")
+@clock_option
 def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_path, force, overrun_ms,
-            firmware, time_limit, agvs, realtime, dashboard, plan_path, as_json, quiet) -> None:
+            firmware, time_limit, agvs, realtime, dashboard, plan_path, as_json, quiet, clock_file) -> None:
     """Run RECIPE on the plant: plan, then execute it event by event with every AGV's
     firmware, the camera and the stations in the loop. Without --plant the default
     simulated plant is used.
@@ -139,6 +140,8 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
         from .plan import load_inputs
         _, loaded_plant = load_inputs(recipe, plant)  # bad files are reported here, with a note on storage room
     use_agvs = parse_agvs(agvs, loaded_plant)
+    if clock_file is not None:
+        apply_clock(clock_file, scaled_devices(plant))
     dash = _open_dashboard(dashboard, realtime) if dashboard is not None else None
     control = dash.control if dash else RunControl()
     channel = _open_stop_channel(plant, resume, control)
@@ -173,6 +176,27 @@ def run_cmd(recipe, plant, strategy, seed, faults, report_dir, resume, journal_p
         # Every layer may be done, but AGVs touched: that is a failed run, not a success.
         click.echo(f"run failed its safety bar: {res.collisions} collision(s) between AGVs", err=True)
         sys.exit(EXIT_FAILED)
+
+
+def scaled_devices(plant_path: str | None) -> list[tuple[str, str]]:
+    """Every device of the plant file as (its plant-file line, URI), for --clock: the
+    AGV links, the camera's source and a PLC's address (a simulated one has none)."""
+    from ..model.plant import load_plant, plant_line
+
+    if plant_path is None:
+        bad_input("--clock: give --plant, the hardware plant file the simulated world serves")
+    p = load_plant(plant_path)
+    out = [(plant_line(p, ("agvs", i, "uri")), a.uri) for i, a in enumerate(p.agvs)]
+    if isinstance(p.camera, dict):
+        out.append((plant_line(p, ("camera", "source")), str(p.camera.get("source"))))
+    elif p.camera != "sim":
+        out.append((plant_line(p, ("camera",)), "camera index 0"))
+    drv = p.stations_driver
+    if not (drv in (None, "sim") or (isinstance(drv, dict) and drv.get("type") == "sim")):
+        host = drv.get("host", "127.0.0.1") if isinstance(drv, dict) else "?"
+        port = drv.get("port", 8000) if isinstance(drv, dict) else "?"
+        out.append((plant_line(p, ("stations_driver",)), f"tcp://{host}:{port}"))
+    return out
 
 
 def _open_stop_channel(plant: str | None, resume: str | None, control):

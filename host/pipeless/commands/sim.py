@@ -7,8 +7,8 @@ import sys
 
 import click
 
-from .common import (DEFAULT_PLANT_WORDS, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_UNREACHABLE, emit_json, fail,
-                     output_file)
+from .common import (DEFAULT_PLANT_WORDS, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_UNREACHABLE, bad_input,
+                     emit_json, fail, output_file)
 
 
 @click.group("sim")
@@ -39,9 +39,15 @@ def sim() -> None:
 @click.option("--truth-period", type=click.FloatRange(min=0.002, max=10.0), default=0.1, show_default=True,
               help="Seconds between two ground-truth records.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary when done.")
+@click.option("--time-scale", type=click.FloatRange(1.0, 20.0), default=1.0, show_default=True,
+              metavar="K", help="With --plant and --clock: run the world up to K times faster "
+                                "than the wall clock (slower while this machine cannot keep up).")
+@click.option("--clock", "clock_file", type=click.Path(dir_okay=False), default=None, metavar="FILE",
+              help="Publish the world's time in FILE (created): its clients take plant time "
+                   "from it (their --clock FILE).")
 def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
           motor_speed: float, duration: float | None, truth_path: str | None, truth_period: float,
-          as_json: bool) -> None:
+          as_json: bool, time_scale: float, clock_file: str | None) -> None:
     """Run simulated hardware in REAL time for other programs to talk to.
 
     \b
@@ -55,8 +61,15 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
     ceiling camera as an MJPEG-over-HTTP stream at camera.source rendered through
     camera.calibration. Prints one line "ready" on stdout once everything listens; then
     `pipeless run RECIPE --plant HW.yaml` drives it like the real plant.
+    \b
+    --time-scale K --clock FILE: the world runs up to K times faster than the wall clock
+    (--duration and the truth's times are plant time), lowering its rate while it or its
+    camera falls behind; its clients read its time from FILE (their --clock FILE).
     """
     output_file(truth_path, "--truth")
+    if (time_scale != 1.0 or clock_file is not None) and (use_pty or clock_file is None or plant is None):
+        bad_input("--time-scale K needs --plant and --clock FILE (and --clock needs --plant): a "
+                  "time-scaled world publishes its time for its clients")
     # SIGTERM (a service manager's stop) ends serving cleanly, exit 0; Ctrl-C ends it the same
     # way but exits 130, as every command does when interrupted.
     stopping = {"flag": False, "interrupted": False}
@@ -68,20 +81,20 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
     _serve(use_pty, agv, plant, seed, firmware, motor_speed, duration, truth_path, truth_period,
-           as_json, lambda: stopping["flag"])
+           as_json, lambda: stopping["flag"], time_scale, clock_file)
     if stopping["interrupted"]:
         click.echo("interrupted", err=True)
         sys.exit(EXIT_INTERRUPTED)
 
 
 def _serve(use_pty, agv, plant, seed, firmware, motor_speed, duration, truth_path, truth_period,
-           as_json, should_stop) -> None:
+           as_json, should_stop, time_scale: float = 1.0, clock_file: str | None = None) -> None:
     from ..link import LinkError, UriError
     from ..model.plant import PlantError
 
     if not use_pty:
         _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth_period, as_json,
-                     should_stop)
+                     should_stop, time_scale, clock_file)
         return
     from ..session import serve_sim_pty
 
@@ -104,7 +117,8 @@ def _serve(use_pty, agv, plant, seed, firmware, motor_speed, duration, truth_pat
                    f"{summary['bytes_from_agv']} out", err=True)
 
 
-def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth_period, as_json, should_stop) -> None:
+def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth_period, as_json, should_stop,
+                 time_scale: float = 1.0, clock_file: str | None = None) -> None:
     from ..link import LinkError
     from ..model.plant import PlantError
     from ..session.serve_plant import ServeError, serve_plant
@@ -121,7 +135,8 @@ def _serve_plant(plant, seed, firmware, motor_speed, duration, truth_path, truth
     try:
         summary = serve_plant(plant, seed=seed, firmware=firmware, duration=duration,
                               motor_speed=motor_speed, on_ready=ready, should_stop=should_stop,
-                              truth_path=truth_path, truth_period_s=truth_period)
+                              truth_path=truth_path, truth_period_s=truth_period,
+                              time_scale=time_scale, clock_path=clock_file)
     except PlantError as exc:
         fail(str(exc), EXIT_BAD_INPUT)
     except ServeError as exc:

@@ -11,7 +11,7 @@ from typing import Any
 
 import click
 
-from .common import DEFAULT_PLANT_WORDS, EXIT_FAILED, emit_json, fail
+from .common import DEFAULT_PLANT_WORDS, EXIT_FAILED, apply_clock, clock_option, emit_json, fail
 
 
 @click.group("vda5050")
@@ -47,19 +47,23 @@ def vda5050() -> None:
 @click.option("--duration", type=click.FloatRange(min=0.0), default=None,
               help="Stop after this many seconds (default: until SIGTERM or Ctrl-C).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run summary as JSON.")
+@clock_option
 def vehicle(agv_uri: str, broker: str, serial: str, manufacturer: str, plant: str | None,
             seed: int, firmware: str, camera: str, poses: str | None, camera_name: str,
             robot_id: int | None, state_period: float, duration: float | None,
-            as_json: bool) -> None:
+            as_json: bool, clock_file: str | None) -> None:
     """Expose the AGV at AGV_URI (sim://NAME, serial://…, udp://…) as a VDA 5050 vehicle.
 
     Orders become moves and firmware docking; actions finePositioning, pick, drop,
     waitForTrigger, startCharging, stopCharging, initPosition; instant actions
     cancelOrder, startPause, stopPause, stateRequest, factsheetRequest. State every
     --state-period seconds and on every change; connection ONLINE/OFFLINE, retained, with
-    the last will CONNECTIONBROKEN.
+    the last will CONNECTIONBROKEN. Times (--state-period, --duration) are plant time.
     """
     from ..vda5050.bridge import run_vehicle
+
+    apply_clock(clock_file, [("AGV_URI", agv_uri), ("--broker", broker)]
+                     + ([("--poses", poses)] if poses else []))
 
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__("flag", True))

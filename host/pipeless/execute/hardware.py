@@ -29,6 +29,7 @@ from typing import Any, Callable
 from ..agv import AgvError
 from ..link import LinkError, UriError, parse_uri
 from ..model.camera import CameraConfig, CameraConfigError, camera_config
+from ..model.clock import plant_epoch
 from ..model.plant import Plant, plant_line
 from ..session import Session
 from ..stations import StationError, driver_for_plant
@@ -279,7 +280,7 @@ def open_vehicles(plant: Plant, *, on_command: Callable | None,
                 ep.inboxes = _Inboxes(ep)
                 endpoints[link.broker] = ep
             ep = endpoints[link.broker]
-            edge = VehicleEdge(ep.publish, link.manufacturer, link.target, plant.name, wall=time.time)
+            edge = VehicleEdge(ep.publish, link.manufacturer, link.target, plant.name, wall=plant_epoch)
             ep.subscriptions += edge.subscriptions()
             vehicles[spec.name] = VdaAgv(spec.name, spec.robot_id, spec.model, edge,
                                          ep.inboxes.poll_for(link.target), on_command)

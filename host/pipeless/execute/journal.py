@@ -14,7 +14,9 @@ run            recipe*, recipe_sha256*, plant, plant_sha256*, strategy, seed, fi
                faults_spec, faults, pieces, layers — the first line; the two SHA-256 digests
                bind the journal to the files' contents (checked on resume)
 resume         from_t* (plant time the journal had reached), torn_tail, layers_done
-hardware       wall_epoch*, agvs, camera, stations (hardware runs: what was opened)
+hardware       wall_epoch*, agvs, camera, stations (hardware runs: what was opened),
+               time_scale (plant seconds per wall second as the run started: 1 on the real
+               clock, more on a time-scaled world's clock, `--clock`)
 plan           makespan*, tasks*, agvs, route_failures (the plan in force)
 cmd            agv*, cmd*, then the command's arguments
 event          code* (an `EventCode`), agv, station, then the event's details
@@ -181,6 +183,7 @@ class HardwareRecord(Record):
     agvs: dict = field(default_factory=dict)
     camera: str | None = None
     stations: Any = None
+    time_scale: float = 1.0
 
 
 @dataclass(kw_only=True)

@@ -21,6 +21,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
+from ..model.clock import time_scale
+
 DEFAULT_OVERRUN_S = 0.100
 
 
@@ -61,7 +63,9 @@ class DeviceMeter:
         self._thread = threading.get_ident()
 
     def now_own(self) -> float:
-        """A clock of the loop thread's own time: wall time minus run-queue wait."""
+        """A clock of the loop thread's own time: wall time minus run-queue wait. Every
+        figure here is its differences in plant seconds (`time_scale`): on a time-scaled
+        world a stall lets the AGVs drive K times as far."""
         return time.perf_counter() - (self._wait() if threading.get_ident() == self._thread else 0.0)
 
     @contextmanager
@@ -72,9 +76,9 @@ class DeviceMeter:
         try:
             yield
         finally:
-            cpu = time.thread_time() - c0
-            wall = time.perf_counter() - w0
-            own = max(0.0, self.now_own() - o0)
+            cpu = (time.thread_time() - c0) * time_scale()
+            wall = (time.perf_counter() - w0) * time_scale()
+            own = max(0.0, self.now_own() - o0) * time_scale()
             f = self.devices.get(device)
             if f is None:
                 f = self.devices[device] = CallFigures()
@@ -146,7 +150,7 @@ class OverrunGuard:
         self._t0 = self.meter.now_own()
 
     def end(self) -> Overrun | None:
-        took = self.meter.now_own() - self._t0
+        took = (self.meter.now_own() - self._t0) * time_scale()
         self.worst_tick_s = max(self.worst_tick_s, took)
         if took <= self.limit_s:
             return None

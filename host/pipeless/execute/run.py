@@ -23,6 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Sequence
 
+from ..model.clock import plant_epoch, time_scale
 from ..model.plant import Plant, PlantError, Pose
 from ..planning.reach import load_plant
 from ..planning.limit import physical_limit
@@ -638,8 +639,8 @@ def _open_hardware(plant: Plant, fs: FaultSpec, journal: Journal, vision: bool, 
     # Wall-clock anchor of this run's time line, so plant times can be matched with
     # outside records (a loopback server's ground truth, lab notes, camera recordings).
     now = hw.session.now
-    journal.write("hardware", now, wall_epoch=round(time.time() - now - journal.t_offset, 4),
-                  agvs={a.name: a.uri for a in plant.agvs},
+    journal.write("hardware", now, wall_epoch=round(plant_epoch() - now - journal.t_offset, 4),
+                  time_scale=time_scale(), agvs={a.name: a.uri for a in plant.agvs},
                   camera=None if hw.camera is None else str(hw.camera.source),
                   stations=plant.stations_driver)
     return hw

@@ -15,6 +15,7 @@ import time
 import tty
 from typing import Callable
 
+from ..model.clock import plant_monotonic
 from .base import Transport
 
 
@@ -80,9 +81,9 @@ def run_realtime(bridge: PtyBridge, transport: Transport, advance_to: Callable[[
     Returns the wall seconds served. If the simulation is slower than real time it simply
     falls behind for a tick and catches up; time never runs backwards.
     """
-    t0 = time.monotonic()
+    t0 = plant_monotonic()
     while True:
-        now = time.monotonic() - t0
+        now = plant_monotonic() - t0
         if (duration is not None and now >= duration) or should_stop():
             return now
         bridge.pump(transport)      # host bytes in before the step, so they arrive in it

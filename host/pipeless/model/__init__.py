@@ -6,7 +6,8 @@ simulator all talk about, so that none of them imports another for a type.
     yamlcheck.py   located YAML errors ("file:line:col: what was expected")
     pose.py        Pose, the one pose type
     create.py      the robots' wheelbase (the firmware's), the hand-over tolerance, dock attempts
-    clock.py       Clock, SimClock, WallClock (injected time)
+    clock.py       Clock, SimClock, WallClock (injected time); plant time of a scaled world
+    plant_clock.py the clock file a time-scaled world shares with its other processes
     timebase.py    the planning grids and ticks(seconds, grid)
     camera.py      the plant file's camera section
     resources.py   files the package ships (messages.yaml, the default plant, the sim

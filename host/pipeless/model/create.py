@@ -26,6 +26,13 @@ HANDOVER_HEADING_TOL_RAD = math.radians(HANDOVER_HEADING_TOL_DEG)
 # four patterns. A plant with another robot_id could be planned but never localized.
 MARKED_ROBOT_IDS = (1, 2, 3, 4)
 
+# Where the Create's four cliff sensors look at the floor: (forward, left) of its centre, mm
+# (left, front-left, front-right, right). The simulator's Create has them here; a robot that
+# turns in place sweeps them around this circle (~155 mm), and in Safe mode a dark tape
+# under one while a wheel drives forward stops the Create (Passive).
+CLIFF_SENSORS_MM = ((77.5, 134.2), (147.4, 47.9), (147.4, -47.9), (77.5, -134.2))
+CLIFF_SPOT_RADIUS_MM = 6.0
+
 # Firmware docking attempts at one station before a run gives up on it (a failed attempt
 # is backed out along the lane and approached again).
 MAX_DOCK_ATTEMPTS = 3

@@ -9,7 +9,9 @@ must not depend on that.
 
 from __future__ import annotations
 
+import ipaddress
 import socket
+from urllib.parse import urlsplit
 
 LOOPBACK_IPV4 = "127.0.0.1"
 
@@ -26,3 +28,30 @@ def ipv4_address(host: str, port: int, socktype: int = socket.SOCK_STREAM) -> tu
     infos = socket.getaddrinfo(host, port, socket.AF_INET, socktype)
     ip, resolved_port = infos[0][4][:2]
     return ip, int(resolved_port)
+
+
+def is_loopback_host(host: str | None) -> bool:
+    """A loopback name or address (127.0.0.0/8, ::1); None (a local device path) is not."""
+    if not host:
+        return False
+    if is_loopback_name(host):
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def uri_on_loopback(uri: str) -> bool:
+    """Whether a device URI (a link, a camera stream, a broker) reaches only this machine:
+    sim:// (in-process), or a network URI whose host is a loopback address. A serial device
+    path, a camera index and any other host are not."""
+    if uri.startswith("sim://"):
+        return True
+    inner = uri.rsplit("://", 1)[-1] if "://" in uri else ""
+    if not inner or inner.startswith("/"):
+        return False
+    try:
+        return is_loopback_host(urlsplit("x://" + inner).hostname)
+    except ValueError:
+        return False

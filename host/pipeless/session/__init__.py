@@ -15,7 +15,6 @@ clients, `now`, `tick()` and `run_until()`; they never know which kind they have
 from __future__ import annotations
 
 import sys
-import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
@@ -23,7 +22,7 @@ from typing import Any, Callable, Iterator, Sequence
 from ..agv import AgvClient, AgvError, Command
 from ..link import LinkError, UriError, open_transport, parse_uri
 from ..link.pty_bridge import PtyBridge, run_realtime
-from ..model.clock import WallClock
+from ..model.clock import WallClock, plant_monotonic, plant_sleep
 from ..model.plant import Plant, load_plant
 from ..sim import FirmwareError, SimError, SimPlant
 
@@ -95,7 +94,7 @@ class Session:
             self.sim = make_sim(sim_names, plant=plant, seed=seed, firmware=firmware,
                                 radio=radio)
         self.clock = WallClock()
-        self._wall_t0 = time.monotonic()
+        self._wall_t0 = plant_monotonic()
         self._next_tick = 0.0
         self._hooks: list[Callable[[float], None]] = []
         client_options.setdefault("handshake_timeout",
@@ -141,7 +140,7 @@ class Session:
         """Pace a realtime simulation from now on: set-up that took wall time while simulated
         time stood still (planning) must not be caught up at full speed afterwards."""
         if self.simulated:
-            self._wall_t0 = time.monotonic() - float(self.sim.now)
+            self._wall_t0 = plant_monotonic() - float(self.sim.now)
 
     def add_hook(self, fn: Callable[[float], None]) -> None:
         """Call fn(now) every tick after the clients (executors, camera, stations...)."""
@@ -158,9 +157,7 @@ class Session:
         if self.simulated:
             self.sim.step(self.dt)
             if self.realtime:
-                delay = self.sim.now - (time.monotonic() - self._wall_t0)
-                if delay > 0:
-                    time.sleep(delay)
+                plant_sleep(self.sim.now - (plant_monotonic() - self._wall_t0))
         else:
             self._next_tick = max(self._next_tick + self.dt, now)
             self.clock.sleep_until(self._next_tick)

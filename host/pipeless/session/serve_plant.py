@@ -1,7 +1,8 @@
 """Serve a whole simulated plant where a *hardware* plant file says the hardware is.
 
 `pipeless sim serve --plant HW.yaml` reads a plant file written for real hardware and puts
-a simulated stand-in behind every resource it names, in REAL time:
+a simulated stand-in behind every resource it names, in REAL time (or K times faster with
+`--time-scale K`, for loopback tests whose other processes run at the same scale):
 
 * every AGV (the real firmware on a simulated Create) behind its link URI:
   ``serial://socket://HOST:PORT`` → a TCP listener on HOST:PORT (one client at a time, like
@@ -38,6 +39,7 @@ import numpy as np
 from ..link import LinkError, parse_uri
 from ..link.pty_bridge import PtyBridge
 from ..model.camera import CameraConfigError, camera_config
+from ..model.clock import plant_epoch, plant_monotonic, use_clock_file
 from ..model.plant import Plant, load_plant
 from ..stations import Framing, PlcSimServer, StationError
 from ..vision import CameraModel, CameraModelError, Realism, SceneRenderer
@@ -266,6 +268,7 @@ class _CameraServer:
         self.period = 1.0 / cam.rate_hz
         self.next_t = 0.0
         self.frames = 0
+        self.dropped = 0        # frames due while the renderer was still busy
         self.jobs: queue.Queue = queue.Queue(maxsize=1)
         self._thread = threading.Thread(target=self._work, name="camera-render", daemon=True)
         self._thread.start()
@@ -274,15 +277,15 @@ class _CameraServer:
     def label(self) -> str:
         return self.server.url
 
-    def capture(self, now: float, poses: dict) -> None:
+    def capture(self, now: float, poses: dict, captured: float) -> None:
         """Called by the server loop: a frame is due every period (skipped while busy)."""
         if now < self.next_t:
             return
         self.next_t = max(self.next_t + self.period, now)
         try:
-            self.jobs.put_nowait((now, time.time(), poses))
+            self.jobs.put_nowait((now, captured, poses))
         except queue.Full:
-            pass  # the renderer is behind: drop this frame, as a busy camera would
+            self.dropped += 1   # the renderer is behind: drop this frame, as a busy camera would
 
     def _work(self) -> None:
         while True:
@@ -314,17 +317,21 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
                 duration: float | None = None, motor_speed: float = 200.0,
                 on_ready: Callable[[dict], None] = print,
                 should_stop: Callable[[], bool] = lambda: False, tick: float = 0.002,
-                truth_path: str | Path | None = None, truth_period_s: float = 0.1) -> dict[str, Any]:
+                truth_path: str | Path | None = None, truth_period_s: float = 0.1,
+                time_scale: float = 1.0, clock_path: str | Path | None = None) -> dict[str, Any]:
     """Serve every resource of a hardware plant file in real time (module docstring).
 
     Calls on_ready({resource: where}) once everything listens; serves until `duration`
     seconds or should_stop(); returns per-resource statistics. With `truth_path`, writes
-    the simulator's ground truth as JSON lines {"wall": epoch s, "sim_t", "lag_s" (how far
+    the simulator's ground truth as JSON lines {"wall": epoch s (plant time, `model.clock.plant_epoch`), "sim_t", "lag_s" (how far
     the simulation is behind real time), "poses": {agv: [x, y, heading_rad]}, "wheels":
     {agv: [left, right]} (the wheels' real speeds, mm/s), "commanded": {agv: [left, right]}
     (what the Create's OI was last told, mm/s)} every
     truth_period_s — what a motion-capture system would give a lab, and
-    what lets a loopback test measure real hand-over errors of the host's run."""
+    what lets a loopback test measure real hand-over errors of the host's run.
+
+    With `clock_path`, the world's time is published there (model/plant_clock.py) and runs
+    up to `time_scale` times faster than the wall clock, governed by `_RateGovernor`."""
     plant = load_plant(plant_path)
     sim = make_sim([a.name for a in plant.agvs], plant=sim_plant_of(plant), seed=seed,
                    firmware=firmware)
@@ -345,10 +352,18 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
         truth = open(truth_path, "w", encoding="utf-8") if truth_path else None
         next_truth = 0.0
         max_lag = 0.0
+        governor = None
+        if clock_path is not None:
+            governor = _RateGovernor(use_clock_file(clock_path, create_rate=time_scale), time_scale)
+            ready["clock"] = f"{clock_path} (up to {time_scale:g}× the wall clock)"
         on_ready(ready)
-        t0 = time.monotonic()
+        t0 = plant_monotonic()
+        # Epoch time of plant instant t is epoch0 + t: frames and truth records are stamped
+        # with the instant whose poses they hold, not with when the (possibly late) loop
+        # got round to them.
+        epoch0 = plant_epoch() - (plant_monotonic() - t0)
         while True:
-            now = time.monotonic() - t0
+            now = plant_monotonic() - t0
             if (duration is not None and now >= duration) or should_stop():
                 break
             for b in bridges:
@@ -359,20 +374,26 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
             for b in bridges:
                 b.pump()                 # and the AGVs' answers out at once
             if camera is not None:
-                camera.capture(now, {id_of[n]: p for n, p in sim.ground_truth().items()})
+                camera.capture(now, {id_of[n]: p for n, p in sim.ground_truth().items()},
+                               epoch0 + sim.now)
+            if governor is not None:
+                governor.step(lag, camera)
             if truth is not None and now >= next_truth:
                 next_truth = now + truth_period_s
-                _write_truth(truth, sim, lag)
+                _write_truth(truth, sim, lag, epoch0 + sim.now)
             fds = [fd for b in bridges for fd in b.fds()]
             try:
                 select.select(fds, [], [], tick)
             except (OSError, ValueError) as exc:  # a descriptor closed under us: next round
                 if getattr(exc, "errno", None) not in (None, errno.EBADF, errno.EINTR):
                     raise
-        served = time.monotonic() - t0
+        served = plant_monotonic() - t0
         if truth is not None:
             truth.close()
-        return _served_figures(plant, served, max_lag, bridges, plc, camera)
+        out = _served_figures(plant, served, max_lag, bridges, plc, camera)
+        if governor is not None:
+            out["clock"] = governor.figures(served)
+        return out
     finally:
         for b in bridges:
             b.close()
@@ -381,6 +402,59 @@ def serve_plant(plant_path: str | Path, *, seed: int = 0, firmware: str = "sil",
         if camera is not None:
             camera.close()
         sim.close()
+
+
+class _RateGovernor:
+    """The rate of a time-scaled world: lowered while this machine cannot keep up — the
+    camera drops frames (its renderer or a client reading the stream falls behind), or the
+    simulation loop comes round late on average or stalls — since every process of the run
+    would then see the others late; raised again towards the maximum while it keeps up."""
+
+    PERIOD_S = 0.5          # wall seconds between two decisions
+    MEAN_LAG_WALL_S = 0.01  # the loop comes round every ~2 ms when it keeps up
+    STALL_WALL_S = 0.1      # one round this late is a stall
+    DOWN, UP = 0.75, 1.1
+
+    def __init__(self, clock, max_rate: float) -> None:
+        self.clock, self.max_rate = clock, float(max_rate)
+        self.rate = self.max_rate
+        self.lowest = self.rate
+        self.changes = 0
+        self.slowed = {"camera": 0, "loop": 0, "stall": 0}
+        self._next = time.monotonic() + self.PERIOD_S
+        self._lags: list[float] = []
+        self._dropped = 0
+        self._t0 = time.monotonic()
+
+    def step(self, lag_s: float, camera) -> None:
+        self._lags.append(lag_s)
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + self.PERIOD_S
+        dropped = camera.dropped + camera.server.missed if camera is not None else 0
+        why = None
+        if dropped > self._dropped:
+            why = "camera"
+        elif max(self._lags) / self.rate > self.STALL_WALL_S:
+            why = "stall"
+        elif sum(self._lags) / len(self._lags) / self.rate > self.MEAN_LAG_WALL_S:
+            why = "loop"
+        self._lags, self._dropped = [], dropped
+        if why is not None:
+            self.slowed[why] += 1
+        rate = max(1.0, self.rate * self.DOWN) if why else min(self.max_rate, self.rate * self.UP)
+        if rate != self.rate:
+            self.rate = rate
+            self.lowest = min(self.lowest, rate)
+            self.changes += 1
+            self.clock.set_rate(rate)
+
+    def figures(self, served_s: float) -> dict[str, Any]:
+        return {"max_rate": self.max_rate, "lowest_rate": round(self.lowest, 3),
+                "rate_changes": self.changes, "final_rate": round(self.rate, 3),
+                "mean_rate": round(served_s / max(1e-9, time.monotonic() - self._t0), 3),
+                "slowed_by": dict(self.slowed)}
 
 
 def _start_plc(drv, motor_speed: float) -> "PlcSimServer | None":
@@ -401,13 +475,13 @@ def _start_plc(drv, motor_speed: float) -> "PlcSimServer | None":
     return plc
 
 
-def _write_truth(out, sim, lag: float) -> None:
+def _write_truth(out, sim, lag: float, wall: float) -> None:
     """One ground-truth line (serve_plant's docstring has the format)."""
     poses = {n: [round(p.x, 2), round(p.y, 2), round(p.theta, 5)] for n, p in sim.ground_truth().items()}
     robots = {n: sim.robots[n] for n in poses}
     wheels = {n: [round(w, 1) for w in r.wheel_speeds] for n, r in robots.items()}
     commanded = {n: [round(w, 1) for w in r.commanded_wheels] for n, r in robots.items()}
-    out.write(json.dumps({"wall": round(time.time(), 4), "sim_t": round(sim.now, 4), "lag_s": round(lag, 4),
+    out.write(json.dumps({"wall": round(wall, 4), "sim_t": round(sim.now, 4), "lag_s": round(lag, 4),
                           "poses": poses, "wheels": wheels, "commanded": commanded}) + "\n")
     out.flush()
 

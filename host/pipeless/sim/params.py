@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from ..model.create import WHEELBASE_MM
+from ..model.create import CLIFF_SENSORS_MM, CLIFF_SPOT_RADIUS_MM, WHEELBASE_MM
 from ..model.plant import CREATE_RADIUS_MM
 
 
@@ -78,9 +78,8 @@ class CreateParams:
     sensor_period_s: float = 0.015           # the Create refreshes its sensors every 15 ms
     encoder_mm_per_count: float = 68.0 * math.pi / (32 * 25)   # Create 1: 0.267 mm
     # Cliff sensors: (forward, left) offsets in mm of left, front-left, front-right, right.
-    cliff_positions: tuple[tuple[float, float], ...] = (
-        (77.5, 134.2), (147.4, 47.9), (147.4, -47.9), (77.5, -134.2))
-    cliff_spot_radius_mm: float = 6.0
+    cliff_positions: tuple[tuple[float, float], ...] = CLIFF_SENSORS_MM
+    cliff_spot_radius_mm: float = CLIFF_SPOT_RADIUS_MM
     cliff_floor_signal: int = 2200           # light floor
     cliff_tape_signal: int = 250             # black tape (below CLIFF_THRESHOLD 600)
     cliff_noise: int = 25

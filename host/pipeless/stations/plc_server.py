@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import socket
 import threading
-import time
 from dataclasses import dataclass, field
 
+from ..model.clock import plant_monotonic
 from .base import ACTIONS_BY_DEVICE
 from .framing import BAD_ACTION, BAD_DEVICE, BUSY, FAULT, OK, Framing, Reply, StationError
 
@@ -104,7 +104,7 @@ class PlcSimServer:
         conn.sendall(self.framing.encode_reply(self._apply(req, fault)))
 
     def _apply(self, req, fault) -> Reply:
-        now = time.monotonic()
+        now = plant_monotonic()
         allowed = ACTIONS_BY_DEVICE.get(req.device)
         if allowed is None or req.device == 0:
             return Reply(BAD_DEVICE)

@@ -9,16 +9,17 @@ CONNECTIONBROKEN if the process dies.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any, Callable
 
 from ..link import parse_uri
+from ..model.clock import plant_epoch
 from ..model.plant import Plant, load_plant
 from .factsheet import factsheet
 from .messages import VdaError, check_name, topic
 from .mqtt import MqttEndpoint, parse_broker_uri
 from .poses import BrokerPoses
+from .tape_sweep import plant_tapes
 from .vehicle import STATE_PERIOD_S, VehicleBridge
 
 DEFAULT_MANUFACTURER = "pipeless"
@@ -73,7 +74,7 @@ def run_vehicle(agv_uri: str, broker_uri: str, serial: str, *,
                 state_period: float = STATE_PERIOD_S,
                 should_stop: Callable[[], bool] = lambda: False,
                 on_ready: Callable[[dict[str, Any]], None] | None = None,
-                wall: Callable[[], float] = time.time) -> dict[str, Any]:
+                wall: Callable[[], float] = plant_epoch) -> dict[str, Any]:
     """Bridge one AGV to a broker until `duration` s, should_stop() or Ctrl-C; returns the
     message counts and rates, order-to-motion latencies and, on sim://, the ground truth.
 
@@ -118,7 +119,8 @@ def run_vehicle(agv_uri: str, broker_uri: str, serial: str, *,
                                         state_period),
             speed_mm_s=plant.limits.speed_mm_s, accel_mm_s2=plant.limits.accel_mm_s2,
             start_pose=None if start is None else (start.x, start.y, start.theta),
-            state_period=state_period, fix=fix, fix_required=vision is not None)
+            state_period=state_period, fix=fix, fix_required=vision is not None,
+            tapes=plant_tapes(plant))
         bridge.docked = bool(spec is not None and spec.start_docked and link.scheme == "sim")
         bridge.wall = wall()
         endpoint = MqttEndpoint(
@@ -204,6 +206,7 @@ def _summary(session, bridge: VehicleBridge, endpoint: MqttEndpoint, elapsed: fl
         "last_node_id": bridge.last_node_id,
         "actions": {k: s.status for k, s in bridge.actions.items()},
         "errors": list(bridge.errors),
+        "tape_backoffs": bridge.tape_backoffs,
     }
     if link.scheme == "sim":
         robot = session.sim.robots[link.target]

@@ -33,6 +33,7 @@ from ..protocol import PARAMS
 from .factsheet import INSTANT_ACTIONS, NODE_ACTIONS
 from .messages import (Action, Headers, Node, Order, VdaError, parse_instant_actions,
                        parse_order, topic)
+from .tape_sweep import back_off_for_turn, turn_sweeps_tape
 
 STATE_PERIOD_S = 1.0           # state at least this often, and on every change
 VISUALIZATION_PERIOD_S = 0.2
@@ -107,12 +108,17 @@ class VehicleBridge:
                  state_period: float = STATE_PERIOD_S,
                  visualization_period: float = VISUALIZATION_PERIOD_S,
                  fix: Callable[[], tuple[float, tuple[float, float, float]] | None] | None = None,
-                 fix_required: bool = False) -> None:
+                 fix_required: bool = False, tapes: list | tuple = ()) -> None:
         """`fix()` gives the latest camera fix of this robot, (capture time, (x, y, theta)) in
         session time, or None; with it, every leg step starts from a camera-corrected pose.
         fix_required: the robot depends on those fixes (they come from another process):
-        while there is none, it stops and holds, and goes on when fixes are back."""
+        while there is none, it stops and holds, and goes on when fixes are back.
+        tapes: the plant's dock-lane tapes (tape_sweep.plant_tapes); a turn in place that
+        would sweep a cliff sensor over one is preceded by a back-off along the heading."""
         self.client = client
+        self.tapes = list(tapes)
+        self._backed_off = False         # this turn has backed off once already
+        self.tape_backoffs = 0
         self._fix = fix
         self._fix_required = fix_required and fix is not None
         self.vision_hold = False
@@ -559,6 +565,8 @@ class VehicleBridge:
 
     def _send(self, kind: str, cmd: Command, motion: bool = True) -> None:
         self._cmd, self._cmd_kind = cmd, kind
+        if kind in ("turn", "align"):
+            self._backed_off = False     # the next turn may back off again
         if motion and self._order_received_at is not None:
             self.first_motion_after_order.append(self.now - self._order_received_at)
             self._awaiting_motion = self._order_received_at
@@ -784,6 +792,8 @@ class VehicleBridge:
                         a = _wrap(a - math.pi)
                         self._leg[0] = ("back", self._leg[0][1])
                     if abs(a) > (arg[2] if len(arg) > 2 else ALIGN_RAD):
+                        if self._back_off_before_turn(step, arg, a):
+                            return
                         self._send("turn", self.client.turn(a, self.turn_speed, self.accel))
                         return
             elif step in ("move", "back"):
@@ -800,6 +810,8 @@ class VehicleBridge:
                 theta, tol = arg
                 a = _wrap(theta - th)
                 if abs(a) > tol:
+                    if self._back_off_before_turn(step, arg, a):
+                        return
                     self._send("align", self.client.turn(a, self.turn_speed, self.accel))
                     return
             elif step == "nudge":
@@ -817,6 +829,23 @@ class VehicleBridge:
         self._leg_failures = 0
         self._pass_nodes(every=True)
         self._reach(node)
+
+    def _back_off_before_turn(self, step: str, arg: tuple, angle: float) -> bool:
+        """A turn in place that would sweep a cliff sensor over a tape (tape_sweep): reverse
+        along the heading first, the way the robot came, far enough to clear it; the turn
+        is then planned again from there (once: True if the back-off went out)."""
+        if not self.tapes or self._backed_off or self.docked or self.in_lane \
+                or not turn_sweeps_tape(self.pose, angle, self.tapes):
+            return False
+        back = back_off_for_turn(self.pose, arg[:2] if step == "turn" else None,
+                                 arg[0] if step == "align" else None, self.tapes)
+        if not back:
+            return False                  # nothing clears it within reach: turn as planned
+        self._backed_off = True
+        self.tape_backoffs += 1
+        self._leg.appendleft((step, arg))
+        self._send("reverse", self.client.move(-back, self.turn_speed, self.accel))
+        return True
 
     def _command_failed(self, kind: str, cmd: Command) -> None:
         text = f"{cmd.describe()}: {cmd.error or cmd.event}"

@@ -11,8 +11,8 @@ caller's clock.
 from __future__ import annotations
 
 import threading
-import time
 
+from ..model.clock import plant_monotonic, time_scale
 from .sources import Frame
 
 
@@ -33,7 +33,7 @@ class LatestFrame:
 
     def _work(self) -> None:
         while not self._stop.is_set():
-            began = time.monotonic()
+            began = plant_monotonic()
             try:
                 frame = self.source.read(None)
             except Exception as exc:  # noqa: BLE001 - a broken source is reported, not raised in a thread
@@ -48,8 +48,8 @@ class LatestFrame:
                 else:
                     with self._lock:
                         self.skipped += self._newest is not None
-                        self._newest = (frame, time.monotonic())
-            self._stop.wait(max(0.0, self.period_s - (time.monotonic() - began)))
+                        self._newest = (frame, plant_monotonic())
+            self._stop.wait(max(0.0, self.period_s - (plant_monotonic() - began)) / time_scale())
 
     def read(self, now: float | None = None) -> Frame | None:
         with self._lock:
@@ -57,7 +57,7 @@ class LatestFrame:
         if newest is None:
             return None
         frame, arrival = newest
-        mono = time.monotonic()
+        mono = plant_monotonic()
         frame.t = (mono if now is None else now) - (mono - arrival) - self.latency_s
         self.frames += 1
         return frame

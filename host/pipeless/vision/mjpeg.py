@@ -32,6 +32,7 @@ from urllib.parse import urlsplit
 import cv2
 import numpy as np
 
+from ..model.clock import plant_epoch, plant_monotonic
 from .sources import Frame, SourceError
 
 BOUNDARY = "pipelessframe"
@@ -40,6 +41,7 @@ MAX_PART_BYTES = 16 * 1024 * 1024   # a JPEG part (a stream that never shows a b
 MAX_PIXELS = 4096 * 4096            # without a calibrated size, no frame decodes to more
 RECONNECT_S = 1.0
 CONNECT_TIMEOUT_S = 1.0
+STREAM_BUFFER_BYTES = 64 * 1024   # socket buffers of a stream: less than a frame, never seconds of them
 RECV_CHUNK = 262144
 
 # JPEG start-of-frame markers (baseline, progressive, lossless, …) carry height and width.
@@ -172,6 +174,9 @@ class MjpegStreamSource:
         except OSError as exc:
             raise _StreamError(f"cannot connect to {self.host}:{self.port}: {exc.strerror or exc}") from None
         self._sock = sock
+        # A small receive buffer: a reader that falls behind makes the camera skip frames
+        # (as cameras do for slow clients) instead of queueing seconds of old ones in TCP.
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, STREAM_BUFFER_BYTES)
         sock.sendall(f"GET {self.path} HTTP/1.0\r\nHost: {self.host}\r\n"
                      f"User-Agent: pipeless\r\n\r\n".encode())
         sock.setblocking(False)
@@ -269,7 +274,7 @@ class MjpegStreamSource:
 
     def _accept(self, jpeg: bytes, stamp: float | None) -> None:
         """Check the newest JPEG by its header, decode it, offer it to the loop."""
-        arrival = time.monotonic()
+        arrival = plant_monotonic()
         size = jpeg_size(jpeg)
         if size is None:
             self.rejected += 1
@@ -291,7 +296,7 @@ class MjpegStreamSource:
             return
         age = self.latency_s
         if stamp is not None:
-            cam_age = time.time() - stamp
+            cam_age = plant_epoch() - stamp
             if 0.0 <= cam_age <= 2.0:   # a camera clock far off is ignored, not trusted
                 age = cam_age
         with self._lock:
@@ -317,7 +322,7 @@ class MjpegStreamSource:
         if newest is None:
             return None
         img, arrival, age = newest
-        mono = time.monotonic()
+        mono = plant_monotonic()
         if now is None:
             now = self.clock.now() if self.clock is not None else mono
         self.frames += 1
@@ -345,6 +350,7 @@ class MjpegServer:
         self._seq = 0
         self._stop = False
         self.clients = 0
+        self.missed = 0         # frames a client was not sent (it read slower than they came)
         server = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -362,6 +368,8 @@ class MjpegServer:
                 self.send_header("Cache-Control", "no-cache")
                 self.end_headers()
                 server.clients += 1
+                # frames a slow client cannot take are skipped, not queued (see the reader)
+                self.connection.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, STREAM_BUFFER_BYTES)
                 seen = -1
                 try:
                     while True:
@@ -371,6 +379,8 @@ class MjpegServer:
                                 return
                             if server._seq == seen or server._jpeg is None:
                                 continue
+                            if seen >= 0:
+                                server.missed += server._seq - seen - 1
                             seen, jpeg, stamp = server._seq, server._jpeg, server._stamp
                         self.wfile.write(f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\n"
                                          f"Content-Length: {len(jpeg)}\r\n"
@@ -401,7 +411,7 @@ class MjpegServer:
         the part's X-Timestamp header."""
         with self._cond:
             self._jpeg = jpeg
-            self._stamp = time.time() if captured is None else captured
+            self._stamp = plant_epoch() if captured is None else captured
             self._seq += 1
             self._cond.notify_all()
 

@@ -17,6 +17,7 @@ from pipeless.model.plant import load_plant
 from pipeless.session import Session
 from pipeless.vda5050.bridge import SimCameraFixes
 from pipeless.vda5050.factsheet import factsheet
+from pipeless.vda5050.tape_sweep import plant_tapes
 from pipeless.vda5050.vehicle import VehicleBridge
 
 SERIAL = "legs"
@@ -25,7 +26,8 @@ SERIAL = "legs"
 class Bench:
     """One bridge on sim://agv1, started at `start` (x, y, theta) on the default plant."""
 
-    def __init__(self, start: tuple[float, float, float], camera: bool = True) -> None:
+    def __init__(self, start: tuple[float, float, float], camera: bool = True,
+                 tapes: bool = True) -> None:
         base = load_plant()
         spec = replace(base.agv("agv1"), start=Pose(*start), start_docked=None)
         self.plant = replace(base, agvs=[spec])
@@ -48,7 +50,8 @@ class Bench:
             map_id=self.plant.name,
             factsheet=lambda: factsheet(self.bridge.headers, 0.0, "create1", lim, None, 1.0),
             speed_mm_s=lim.speed_mm_s, accel_mm_s2=lim.accel_mm_s2, start_pose=start,
-            fix=(lambda: self.cam.latest) if camera else None)
+            fix=(lambda: self.cam.latest) if camera else None,
+            tapes=plant_tapes(self.plant) if tapes else ())
         self.inbox: list = []
         self.session.add_hook(self._hook)
         self.run_until(lambda: self.bridge.position_initialized, 5.0)
@@ -177,5 +180,50 @@ def test_nodes_on_a_straight_run_are_driven_through():
         for (name, x), want in zip(seen[2:5], xs[:3]):
             assert want - 10.0 <= x <= want + 100.0, seen
         assert abs(bench.truth()[2] - math.pi / 2) < 0.05    # ALIGN_RAD and the turn's own error
+    finally:
+        bench.close()
+
+
+def test_the_sweep_check_sees_the_turn_that_stopped_the_create():
+    """The turn of the multi-process run's failure (MODE_CHANGE three times at the same
+    corner): from that pose its sweep brings the front-left sensor onto the tape, and
+    backing off 60 mm along the heading clears it; a turn in open floor needs none."""
+    from pipeless.vda5050.tape_sweep import back_off_for_turn, turn_sweeps_tape
+
+    tapes = plant_tapes(load_plant())
+    pose = (109.44, 1058.97, 1.13686)
+    assert turn_sweeps_tape(pose, 2.478, tapes)
+    assert turn_sweeps_tape(pose, 2.478 - 2 * math.pi, tapes)   # the other way round too
+    back = back_off_for_turn(pose, (-30.0, 980.0), None, tapes)
+    assert back is not None and 0 < back <= 100
+    x, y, th = pose
+    bx, by = x - back * math.cos(th), y - back * math.sin(th)
+    angle = math.atan2(980.0 - by, -30.0 - bx) - th
+    assert not turn_sweeps_tape((bx, by, th), (angle + math.pi) % (2 * math.pi) - math.pi, tapes)
+    assert back_off_for_turn((0.0, 0.0, 0.0), (500.0, 500.0), None, tapes) == 0.0
+
+
+def test_a_turn_that_would_sweep_a_cliff_sensor_over_a_tape_backs_off_first():
+    """At that corner, 220 mm below fill_rb's lane: the bridge backs off along its heading
+    until the turn's sweep is clear, turns there, enters the lane and docks, with no
+    MODE_CHANGE."""
+    ap = load_plant().stations["fill_rb"].approach
+    corner = (109.4, 1059.0, 1.137)
+    bench = Bench(corner)
+    try:
+        dock = {"actionId": "dock-1", "actionType": "finePositioning", "blockingType": "HARD",
+                "actionParameters": [{"key": "stationName", "value": "fill_rb"}]}
+        bench.order("o1", [("corner", corner[0], corner[1], None, []),
+                           ("fill_rb", ap.x, ap.y, ap.theta, [dock])])
+
+        def done():
+            a = bench.bridge.actions.get("dock-1")
+            return (a is not None and a.status in ("FINISHED", "FAILED")) or bench.bridge.errors
+
+        bench.run_until(done, 120.0)
+        assert bench.bridge.tape_backoffs >= 1
+        assert bench.bridge.actions["dock-1"].status == "FINISHED", bench.bridge.errors
+        assert bench.session.sim.robots["agv1"].docked_at == "fill_rb"
+        assert not bench.bridge.errors, bench.bridge.errors
     finally:
         bench.close()
