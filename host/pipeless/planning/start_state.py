@@ -186,9 +186,8 @@ def _spare_on_the_floor(plant: Plant, a, lane: str | None, chargers_taken: set) 
 
 def _chargers_to_free(plant: Plant, lanes: dict, carried: dict, taken: set) -> set[str]:
     """AGVs with a park pose docked at chargers that go to their park poses, so that every
-    AGV without one that must go to a charger has one."""
-    need = sum(1 for a in plant.agvs if _needs_a_charger(plant, a, lanes[a.name], carried)
-               and not (a.spare and lanes[a.name] is None))
+    AGV without one that must go to a charger (a spare left on the floor among them) has one."""
+    need = sum(1 for a in plant.agvs if _needs_a_charger(plant, a, lanes[a.name], carried))
     free = sum(1 for s in plant.of_type("charging") if s.name not in taken)
     occupants = [a.name for a in plant.agvs if a.movable and a.park is not None and a.name not in carried
                  and a.start_docked and plant.stations[a.start_docked].type == "charging"]
@@ -361,13 +360,16 @@ class _Way:
         if self.e.lane is not None and self.place == f"start:{self.e.agv}":
             self.out_of_lane()
         w = _window_s(self.tm, self.place, self.e.dest)
-        self.t = max(self.t, self.free_at.get(self.e.dest, 0.0) - w)  # a charger another AGV leaves first
+        # A charger another AGV leaves first: once that one is home (their ways would cross).
+        self.t = max(self.t, self.free_at.get(self.e.dest, 0.0) - w, self.free_at.get(("home", self.e.dest), 0.0))
         self.leave_mouth(self.e.dest)
         self.task("", "travel", None, w, {"from": self.place, "to": self.e.dest})
         if self.e.dest in self.plant.stations:
             self.t = max(self.t, self.free_at.get(self.e.dest, 0.0))
             d = math.ceil(dock_s(self.plant, self.e.dest))
             self.task("_dock", "travel", None, d, {"from": self.e.dest, "to": self.e.dest, "dock": True})
+        if self.e.lane is not None:
+            self.free_at[("home", self.e.lane)] = self.t
 
 
 def _fills_in_order(load: Carried, docked: str | None) -> list[tuple[str, float, float]]:

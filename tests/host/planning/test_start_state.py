@@ -238,3 +238,22 @@ def test_an_agv_waiting_in_front_of_the_lane_a_spare_backs_out_of_steps_aside():
     assert not plan.routes.failures, plan.routes.failures
     res = check(plan.routes, with_battery)
     assert res.ok, res.violations[:3]
+
+
+def test_a_spare_left_on_the_floor_goes_to_a_charger_another_agv_frees():
+    """The spare (no park pose) stopped out on the floor while agv1 and agv2 (both with park
+    poses) charge at the two chargers: agv1 leaves its charger for its park pose and the
+    spare docks there, rather than stand in the way of the whole recipe."""
+    plant = load_plant()
+    moved = {"agv1": dict(start_docked="charger1"), "agv2": dict(start_docked="charger2"),
+             "agv4": dict(start=Pose(300.0, -200.0, 1.0), start_docked=None)}
+    plant = replace(plant, agvs=[replace(a, **moved.get(a.name, {})) for a in plant.agvs])
+    view = planning_plant(plant)
+    start = start_from_state(view)
+    by_id = {t.id: t for t in start.tasks}
+    assert by_id["agv1.get_out"].detail["to"] == "park:agv1" and start.home.agv("agv4").start_docked == "charger1"
+    # The spare sets off for charger1 once agv1 is home (their ways to and from it would cross).
+    assert by_id["agv4.get_out"].start >= by_id["agv1.get_out"].end
+    plan = make_plan(load_recipe(ROOT / "examples/recipes/small.yaml", plant), view, time_limit_s=2, agvs=1,
+                     from_state=True)
+    assert not plan.routes.failures and check(plan.routes, view).ok
