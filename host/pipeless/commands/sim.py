@@ -67,6 +67,7 @@ def serve(use_pty: bool, agv: str, seed: int, firmware: str, plant: str | None,
     camera falls behind; its clients read its time from FILE (their --clock FILE).
     """
     output_file(truth_path, "--truth")
+    output_file(clock_file, "--clock")
     if (time_scale != 1.0 or clock_file is not None) and (use_pty or clock_file is None or plant is None):
         bad_input("--time-scale K needs --plant and --clock FILE (and --clock needs --plant): a "
                   "time-scaled world publishes its time for its clients")

@@ -40,6 +40,7 @@ WRITERS = [
     ("--out", ["agv", "key", "--key-file", "{tmp}/k.key", "--new", "--robot-id", "1", "--out", "{missing}/e.hex"]),
     ("--key-file", ["agv", "key", "--key-file", "{missing}/k.key", "--new", "--robot-id", "1"]),
     ("--truth", ["sim", "serve", "--plant", HW_PLANT, "--truth", "{missing}/truth.jsonl", "--duration", "0.1"]),
+    ("--clock", ["sim", "serve", "--plant", HW_PLANT, "--clock", "{missing}/clock", "--duration", "0.1"]),
     ("--workdir", ["bench", "resume", RECIPE, "--times", "10", "--workdir", "{missing}/wd"]),
 ]
 
