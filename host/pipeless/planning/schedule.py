@@ -263,8 +263,13 @@ def _near_cap(cap_s: float) -> float:
 
 def capped_warning(time_limit_s: float, wall_limit_s: float | None = None) -> str:
     """What a schedule says when CP-SAT's wall-clock cap ended its search before its
-    deterministic budget: the result then depends on how busy the machine was."""
-    cap = wall_cap_s(time_limit_s) if wall_limit_s is None else min(wall_cap_s(time_limit_s), wall_limit_s)
+    deterministic budget: the result then depends on how busy the machine was (and, under a
+    user's wall limit, on that limit)."""
+    if wall_limit_s is not None and wall_limit_s < wall_cap_s(time_limit_s):
+        return (f"the search used the {wall_limit_s:g} s of wall time it was given before its deterministic budget "
+                f"of {time_limit_s:g} s: a longer --time-limit (or a less busy machine) may give a shorter "
+                "schedule or a higher bound")
+    cap = wall_cap_s(time_limit_s)
     cap_text = f"{cap:.0f}" if cap >= 10 else f"{cap:.2g}"
     return (f"the solver stopped at its wall-clock cap ({cap_text} s) before its deterministic "
             f"budget of {time_limit_s:g} s (the machine is busy): on an idle machine the same recipe may get a "

@@ -211,7 +211,7 @@ def test_the_time_limit_bounds_the_wall_time_a_user_waits_for_the_schedule():
     sched = schedule(recipe, plant, time_limit_s=120.0, wall_limit_s=1.5)
     # (the solver notices its wall limit between steps: a busy machine makes those long)
     assert time.perf_counter() - t0 < 1.5 + 1.0 and sched.tasks
-    assert sched.solver_capped and any("wall-clock cap (1.5 s)" in w for w in sched.warnings), sched.warnings
+    assert sched.solver_capped and any("used the 1.5 s of wall time it was given" in w for w in sched.warnings), sched.warnings
     t0 = time.perf_counter()
     r = _run("schedule", six, "--time-limit", "1.5", "--json")
     took = time.perf_counter() - t0
