@@ -44,6 +44,11 @@ def test_run_executes_the_plan_file_without_planning(plan_file, tmp_path, monkey
     assert len(planned) == 1 and planned[0].get("makespan") == written["schedule"]["makespan"]
     # the plan's own AGV choice (--agvs 1): the others only drive out of the way
     assert {t["agv"] for t in written["schedule"]["tasks"] if t["kind"] in ("fill", "mix")} == {"agv1"}
+    # Resuming it plans from where the robots stand: a plan file has no place there.
+    before = j.read_text()
+    r = _cli("run", "--resume", j, "--plan", plan_file, "--quiet")
+    assert r.exit_code == 2 and "--plan" in r.stderr and "--resume without --plan" in r.stderr, r.stderr
+    assert j.read_text() == before
 
 
 def test_a_stale_foreign_or_damaged_plan_is_bad_input(plan_file, tmp_path):
