@@ -7,6 +7,7 @@
 .PHONY: demo test-e2e
 
 demo: setup sil
+	mkdir -p $(BUILD)
 	$(PIPELESS) run examples/recipes/demo.yaml --report $(BUILD)/demo-report --force
 	@echo "report: $(BUILD)/demo-report/index.html"
 
