@@ -143,10 +143,12 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
     notes = []
     attempts = []  # each routing attempt's failures and slowest group (reported in routes.attempts)
     tm = None
+    get_out_failed = False
     for attempt in range(retries + 1):
         # Every attempt reuses the roadmap and the paths the previous ones found.
         if from_state:
-            start = start_from_state(p, carried)
+            # Once a get-out move could not be timed beside the others, they go one by one.
+            start = start_from_state(p, carried, one_by_one=get_out_failed)
             sched = start.combine(schedule(recipe, start.home, time_limit_s=time_limit_s, agvs=agvs, seed=attempt,
                                            wall_limit_s=wall_limit_s)
                                   if recipe.pieces else _nothing_left(start))
@@ -161,6 +163,7 @@ def make_plan(recipe: Recipe, plant: Plant, time_limit_s: float = 10.0, agvs=Non
         if not routes.failures or attempt == retries:
             break
         notes.append(f"routing needed more room: {len(routes.failures)} transit(s) did not fit (attempt {attempt + 1})")
+        get_out_failed = get_out_failed or any(".get_out" in f.split(":")[0] for f in routes.failures)
         # More room, alternately at the station hand-overs and in the transit windows.
         # Hand-overs first: most failures are an AGV arriving at a dock lane mouth while the
         # one that just undocked there is still in the way (measured on the demo with the

@@ -112,12 +112,14 @@ def starts_in_a_work_lane(plant: Plant) -> bool:
 
 
 def start_from_state(plant: Plant, carried: dict[str, Carried] | None = None, travel=TravelModel,
-                     stagger_s: float = GET_OUT_STAGGER_S) -> StartPlan:
+                     stagger_s: float = GET_OUT_STAGGER_S, one_by_one: bool = False) -> StartPlan:
     """The get-out moves for `plant`, whose AGVs stand where they really are (start poses
     and start_docked as measured); `carried`: the vessels on AGVs, whose layers go on and
     which go into storage first. See the module docstring. `travel`: the TravelModel class
     that times the moves; `stagger_s`: how far apart the get-outs leave (the physical
-    limit, planning/limit.py, times them at the fastest drive, none staggered)."""
+    limit, planning/limit.py, times them at the fastest drive, none staggered); one_by_one:
+    each get-out sets off once the one before has finished (make_plan's retry when the
+    router could not time them side by side)."""
     carried = dict(carried or {})
     mouth = plant.mouth_mm if isinstance(plant, PlanningView) else 0.0
     from_mm = IN_LANE_MOUTH_FRACTION * mouth if mouth else IN_LANE_PLAIN_MM
@@ -162,7 +164,7 @@ def start_from_state(plant: Plant, carried: dict[str, Carried] | None = None, tr
         route_agvs.append(route)
     _step_aside(plant, route_agvs, home_agvs, exits, renamed, storage)
     route_plant = replace(plant, agvs=route_agvs)
-    tasks = _get_out_tasks(plant, route_plant, exits, storage, travel(route_plant), stagger_s)
+    tasks = _get_out_tasks(plant, route_plant, exits, storage, travel(route_plant), stagger_s, one_by_one)
     end = max((t.end for t in tasks), default=0.0)
     offset = float(math.ceil(end + stagger_s)) if tasks else 0.0
     return StartPlan(replace(plant, agvs=home_agvs), route_plant, tasks, offset, renamed)
@@ -386,7 +388,7 @@ def _stations_of(e: _Exit, storage: str | None, mixer: str | None) -> set[str]:
 
 
 def _get_out_tasks(plant: Plant, route_plant: Plant, exits: list[_Exit], storage: str | None,
-                   tm: TravelModel, stagger_s: float) -> list[Task]:
+                   tm: TravelModel, stagger_s: float, one_by_one: bool = False) -> list[Task]:
     """The get-out moves as schedule tasks. AGVs out on the floor leave first; those in
     lanes back out once the others have gone (one of them may stand at the very mouth a
     lane's AGV backs out to), the storage lane's first; a carrier out on the floor waits
@@ -395,7 +397,8 @@ def _get_out_tasks(plant: Plant, route_plant: Plant, exits: list[_Exit], storage
     its vessel down and leaves for its home; the carriers take each station one after the
     other, each only once the one before has backed out and had `clear_s` to get away from
     the mouth. Those in lanes first all do what they do where they stand and back out
-    (so every lane's hand-over time is known), then go on."""
+    (so every lane's hand-over time is known), then go on. one_by_one: each sets off only
+    once the one before has finished (slower, but no two of them cross)."""
     mixer = plant.of_type("mixing")[0].name if plant.of_type("mixing") else None
     occupied = {e.lane for e in exits if e.lane is not None}
 
@@ -412,7 +415,7 @@ def _get_out_tasks(plant: Plant, route_plant: Plant, exits: list[_Exit], storage
     for n, e in enumerate(sorted(exits, key=order)):
         if e.lane is not None and lanes_from == 0.0:
             lanes_from = end
-        way = _Way(plant, tm, e, n * stagger_s + lanes_from, tasks, free_at)
+        way = _Way(plant, tm, e, max(n * stagger_s + lanes_from, end if one_by_one else 0.0), tasks, free_at)
         steps = way.steps(storage)
         if e.lane is None and order(e)[0] == 0:
             for step in steps:
@@ -439,6 +442,8 @@ def _get_out_tasks(plant: Plant, route_plant: Plant, exits: list[_Exit], storage
             next((it for it in later if not blocked(it, home=False)), later[0])
         later.remove(item)
         way, steps = item
+        if one_by_one:
+            way.t = max(way.t, max((t.end for t in tasks), default=0.0))
         for step in steps:
             way.visit(*step)
         way.home()
