@@ -24,11 +24,12 @@ on one global time grid (travel.DT).
   Where a move starts or ends (a lane mouth, a park pose) the AGV turns in place.
 * If no timing exists: let an overlapping lower-priority transit go first (priority swap;
   never one that arrives at the station this one leaves), then ignore the nominal guesses
-  and also try paths through side points of the station mouths (VIA_MM), then detour
-  around every place other AGVs visit, then ignore standing AGVs, and finally reverse the
-  priority against an already planned overlapping transit (_bump). What still fails is
-  reported in Routes.failures (and plan.make_plan re-schedules with more room); its
-  nominal move stays in the routes, so such a plan is never one to execute.
+  and also try paths through side points of the station mouths (VIA_MM) and beside the
+  middle of its own path (SIDE_MM), then detour around every place other AGVs visit, then
+  ignore standing AGVs, then reverse the priority against an already planned overlapping
+  transit (_bump), and finally plan its whole group again with it first (_replan_group).
+  What still fails is reported in Routes.failures (and plan.make_plan re-schedules with
+  more room); its nominal move stays in the routes, so such a plan is never one to execute.
 * Separation on the grid: |p - q| ≥ footprint + margin + 2·(both AGVs' per-step motion),
   so that points the AGVs hold at the same time are never closer than footprint + margin.
   That is what makes the dependency graph (depgraph.py) delay-robust.
@@ -645,6 +646,8 @@ def _plan_transits(transits, tracks, tentative, plant: Plant, tm: TravelModel, s
             ok = plan(a, seg, ("firm", "detour", "free"))
         if not ok:
             ok = _bump(a, seg, transits, done, tracks, tentative, plant, tm, sep)
+        if not ok:
+            ok = _replan_group(a, seg, transits, done, tracks, tentative, plant, tm, sep, gidx)
         group_ms[gidx[id(seg)]] += (time.perf_counter() - t0) * 1000
         group_cpu[gidx[id(seg)]] += (time.thread_time() - c0) * 1000
         if not ok:
@@ -660,13 +663,10 @@ def _bump(a, seg, transits, done, tracks, tentative, plant, tm, sep) -> bool:
     transit that hands over the station this one arrives at (that one must go first). On
     failure everything is restored."""
     def save(b, sg):
-        tr, sl = tracks[b], slice(sg.k0, sg.k1 + 1)
-        return (tr.x[sl].copy(), tr.y[sl].copy(), tr.h[sl].copy(), tr.v[sl].copy(), tr.w[sl].copy())
+        return _save_window(tracks[b], sg)
 
     def restore(b, sg, saved):
-        tr, sl = tracks[b], slice(sg.k0, sg.k1 + 1)
-        tr.x[sl], tr.y[sl], tr.h[sl], tr.v[sl], tr.w[sl] = saved
-        tentative[b][sg.k0:sg.k1 + 1] = False
+        _restore_window(tracks[b], tentative[b], sg, saved)
 
     mine = save(a, seg)
     for _, b, other in transits:
@@ -683,6 +683,62 @@ def _bump(a, seg, transits, done, tracks, tentative, plant, tm, sep) -> bool:
         restore(b, other, theirs)
         restore(a, seg, mine)
     return False
+
+
+def _replan_group(a, seg, transits, done, tracks, tentative, plant, tm, sep, gidx) -> bool:
+    """Re-plan the transit's whole group with it ahead of every already planned one (but
+    behind those that hand over the station it arrives at; failing that, ahead of them
+    too). Where one reversed priority (_bump) is not enough — an AGV that must leave a
+    station mouth down the corridor two others are coming up, each planned before it, one
+    of them waiting where its path runs — the transit that did not fit takes its path
+    first and the others plan around it. The whole group, because a transit planned after
+    one that moves now may have counted on where that one was (groups do not overlap in
+    time, so nothing outside the group can have). On failure everything is restored."""
+    members = [(b, other) for _, b, other in transits
+               if other is not seg and id(other) in done and gidx[id(other)] == gidx[id(seg)]]
+    if not members:
+        return False
+    saved = [(b, sg, _save_window(tracks[b], sg)) for b, sg in [(a, seg)] + members]
+    for b, sg, _arrs in saved:
+        tentative[b][sg.k0 + 1:sg.k1] = True  # every plan of the group becomes a guess again
+
+    def restore() -> bool:
+        for b, sg, arrs in saved:
+            _restore_window(tracks[b], tentative[b], sg, arrs)
+        return False
+
+    # The transits that hand over the station this one arrives at still go first (they must
+    # get out of its way); failing that, this one before all of them.
+    handing = [(b, o) for b, o in members if o.a == seg.b and seg.b in plant.stations]
+    orders = [handing + [(a, seg)] + [m for m in members if m not in handing]]
+    if handing:
+        orders.append([(a, seg)] + members)
+    for order in orders:
+        for b, sg in order:
+            ok = (_plan_transit(b, sg, tracks, tentative, plant, tm, sep, ("all",))
+                  or _plan_transit(b, sg, tracks, tentative, plant, tm, sep, ("firm", "detour", "free")))
+            if not ok:
+                break
+            tentative[b][sg.k0:sg.k1 + 1] = False
+        else:
+            return True
+        restore()
+        for b, sg, _arrs in saved:
+            tentative[b][sg.k0 + 1:sg.k1] = True
+    return restore()
+
+
+def _save_window(tr: _Track, sg) -> tuple:
+    """A copy of the track over a transit's window (to put back when a re-plan fails)."""
+    sl = slice(sg.k0, sg.k1 + 1)
+    return tr.x[sl].copy(), tr.y[sl].copy(), tr.h[sl].copy(), tr.v[sl].copy(), tr.w[sl].copy()
+
+
+def _restore_window(tr: _Track, tentative: np.ndarray, sg, saved: tuple) -> None:
+    """The saved track back over the window, planned (not a guess) again."""
+    sl = slice(sg.k0, sg.k1 + 1)
+    tr.x[sl], tr.y[sl], tr.h[sl], tr.v[sl], tr.w[sl] = saved
+    tentative[sg.k0:sg.k1 + 1] = False
 
 
 def _groups(transits):
@@ -848,7 +904,8 @@ VIA_DEG = (60.0, -60.0, 110.0, -110.0, 0.0)
 def _vias(plant, tm, seg) -> tuple:
     """Points around the mouth of the station a transit arrives at or leaves from, at
     VIA_MM from it, at VIA_DEG from its outward lane axis; only free ones, and only where
-    the straight between the point and the mouth is free."""
+    the straight between the point and the mouth is free. Then points beside the middle
+    of the transit's own path (_side_vias)."""
     out = []
     for place in (seg.b, seg.a):
         if place not in plant.stations:
@@ -859,7 +916,41 @@ def _vias(plant, tm, seg) -> tuple:
             p = (m.x + VIA_MM * math.cos(ang), m.y + VIA_MM * math.sin(ang))
             if tm.rm.point_ok(p[0], p[1], ()) and tm.rm.segment_ok(p, (m.x, m.y), ()):
                 out.append(p)
-    return tuple(out)
+    return tuple(out) + _side_vias(plant, tm, seg)
+
+
+SIDE_MM = (700.0, 1100.0)  # beside a path's middle: one lane over (more than the separation) and two
+
+
+def _side_vias(plant, tm, seg) -> tuple:
+    """Free points SIDE_MM to either side of the middle of the transit's shortest path. Two
+    AGVs whose shortest paths run along one line in opposite directions (a swap between
+    two stations, a return home against the traffic) cannot pass on those paths whatever
+    their timing; through one of these points one drives a lane beside the other's."""
+    key = ("side vias", seg.a, seg.b)
+    if key not in tm.paths:
+        out = []
+        try:
+            pieces = _pieces(plant, tm, seg.a, seg.b)
+        except NoPath:
+            pieces = []
+        lines = [p for p in pieces if p.kind == "line" and p.ramp.dist > 1.0]
+        total = sum(p.ramp.dist for p in lines)
+        acc = 0.0
+        for p in lines:
+            if total > 4 * STOP_MM and acc + p.ramp.dist >= total / 2:
+                f = (total / 2 - acc) / p.ramp.dist
+                mx, my = p.x0 + (p.x1 - p.x0) * f, p.y0 + (p.y1 - p.y0) * f
+                nx, ny = -(p.y1 - p.y0) / p.ramp.dist, (p.x1 - p.x0) / p.ramp.dist
+                for d in SIDE_MM:
+                    for side in (1.0, -1.0):
+                        q = (mx + side * d * nx, my + side * d * ny)
+                        if tm.rm.point_ok(q[0], q[1], ()):
+                            out.append(q)
+                break
+            acc += p.ramp.dist
+        tm.paths[key] = tuple(out)
+    return tm.paths[key]
 
 
 def _path_moves(plant, tm, a, b, blockers, via=None):

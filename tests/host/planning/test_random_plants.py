@@ -9,6 +9,7 @@ import random
 
 from click.testing import CliRunner
 
+from pipeless.bench.plan import run_bench
 from pipeless.bench.plants import random_plant
 from pipeless.cli import main
 from pipeless.planning.check import check
@@ -54,3 +55,15 @@ def test_bench_plan_random_writes_what_pipeless_plan_reproduces(tmp_path):
     for bad in (("--write-plants", str(tmp_path)), ("--plants", "random", "--plant", "x.yaml")):
         r = _run("bench", "plan", "--instances", "1", *bad)
         assert r.exit_code == 2 and "Traceback" not in r.stderr, r.stderr
+
+
+def test_plans_hold_on_seeded_random_plants():
+    """Random plants with 2–4 working AGVs (idle and spare ones beside them): every transit
+    routed, the independent check passes. On instance 10 (a single-lane passage between a
+    filling station and a charger, an AGV whose home lies beyond it) prioritized planning
+    with one reversed priority left a transit unrouted on every re-schedule."""
+    out = run_bench(load_plant(None), 30, (1, 5), (1, 3), (2, 4), 2.0, 11, random_plants=True, only={5, 10, 13})
+    assert out["instances"] == 3 and out["unsolved"] == 0
+    assert out["route_failures"] == 0, [r.get("first_route_failure") for r in out["rows"]]
+    assert out["checker_violations"] == 0, [r["first_violation"] for r in out["rows"] if r["violations"]]
+    assert all(r["agvs"] >= 2 and r["min_sep_mm"] >= 460 for r in out["rows"])
