@@ -15,7 +15,9 @@ import math
 from ..model.create import CLIFF_SENSORS_MM, CLIFF_SPOT_RADIUS_MM
 
 Tape = tuple[tuple[float, float], tuple[float, float], float]   # centre line ends, half width
-CLEARANCE_MM = 10.0        # beyond the tape's edge and the sensor's spot
+# A sensor's spot touching the tape is what counts: a lane mouth leaves the side sensors
+# ~10 mm off the tapes, and the small alignment turns there must not count as sweeps.
+CLEARANCE_MM = 0.0
 STEP_RAD = math.radians(2.0)
 BACK_STEP_MM = 20.0
 BACK_MAX_MM = 300.0

@@ -60,6 +60,9 @@ HALT_SETTLE_S = 0.6            # ... and after a STOP, once the Create has brake
 FIX_WAIT_S = 1.0               # how long a stopped robot waits for such fixes (camera at 5 Hz)
 FIX_WAIT_LONG_S = 3.0          # ... before a long MOVE (a heading error grows sideways with it)
 LONG_MOVE_MM = 400.0
+# Alignments at a docking node (a few degrees, with the sensors between the lane's tapes by
+# design) never back off; a corner's turn does when its sweep would touch a tape.
+BACK_OFF_MIN_TURN_RAD = math.radians(10.0)
 FIX_AGREE_MM, FIX_AGREE_RAD = 6.0, 0.015  # two fixes of a standing robot agree this well
 FIX_MIN_MM, FIX_MIN_RAD = 8.0, 0.01   # smaller disagreements are left to the odometry
 FIX_MIN_SETTLE_MM, FIX_MIN_SETTLE_RAD = 1.5, 0.003   # ... except at a dock node
@@ -835,6 +838,7 @@ class VehicleBridge:
         along the heading first, the way the robot came, far enough to clear it; the turn
         is then planned again from there (once: True if the back-off went out)."""
         if not self.tapes or self._backed_off or self.docked or self.in_lane \
+                or abs(angle) < BACK_OFF_MIN_TURN_RAD \
                 or not turn_sweeps_tape(self.pose, angle, self.tapes):
             return False
         back = back_off_for_turn(self.pose, arg[:2] if step == "turn" else None,
