@@ -338,11 +338,11 @@ class _Way:
         self.free_at[station] = self.t + self.clear
 
     def leave_mouth(self, to: str) -> None:
-        """Leaving the mouth of the lane it backed out of (where it may have waited): the
-        lane is free for the next one clear_s after that."""
-        lane = self.e.lane
-        if lane is not None and self.place == lane and to != lane:
-            self.free_at[lane] = max(self.free_at.get(lane, 0.0), self.t + self.clear)
+        """Leaving the mouth of the station it backed out of (where it may have waited): that
+        station is free for the next one clear_s after that."""
+        at = self.place
+        if at in self.plant.stations and at != to:
+            self.free_at[at] = max(self.free_at.get(at, 0.0), self.t + self.clear)
 
     def steps(self, storage: str) -> list[tuple]:
         """The carried vessel's remaining steps, (suffix, kind, station, op s, detail) each:
@@ -432,23 +432,35 @@ def _get_out_tasks(plant: Plant, route_plant: Plant, exits: list[_Exit], storage
     # One that backed out waits on its lane's mouth until it goes on: nobody docks there
     # before it has left, so the next to go on is the first that needs no such lane.
     waiting = {way.e.lane: way for way, _steps in later if way.e.lane is not None}
-    while later:
-        def blocked(item, home=True):
-            way, steps = item
-            needs = {st for _sfx, _kind, st, _op, _det in steps} | ({way.e.dest} if home else set())
-            return any(w is not way for st, w in waiting.items() if st in needs)
-        # (its home last: the one waiting there has usually gone on by the time it arrives)
-        item = next((it for it in later if not blocked(it)), None) or \
-            next((it for it in later if not blocked(it, home=False)), later[0])
-        later.remove(item)
-        way, steps = item
-        if one_by_one:
+    # So does one that waits out on the floor in front of a station's mouth.
+    lim = plant.limits
+    near = lim.footprint_mm + lim.safety_margin_mm + STAND_MARGIN_MM
+    for way, _steps in later:
+        if way.e.lane is None:
+            p = plant.start_pose(plant.agv(way.e.agv))
+            for st in plant.stations.values():
+                if st.name not in waiting and math.hypot(p.x - st.approach.x, p.y - st.approach.y) < near:
+                    waiting[st.name] = way
+    # Step by step: the next to go on is the first whose next station nobody else holds
+    # (stands docked in, or waits at the mouth of); after a visit, one waits at that
+    # station's mouth until its next step, holding it.
+    todo = [(way, list(steps) + [None]) for way, steps in later]  # None: home
+    holds = waiting
+    while any(q for _w, q in todo):
+        def free(item):
+            way, q = item
+            st = way.e.dest if q[0] is None else q[0][2]
+            return all(w is way for s2, w in holds.items() if s2 == st)
+        live = [it for it in todo if it[1]]
+        way, q = next((it for it in live if free(it)), live[0])
+        if one_by_one and len(q) == len(next(s for w, s in later if w is way)) + 1:
             way.t = max(way.t, max((t.end for t in tasks), default=0.0))
-        for step in steps:
-            way.visit(*step)
-        way.home()
-        if waiting.get(way.e.lane) is way:
-            del waiting[way.e.lane]
+        step = q.pop(0)
+        way.visit(*step) if step is not None else way.home()
+        for st in [st for st, w in holds.items() if w is way]:
+            del holds[st]
+        if q and way.place in plant.stations:
+            holds.setdefault(way.place, way)
     return tasks
 
 

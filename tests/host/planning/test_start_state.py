@@ -257,3 +257,28 @@ def test_a_spare_left_on_the_floor_goes_to_a_charger_another_agv_frees():
     plan = make_plan(load_recipe(ROOT / "examples/recipes/small.yaml", plant), view, time_limit_s=2, agvs=1,
                      from_state=True)
     assert not plan.routes.failures and check(plan.routes, view).ok
+
+
+def test_carriers_that_need_each_others_places_go_on_step_by_step():
+    """Where a demo resume once stopped: agv1 waits on the floor at fill_by's mouth with a
+    fill there left, agv2 stands docked at storage with fills at fill_rb and fill_by left.
+    Whole get-outs one after the other cannot work (agv1 needs storage, where agv2 waits;
+    agv2 needs fill_by, in front of which agv1 waits); step by step they do: agv1 fills
+    while agv2 goes to fill_rb, and each takes fill_by, the mixer and storage in turn."""
+    from pipeless.planning.start_state import Carried
+
+    plant = load_plant()
+    moved = {"agv1": dict(start=Pose(20.3, -915.3, -1.5288)), "agv2": dict(start_docked="storage"),
+             "agv3": dict(start=Pose(-915.2, 528.0, -0.2434))}
+    plant = replace(plant, agvs=[replace(a, **moved.get(a.name, {})) for a in plant.agvs])
+    view = planning_plant(plant)
+    carried = {"agv1": Carried("sunrise", 2, False, (("fill_by", 5.0, 30.0),)),
+               "agv2": Carried("sea", 1, False, (("fill_rb", 6.0, 40.0), ("fill_by", 6.0, 40.0)))}
+    start = start_from_state(view, carried)
+    by_id = {t.id: t for t in start.tasks}
+    assert by_id["agv1.get_out_fill_fill_by"].start < by_id["agv2.get_out_fill_fill_by"].start
+    assert by_id["agv2.get_out_fill_fill_rb"].start < by_id["agv1.get_out_store"].start
+    from pipeless.planning.recipe import Recipe
+    plan = make_plan(Recipe("rest", [], None, {}), view, time_limit_s=1, from_state=True, carried=carried)
+    assert not plan.routes.failures, plan.routes.failures
+    assert check(plan.routes, view).ok
