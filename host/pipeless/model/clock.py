@@ -55,6 +55,12 @@ def use_clock_file(path, create_rate: float | None = None):
     return _shared
 
 
+def on_shared_clock() -> bool:
+    """Whether this process reads a world's clock file: then every stamp it is given by the
+    world's other processes comes from the same clock, however old it is."""
+    return _shared is not None
+
+
 def time_scale() -> float:
     """Plant seconds per wall second now (1 on the real clock)."""
     return 1.0 if _shared is None else _shared.now()[2]

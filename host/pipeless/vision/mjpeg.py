@@ -32,7 +32,7 @@ from urllib.parse import urlsplit
 import cv2
 import numpy as np
 
-from ..model.clock import plant_epoch, plant_monotonic
+from ..model.clock import on_shared_clock, plant_epoch, plant_monotonic
 from .sources import Frame, SourceError
 
 BOUNDARY = "pipelessframe"
@@ -297,7 +297,9 @@ class MjpegStreamSource:
         age = self.latency_s
         if stamp is not None:
             cam_age = plant_epoch() - stamp
-            if 0.0 <= cam_age <= 2.0:   # a camera clock far off is ignored, not trusted
+            # A camera clock far off is ignored, not trusted; a simulated world on this
+            # process's own clock is always right (a late frame is old, not fresh).
+            if 0.0 <= cam_age <= 2.0 or (on_shared_clock() and cam_age >= 0.0):
                 age = cam_age
         with self._lock:
             if self._newest is not None:
