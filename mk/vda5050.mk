@@ -5,7 +5,10 @@ APT_PACKAGES += mosquitto
 
 # make test-vda5050-run: small.yaml with `pipeless run` as a VDA 5050 master over vehicle
 # bridges, a vision process and the simulated world, each its own process (all on the wall
-# clock, so each run takes the recipe's real time: ~25 minutes for both). Not in `make test`.
+# clock, so each run takes the recipe's real time: ~25 minutes for both, all AGVs bridged and
+# a mixed fleet), and the all-bridged case on a time-scaled world (`sim serve --time-scale 5
+# --clock FILE`, every process on its clock: ~5-6 minutes on a loaded machine). Not in
+# `make test`.
 .PHONY: test-vda5050-run
 
 test-vda5050-run: venv sil

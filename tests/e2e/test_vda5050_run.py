@@ -9,8 +9,10 @@ Ground truth comes from the world's motion-capture file; the bars are a direct r
 Here the world runs in real time (the master, bridges and camera live on the wall clock), so
 one run takes as long as the recipe: ~630 s of makespan, about 12 minutes with its set-up.
 These tests are `make test-vda5050-run`, not part of `make test` (whose time budget they
-exceed); `check_fleet` with scale > 1 runs the same check on a time-scaled world (every
-process on the world's clock file).
+exceed). `test_small_recipe_on_a_time_scaled_world` is the same check on a world running up
+to TIME_SCALE times faster (every process on the world's clock file): ~5-6 minutes on a
+loaded 2-core machine (the world slows down to what it can keep up with), ~2½ estimated on
+an idle one.
 """
 
 from __future__ import annotations
@@ -93,6 +95,14 @@ def _stop(*procs: subprocess.Popen) -> None:
 @pytest.mark.parametrize("direct", [set(), {"agv2", "agv3"}], ids=["vda5050", "mixed"])
 def test_small_recipe_through_vehicle_bridges(direct, tmp_path, load_test_module):
     check_fleet(direct, tmp_path, load_test_module)
+
+
+TIME_SCALE = 5.0
+
+
+def test_small_recipe_on_a_time_scaled_world(tmp_path, load_test_module):
+    figures = check_fleet(set(), tmp_path, load_test_module, scale=TIME_SCALE)
+    assert figures["world_clock"] is not None and figures["world_clock"]["max_rate"] == TIME_SCALE
 
 
 def check_fleet(direct: set[str], tmp_path: Path, load_test_module, scale: float = 1.0) -> dict:
@@ -181,7 +191,7 @@ def _run(tmp: Path, broker, direct: set[str], scale: float = 1.0):
 
 def truth_figures(records: list[dict], truth: Path, plant) -> dict:
     """Hand-overs and separation from the world's motion capture: each journaled hand-over
-    against the true pose at that instant, and the smallest distance between two AGVs."""
+    against the true pose the AGV stood at then, and the smallest distance between two AGVs."""
     wall0 = next(r for r in records if r["type"] == "hardware")["wall_epoch"]
     frames = [json.loads(line) for line in truth.read_text().splitlines()]
     walls = [f["wall"] for f in frames]
@@ -190,10 +200,23 @@ def truth_figures(records: list[dict], truth: Path, plant) -> dict:
         i = min(range(len(walls)), key=lambda k: abs(walls[k] - wall))
         return frames[i]["poses"]
 
+    def standing_before(wall: float, agv: str, ap) -> tuple[float, float, float]:
+        """The true pose the AGV stood at, near the approach, when the journaled hand-over
+        was taken: the last motion-capture frame before it with its wheels at rest (the
+        master journals a vehicle's hand-over when its state arrives, which on a loaded
+        machine may be after the firmware's docking has set off into the lane)."""
+        i = min(range(len(walls)), key=lambda k: abs(walls[k] - wall))
+        for f in reversed(frames[max(0, i - 300):i + 1]):
+            x, y, th = f["poses"][agv]
+            if f["wheels"][agv] == [0.0, 0.0] and f["commanded"][agv] == [0.0, 0.0] \
+                    and math.hypot(x - ap.x, y - ap.y) < 300.0:
+                return x, y, th
+        return at(wall)[agv]
+
     errors = []
     for h in (r for r in records if r["type"] == "handover"):
         ap = plant.stations[h["station"]].approach
-        x, y, th = at(wall0 + h["t"])[h["agv"]]
+        x, y, th = standing_before(wall0 + h["t"], h["agv"], ap)
         dth = (th - ap.theta + math.pi) % (2 * math.pi) - math.pi
         errors.append((math.hypot(x - ap.x, y - ap.y), abs(math.degrees(dth))))
     min_sep, contacts = math.inf, 0
