@@ -147,11 +147,13 @@ def test_a_search_ended_by_the_wall_clock_cap_says_so(monkeypatch):
               ["black", "red", "red", "yellow"]]
     rec = Recipe("busy", [Piece(f"p{k}", tuple(Layer({c: 60.0}) for c in cs)) for k, cs in enumerate(pieces)])
     layers = rec.pieces[0].layers
+    # A cap far too short to prove this recipe (an idle machine proves it in about 1 s of wall
+    # time, so a cap of 1 s sometimes let it finish) and its analytic bound is below the optimum.
     monkeypatch.setattr(S, "WALL_CAP_FACTOR", 0.0)
-    monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 1.0)
+    monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 0.3)
     capped = S.schedule(rec, plant, time_limit_s=60, agvs=4)
     assert capped.solver_capped and not capped.proven_optimal
-    assert any("wall-clock cap (1 s) before its deterministic budget of 60 s" in w for w in capped.warnings)
+    assert any("wall-clock cap (0.3 s) before its deterministic budget of 60 s" in w for w in capped.warnings)
     monkeypatch.setattr(S, "WALL_CAP_EXTRA_S", 60.0)
     # Ended by its (small) deterministic budget, not proven: not capped.
     short = S.schedule(rec, plant, time_limit_s=0.02, agvs=4)
